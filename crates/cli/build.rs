@@ -1,0 +1,1 @@
+fn main() { rpsa_build_support::emit_mujoco_rpath(); }

@@ -1,0 +1,14 @@
+//! Foundations shared by every crate of rpsa-rl.
+//!
+//! - [`rng`]: seeded random streams derived from `(seed, stream ids...)`, so that
+//!   a result never depends on the number of threads that computed it.
+//! - [`fsio`]: atomic file writes (temp file, fsync, rename).
+//! - [`metrics`]: key-value metric records with namespaced keys.
+
+pub mod fsio;
+pub mod metrics;
+pub mod rng;
+
+pub use fsio::{atomic_write, FsError};
+pub use metrics::Metrics;
+pub use rng::{derive_rng, Rng};

@@ -1,0 +1,31 @@
+use std::path::PathBuf;
+
+/// What can go wrong when making or stepping an environment.
+#[derive(Debug, thiserror::Error)]
+pub enum EnvError {
+    #[error(
+        "MuJoCo model asset {name} is missing at {path}: run `scripts/setup.sh` from the repository root \
+         (it lays out the Gymnasium 1.4.0 assets), or set RPSA_ASSETS_DIR to a folder holding them"
+    )]
+    AssetMissing { name: String, path: PathBuf },
+    #[error(
+        "MuJoCo model asset {path} has SHA-256 {found}, not the pinned {expected} of Gymnasium 1.4.0: \
+         rerun `scripts/setup.sh` (delete .deps/gymnasium-1.4.0 first) or point RPSA_ASSETS_DIR at Gymnasium 1.4.0's assets"
+    )]
+    AssetHash { path: PathBuf, expected: String, found: String },
+    #[error("unknown MuJoCo model asset {0:?}; known: {1}")]
+    UnknownAsset(String, String),
+    #[error(
+        "linked MuJoCo library is version {found}, but this build needs {expected}: run `scripts/setup.sh` \
+         (it lays out MuJoCo 3.17.0), or point MUJOCO_DYNAMIC_LINK_DIR at a MuJoCo 3.17.0 lib/ folder and rebuild"
+    )]
+    MujocoVersion { expected: String, found: String },
+    #[error("MuJoCo failed to load {path}: {message}")]
+    ModelLoad { path: PathBuf, message: String },
+    #[error("cannot read {path}: {source}")]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+}
