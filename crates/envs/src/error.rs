@@ -22,6 +22,18 @@ pub enum EnvError {
     MujocoVersion { expected: String, found: String },
     #[error("MuJoCo failed to load {path}: {message}")]
     ModelLoad { path: PathBuf, message: String },
+    #[error("{env}: action has {got} entries, the action space has {expected}")]
+    ActionDim { env: String, expected: usize, got: usize },
+    #[error("{env}: action entry {index} is {value}, not a finite number")]
+    ActionNotFinite { env: String, index: usize, value: f64 },
+    #[error("{env}: state has the wrong shape: {message}")]
+    BadState { env: String, message: String },
+    #[error("unknown environment {id:?}; available: {available}")]
+    UnknownEnv { id: String, available: String },
+    #[error("{env}: unknown keyword argument {key:?}; accepted: {accepted}")]
+    UnknownKwarg { env: String, key: String, accepted: String },
+    #[error("{env}: keyword argument {key}: {message}")]
+    BadKwarg { env: String, key: String, message: String },
     #[error("cannot read {path}: {source}")]
     Io {
         path: PathBuf,
