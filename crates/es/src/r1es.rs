@@ -1,0 +1,523 @@
+//! R1-ES (Li & Zhang, IEEE TEVC 2018): eqs. (10)-(15) of the paper and
+//! Algorithm 1, lines 7-19, with optional RPSA population-size control
+//! (eqs. 16-20, see [`crate::rpsa`]).
+//!
+//! The covariance is `C = (1 − c_cov) I + c_cov p pᵀ`, never formed: sampling,
+//! the update and the injection norm are O(n) per candidate.
+//!
+//! Differences from the paper as printed, all following Li & Zhang and
+//! PyPop7's `R1ES` (0.0.82):
+//! - eq. (12) prints `√(c(2−c)) μ_w`; the original has `√(c(2−c) μ_w)`, which
+//!   keeps `p` at unit scale under random selection. We use the original.
+//! - the success rule (eq. 13) ranks the best μ of the previous and of the
+//!   current generation in their merged set of 2μ values (Algorithm 1 line 16
+//!   says "F_t, F_{t+1}"); under RPSA the two μ may differ, and the best
+//!   `min(μ_t, μ_{t+1})` of each are compared, with the weights of the smaller
+//!   generation.
+//! - the generation before the first is λ copies of f(m0) when the caller hands
+//!   it in with [`Strategy::tell_initial_fitness`] (PyPop7 evaluates the initial
+//!   mean first); without it, the first `tell` leaves σ, s and λ unchanged.
+
+use rand::Rng as _;
+use rand_distr::StandardNormal;
+use rpsa_core::Metrics;
+use rpsa_core::rng::{derive_rng, streams};
+use serde::{Deserialize, Serialize};
+
+use crate::EsError;
+use crate::error::check_finite;
+use crate::ranking::{
+    WeightScheme, argsort, parents, recombination_weights, success_rank_difference,
+};
+use crate::rpsa::{self, LambdaBounds, RpsaConfig, RpsaState};
+use crate::strategy::{Population, Strategy};
+
+/// Parameters of R1-ES; `Default` holds Li & Zhang's values. Unknown keys are
+/// an error. The initial mean m0 and step size σ0 are arguments of
+/// [`R1es::new`], as they are problem-specific.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct R1esConfig {
+    /// Seed of every random draw (generation t, candidate i use the stream
+    /// `(seed, ES, t, i)`).
+    pub seed: u64,
+    /// Initial population size λ ≥ 2; `None`: 4 + ⌊3 ln n⌋.
+    pub lambda: Option<usize>,
+    /// Learning rate of the rank-one covariance; `None`: 1/(3√n + 5).
+    pub c_cov: Option<f64>,
+    /// Learning rate of the evolution path (eq. 12); `None`: 2/(n + 7).
+    pub c: Option<f64>,
+    /// Learning rate of the cumulative rank rate (eq. 14). Default 0.3.
+    pub c_s: f64,
+    /// Target rank difference q* (eq. 14). Default 0.3.
+    pub q_star: f64,
+    /// Step-size damping d_σ (eq. 15). Default 1.
+    pub d_sigma: f64,
+    /// Anchor of the log-linear weights. Default Li & Zhang's ln(μ+1).
+    pub weights: WeightScheme,
+    /// RPSA population-size control; `None`: λ stays fixed.
+    pub rpsa: Option<RpsaConfig>,
+}
+
+impl Default for R1esConfig {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            lambda: None,
+            c_cov: None,
+            c: None,
+            c_s: 0.3,
+            q_star: 0.3,
+            d_sigma: 1.0,
+            weights: WeightScheme::LiZhang,
+            rpsa: None,
+        }
+    }
+}
+
+/// Default population size 4 + ⌊3 ln n⌋.
+pub fn default_lambda(dim: usize) -> usize {
+    4 + (3.0 * (dim as f64).ln()).floor() as usize
+}
+
+/// Everything R1-ES changes from generation to generation: plain data.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct R1esState {
+    /// Index t of the next generation to sample.
+    pub generation: u64,
+    /// Mean m_t.
+    pub mean: Vec<f64>,
+    /// Step size σ_t.
+    pub sigma: f64,
+    /// Evolution path (principal search direction) p_t.
+    pub path: Vec<f64>,
+    /// Cumulative rank rate s_t (eq. 14).
+    pub s: f64,
+    /// Population size λ_t of the next generation.
+    pub lambda: usize,
+    /// Fitness of the previous generation, sorted ascending (F_t); empty before
+    /// the first generation unless [`Strategy::tell_initial_fitness`] was used.
+    pub prev_fitness: Vec<f64>,
+    /// RPSA's ψ and λ̃, when RPSA is on.
+    pub rpsa: Option<RpsaState>,
+}
+
+/// R1-ES over `R^n`, minimising. See the module docs.
+#[derive(Debug, Clone)]
+pub struct R1es {
+    cfg: R1esConfig,
+    dim: usize,
+    c_cov: f64,
+    c: f64,
+    bounds: Option<LambdaBounds>,
+    state: R1esState,
+    // Derived from state.lambda, recomputed when it changes.
+    weights: Vec<f64>,
+    mu_eff: f64,
+    // Reusable buffers.
+    pop: Population,
+    asked: bool,
+    idx: Vec<usize>,
+    sorted: Vec<f64>,
+    new_mean: Vec<f64>,
+}
+
+impl R1es {
+    /// A new R1-ES from a configuration, initial mean `m0` (its length is n) and
+    /// initial step size `sigma0 > 0`.
+    pub fn new(cfg: R1esConfig, m0: Vec<f64>, sigma0: f64) -> Result<Self, EsError> {
+        let dim = m0.len();
+        let bad = |field, value: String, allowed| {
+            Err(EsError::InvalidConfig {
+                field,
+                value,
+                allowed,
+            })
+        };
+        if dim == 0 {
+            return bad("m0", "[]".into(), "allowed: at least one coordinate");
+        }
+        check_finite("m0", &m0)?;
+        if !(sigma0 > 0.0 && sigma0.is_finite()) {
+            return bad("sigma0", sigma0.to_string(), "allowed: finite sigma0 > 0");
+        }
+        let lambda = cfg.lambda.unwrap_or_else(|| default_lambda(dim));
+        if lambda < 2 {
+            return bad("lambda", lambda.to_string(), "allowed: lambda >= 2");
+        }
+        let n = dim as f64;
+        let c_cov = cfg.c_cov.unwrap_or(1.0 / (3.0 * n.sqrt() + 5.0));
+        let c = cfg.c.unwrap_or(2.0 / (n + 7.0));
+        if !(c_cov > 0.0 && c_cov < 1.0) {
+            return bad("c_cov", c_cov.to_string(), "allowed: 0 < c_cov < 1");
+        }
+        if !(c > 0.0 && c <= 1.0) {
+            return bad("c", c.to_string(), "allowed: 0 < c <= 1");
+        }
+        if !(cfg.c_s > 0.0 && cfg.c_s <= 1.0) {
+            return bad("c_s", cfg.c_s.to_string(), "allowed: 0 < c_s <= 1");
+        }
+        if !(cfg.q_star > 0.0 && cfg.q_star < 1.0) {
+            return bad("q_star", cfg.q_star.to_string(), "allowed: 0 < q_star < 1");
+        }
+        if !(cfg.d_sigma > 0.0 && cfg.d_sigma.is_finite()) {
+            return bad(
+                "d_sigma",
+                cfg.d_sigma.to_string(),
+                "allowed: finite d_sigma > 0",
+            );
+        }
+        let bounds = cfg.rpsa.as_ref().map(|r| r.validate(lambda)).transpose()?;
+        let state = R1esState {
+            generation: 0,
+            mean: m0,
+            sigma: sigma0,
+            path: vec![0.0; dim],
+            s: 0.0,
+            lambda,
+            prev_fitness: Vec::new(),
+            rpsa: bounds.map(|_| RpsaState::new(lambda)),
+        };
+        let (weights, mu_eff) = recombination_weights(lambda, cfg.weights);
+        Ok(Self {
+            cfg,
+            dim,
+            c_cov,
+            c,
+            bounds,
+            state,
+            weights,
+            mu_eff,
+            pop: Population::new(dim),
+            asked: false,
+            idx: Vec::new(),
+            sorted: Vec::new(),
+            new_mean: vec![0.0; dim],
+        })
+    }
+
+    pub fn config(&self) -> &R1esConfig {
+        &self.cfg
+    }
+
+    /// c_cov in use.
+    pub fn c_cov(&self) -> f64 {
+        self.c_cov
+    }
+
+    /// c in use.
+    pub fn c(&self) -> f64 {
+        self.c
+    }
+
+    /// The recombination weights of the current λ.
+    pub fn weights(&self) -> &[f64] {
+        &self.weights
+    }
+
+    /// μ_eff = 1/Σw² of the current λ.
+    pub fn mu_eff(&self) -> f64 {
+        self.mu_eff
+    }
+
+    /// λ bounds when RPSA is on.
+    pub fn lambda_bounds(&self) -> Option<LambdaBounds> {
+        self.bounds
+    }
+
+    /// Samples candidate `i` of generation `t` into `out` (Algorithm 1 lines
+    /// 7-8): `x = m + σ (√(1−c_cov) z + √c_cov r p)`, z ~ N(0, I), r ~ N(0, 1),
+    /// all from the stream `(seed, ES, t, i)`: r first, then z_1..z_n.
+    fn sample_into(&self, t: u64, i: usize, out: &mut [f64]) {
+        let mut rng = derive_rng(self.cfg.seed, &[streams::ES, t, i as u64]);
+        let r: f64 = rng.sample(StandardNormal);
+        let a = self.state.sigma * (1.0 - self.c_cov).sqrt();
+        let b = self.state.sigma * self.c_cov.sqrt() * r;
+        for ((o, &m), &p) in out.iter_mut().zip(&self.state.mean).zip(&self.state.path) {
+            let z: f64 = rng.sample(StandardNormal);
+            *o = m + a * z + b * p;
+        }
+    }
+
+    /// Squared Mahalanobis norm `yᵀ C⁻¹ y` for `C = a I + b p pᵀ`
+    /// (Sherman-Morrison, O(n)).
+    fn mahalanobis_sq(&self, y: &[f64]) -> f64 {
+        let a = 1.0 - self.c_cov;
+        let b = self.c_cov;
+        let (mut yy, mut py, mut pp) = (0.0, 0.0, 0.0);
+        for (&yi, &pi) in y.iter().zip(&self.state.path) {
+            yy += yi * yi;
+            py += pi * yi;
+            pp += pi * pi;
+        }
+        ((yy - b * py * py / (a + b * pp)) / a).max(0.0)
+    }
+
+    /// Sets λ and recomputes μ, the weights and μ_eff.
+    fn set_lambda(&mut self, lambda: usize) {
+        self.state.lambda = lambda;
+        let (w, mu_eff) = recombination_weights(lambda, self.cfg.weights);
+        self.weights = w;
+        self.mu_eff = mu_eff;
+    }
+}
+
+impl Strategy for R1es {
+    type State = R1esState;
+
+    fn dim(&self) -> usize {
+        self.dim
+    }
+
+    fn lambda(&self) -> usize {
+        self.state.lambda
+    }
+
+    fn generation(&self) -> u64 {
+        self.state.generation
+    }
+
+    fn ask(&mut self) -> &Population {
+        if !self.asked {
+            let lambda = self.state.lambda;
+            let t = self.state.generation;
+            let mut pop = std::mem::take(&mut self.pop);
+            pop.resize(lambda);
+            for i in 0..lambda {
+                self.sample_into(t, i, pop.get_mut(i));
+            }
+            self.pop = pop;
+            self.asked = true;
+        }
+        &self.pop
+    }
+
+    fn inject(&mut self, index: usize, x: &[f64]) -> Result<f64, EsError> {
+        if !self.asked {
+            return Err(EsError::NotAsked {
+                call: "inject",
+                generation: self.state.generation,
+            });
+        }
+        if index >= self.state.lambda {
+            return Err(EsError::InjectIndex {
+                index,
+                lambda: self.state.lambda,
+            });
+        }
+        if x.len() != self.dim {
+            return Err(EsError::Dimension {
+                what: "injected x",
+                expected: self.dim,
+                got: x.len(),
+            });
+        }
+        check_finite("injected x", x)?;
+        // Hansen (2011), "Injecting external solutions into CMA-ES": the step
+        // y = (x − m)/σ is shortened to Mahalanobis norm at most
+        // c_y = √n + 2n/(n + 2).
+        let sigma = self.state.sigma;
+        let y: Vec<f64> = x
+            .iter()
+            .zip(&self.state.mean)
+            .map(|(xi, mi)| (xi - mi) / sigma)
+            .collect();
+        let n = self.dim as f64;
+        let c_y = n.sqrt() + 2.0 * n / (n + 2.0);
+        let norm = self.mahalanobis_sq(&y).sqrt();
+        let factor = if norm > c_y { c_y / norm } else { 1.0 };
+        let row = self.pop.get_mut(index);
+        for ((o, yi), mi) in row.iter_mut().zip(&y).zip(&self.state.mean) {
+            *o = mi + sigma * factor * yi;
+        }
+        Ok(factor)
+    }
+
+    fn tell(&mut self, fitness: &[f64]) -> Result<Metrics, EsError> {
+        if !self.asked {
+            return Err(EsError::NotAsked {
+                call: "tell",
+                generation: self.state.generation,
+            });
+        }
+        let lambda = self.state.lambda;
+        if fitness.len() != lambda {
+            return Err(EsError::FitnessLength {
+                expected: lambda,
+                got: fitness.len(),
+            });
+        }
+        if let Some(index) = fitness.iter().position(|f| f.is_nan()) {
+            return Err(EsError::NanFitness { index });
+        }
+        let mu = self.weights.len();
+        let sigma = self.state.sigma;
+
+        // Line 13: sort.
+        argsort(fitness, &mut self.idx);
+        self.sorted.clear();
+        self.sorted.extend(self.idx.iter().map(|&i| fitness[i]));
+
+        // Eq. (11) / line 14: m_{t+1} = Σ_{i≤μ} w_i x_{i:λ}.
+        self.new_mean.iter_mut().for_each(|v| *v = 0.0);
+        for (k, &w) in self.weights.iter().enumerate() {
+            let x = self.pop.get(self.idx[k]);
+            for (v, xi) in self.new_mean.iter_mut().zip(x) {
+                *v += w * xi;
+            }
+        }
+
+        // Eq. (12) / line 15 (with √(c(2−c)μ_w), see the module docs).
+        let p1 = 1.0 - self.c;
+        let p2 = (self.c * (2.0 - self.c) * self.mu_eff).sqrt();
+        let mut path_sq = 0.0;
+        for ((p, nm), m) in self
+            .state
+            .path
+            .iter_mut()
+            .zip(&self.new_mean)
+            .zip(&self.state.mean)
+        {
+            *p = p1 * *p + p2 * (nm - m) / sigma;
+            path_sq += *p * *p;
+        }
+        std::mem::swap(&mut self.state.mean, &mut self.new_mean);
+
+        let mut metrics = Metrics::new();
+        let t = self.state.generation;
+        let mut q = f64::NAN;
+        let mut r = f64::NAN;
+        let mut next_lambda = lambda;
+        if !self.state.prev_fitness.is_empty() {
+            // Eqs. (13)-(15) / lines 16-19.
+            let prev = &self.state.prev_fitness;
+            let prev_lambda = prev.len();
+            let (wq, _) = if parents(prev_lambda) < mu {
+                recombination_weights(prev_lambda, self.cfg.weights)
+            } else {
+                (self.weights.clone(), self.mu_eff)
+            };
+            q = success_rank_difference(prev, &self.sorted, &wq); // eq. (13)
+            self.state.s =
+                (1.0 - self.cfg.c_s) * self.state.s + self.cfg.c_s * (q - self.cfg.q_star); // eq. (14)
+            self.state.sigma = sigma * (self.state.s / self.cfg.d_sigma).exp(); // eq. (15)
+
+            // Eqs. (16)-(20) / line 21.
+            if let (Some(cfg), Some(bounds), Some(st)) = (
+                self.cfg.rpsa.as_ref(),
+                self.bounds,
+                self.state.rpsa.as_mut(),
+            ) {
+                r = rpsa::rank_difference(prev, &self.sorted);
+                next_lambda = rpsa::update(cfg, bounds, st, r);
+            }
+        }
+        std::mem::swap(&mut self.state.prev_fitness, &mut self.sorted);
+        self.state.generation += 1;
+        self.asked = false;
+        if next_lambda != lambda {
+            self.set_lambda(next_lambda);
+        }
+
+        metrics
+            .set("es/generation", t as f64)
+            .set("es/lambda", lambda as f64)
+            .set("es/mu", mu as f64)
+            .set("es/best_f", self.state.prev_fitness[0])
+            .set("es/median_f", self.state.prev_fitness[lambda / 2])
+            .set("es/worst_f", self.state.prev_fitness[lambda - 1])
+            .set("es/sigma", self.state.sigma)
+            .set("es/q", q)
+            .set("es/s", self.state.s)
+            .set("es/path_norm", path_sq.sqrt());
+        if let Some(st) = &self.state.rpsa {
+            metrics
+                .set("es/rpsa_r", r)
+                .set("es/rpsa_psi", st.psi)
+                .set("es/lambda_next", next_lambda as f64);
+        }
+        Ok(metrics)
+    }
+
+    fn mean(&self) -> &[f64] {
+        &self.state.mean
+    }
+
+    fn sigma(&self) -> f64 {
+        self.state.sigma
+    }
+
+    fn state(&self) -> &R1esState {
+        &self.state
+    }
+
+    fn set_state(&mut self, state: R1esState) -> Result<(), EsError> {
+        if state.mean.len() != self.dim {
+            return Err(EsError::Dimension {
+                what: "state.mean",
+                expected: self.dim,
+                got: state.mean.len(),
+            });
+        }
+        if state.path.len() != self.dim {
+            return Err(EsError::Dimension {
+                what: "state.path",
+                expected: self.dim,
+                got: state.path.len(),
+            });
+        }
+        check_finite("state.mean", &state.mean)?;
+        check_finite("state.path", &state.path)?;
+        if !(state.sigma > 0.0 && state.sigma.is_finite()) {
+            return Err(EsError::IncompatibleState(format!(
+                "sigma = {} must be finite and > 0",
+                state.sigma
+            )));
+        }
+        if state.lambda < 2 {
+            return Err(EsError::IncompatibleState(format!(
+                "lambda = {} must be >= 2",
+                state.lambda
+            )));
+        }
+        match (self.bounds, &state.rpsa) {
+            (Some(b), Some(_)) if state.lambda < b.min || state.lambda > b.max => {
+                return Err(EsError::IncompatibleState(format!(
+                    "lambda = {} outside [{}, {}]",
+                    state.lambda, b.min, b.max
+                )));
+            }
+            (Some(_), None) => {
+                return Err(EsError::IncompatibleState(
+                    "RPSA is on but the state has no `rpsa`".into(),
+                ));
+            }
+            (None, Some(_)) => {
+                return Err(EsError::IncompatibleState(
+                    "RPSA is off but the state has `rpsa`".into(),
+                ));
+            }
+            _ => {}
+        }
+        if state.prev_fitness.iter().any(|f| f.is_nan()) {
+            return Err(EsError::IncompatibleState(
+                "prev_fitness contains NaN".into(),
+            ));
+        }
+        let lambda = state.lambda;
+        self.state = state;
+        self.set_lambda(lambda);
+        self.asked = false;
+        Ok(())
+    }
+
+    fn tell_initial_fitness(&mut self, fitness_of_mean: f64) {
+        if self.state.generation == 0
+            && self.state.prev_fitness.is_empty()
+            && !fitness_of_mean.is_nan()
+        {
+            self.state.prev_fitness = vec![fitness_of_mean; self.state.lambda];
+        }
+    }
+}
