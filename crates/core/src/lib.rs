@@ -5,10 +5,13 @@
 //! - [`fsio`]: atomic file writes (temp file, fsync, rename).
 //! - [`metrics`]: key-value metric records with namespaced keys.
 
+pub mod checkpoint;
 pub mod fsio;
 pub mod metrics;
+pub mod observers;
 pub mod rng;
 
+pub use checkpoint::{Checkpoint, CheckpointError};
 pub use fsio::{atomic_write, FsError};
 pub use metrics::Metrics;
 pub use rng::{derive_rng, Rng};
