@@ -5,9 +5,9 @@
 use rand::Rng as _;
 use rpsa_core::Rng;
 
-use crate::env::{check_action, BoxSpace, Env, EnvState, Info, Step};
-use crate::kwargs::Kwargs;
 use crate::EnvError;
+use crate::env::{BoxSpace, Env, EnvState, Info, Step, check_action};
+use crate::kwargs::Kwargs;
 
 /// `Pendulum-v1`: swing a pendulum up and hold it (Gymnasium's `PendulumEnv`).
 pub struct Pendulum {
@@ -41,7 +41,10 @@ impl Pendulum {
 
     fn obs(&self) -> Vec<f64> {
         // Gymnasium returns float32 observations.
-        [self.th.cos(), self.th.sin(), self.thdot].iter().map(|&x| x as f32 as f64).collect()
+        [self.th.cos(), self.th.sin(), self.thdot]
+            .iter()
+            .map(|&x| x as f32 as f64)
+            .collect()
     }
 }
 
@@ -74,7 +77,10 @@ impl Env for Pendulum {
                 self.thdot = s[1];
                 Ok(self.obs())
             }
-            _ => Err(EnvError::BadState { env: Self::ID.into(), message: "expected state [theta, theta_dot]".into() }),
+            _ => Err(EnvError::BadState {
+                env: Self::ID.into(),
+                message: "expected state [theta, theta_dot]".into(),
+            }),
         }
     }
     fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
@@ -87,7 +93,13 @@ impl Env for Pendulum {
         let newth = th + newthdot * dt;
         self.th = newth;
         self.thdot = newthdot;
-        Ok(Step { obs: self.obs(), reward: -costs, terminated: false, truncated: false, info: Info::default() })
+        Ok(Step {
+            obs: self.obs(),
+            reward: -costs,
+            terminated: false,
+            truncated: false,
+            info: Info::default(),
+        })
     }
 }
 
@@ -165,7 +177,10 @@ impl MountainCarContinuous {
     }
 
     fn obs(&self) -> Vec<f64> {
-        vec![self.position.v() as f32 as f64, self.velocity.v() as f32 as f64]
+        vec![
+            self.position.v() as f32 as f64,
+            self.velocity.v() as f32 as f64,
+        ]
     }
 }
 
@@ -192,7 +207,10 @@ impl Env for MountainCarContinuous {
                 self.velocity = Num::F64(s[1]);
                 Ok(self.obs())
             }
-            _ => Err(EnvError::BadState { env: Self::ID.into(), message: "expected state [position, velocity]".into() }),
+            _ => Err(EnvError::BadState {
+                env: Self::ID.into(),
+                message: "expected state [position, velocity]".into(),
+            }),
         }
     }
     fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
@@ -234,7 +252,13 @@ impl Env for MountainCarContinuous {
         // self.state = np.array([position, velocity], dtype=np.float32)
         self.position = Num::F32(position.v() as f32);
         self.velocity = Num::F32(velocity.v() as f32);
-        Ok(Step { obs: self.obs(), reward, terminated, truncated: false, info: Info::default() })
+        Ok(Step {
+            obs: self.obs(),
+            reward,
+            terminated,
+            truncated: false,
+            info: Info::default(),
+        })
     }
 }
 
@@ -245,7 +269,9 @@ mod tests {
     #[test]
     fn angle_normalize_matches_numpy_floored_modulo() {
         assert!((angle_normalize(0.0)).abs() < 1e-15);
-        assert!((angle_normalize(3.0 * std::f64::consts::PI) - (-std::f64::consts::PI)).abs() < 1e-12);
+        assert!(
+            (angle_normalize(3.0 * std::f64::consts::PI) - (-std::f64::consts::PI)).abs() < 1e-12
+        );
         assert!((angle_normalize(-0.5) + 0.5).abs() < 1e-15);
         assert!((angle_normalize(-7.0) - (-7.0 + 2.0 * std::f64::consts::PI)).abs() < 1e-12);
     }
@@ -253,7 +279,8 @@ mod tests {
     #[test]
     fn pendulum_upright_at_rest_has_zero_cost() {
         let mut env = Pendulum::new(&Kwargs::default()).unwrap();
-        env.reset_to_state(&EnvState::Classic(vec![0.0, 0.0])).unwrap();
+        env.reset_to_state(&EnvState::Classic(vec![0.0, 0.0]))
+            .unwrap();
         let s = env.step(&[0.0]).unwrap();
         assert_eq!(s.reward, 0.0);
         assert_eq!(s.obs, vec![1.0, 0.0, 0.0]);
@@ -263,12 +290,20 @@ mod tests {
     fn pendulum_rejects_bad_actions() {
         let mut env = Pendulum::new(&Kwargs::default()).unwrap();
         env.reset(0);
-        assert!(matches!(env.step(&[0.0, 1.0]), Err(EnvError::ActionDim { .. })));
-        assert!(matches!(env.step(&[f64::NAN]), Err(EnvError::ActionNotFinite { .. })));
+        assert!(matches!(
+            env.step(&[0.0, 1.0]),
+            Err(EnvError::ActionDim { .. })
+        ));
+        assert!(matches!(
+            env.step(&[f64::NAN]),
+            Err(EnvError::ActionNotFinite { .. })
+        ));
         // Out of range is clipped, as in Gymnasium.
-        env.reset_to_state(&EnvState::Classic(vec![0.0, 0.0])).unwrap();
+        env.reset_to_state(&EnvState::Classic(vec![0.0, 0.0]))
+            .unwrap();
         let a = env.step(&[5.0]).unwrap();
-        env.reset_to_state(&EnvState::Classic(vec![0.0, 0.0])).unwrap();
+        env.reset_to_state(&EnvState::Classic(vec![0.0, 0.0]))
+            .unwrap();
         let b = env.step(&[2.0]).unwrap();
         assert_eq!(a, b);
     }
@@ -294,7 +329,10 @@ mod tests {
     #[test]
     fn num_promotion_follows_nep50() {
         assert_eq!(Num::F32(0.1).add(Num::Py(0.2)), Num::F32(0.1f32 + 0.2f32));
-        assert_eq!(Num::F32(0.1).add(Num::F64(0.2)), Num::F64(0.1f32 as f64 + 0.2));
+        assert_eq!(
+            Num::F32(0.1).add(Num::F64(0.2)),
+            Num::F64(0.1f32 as f64 + 0.2)
+        );
         assert_eq!(Num::Py(0.1).add(Num::Py(0.2)), Num::Py(0.1 + 0.2));
     }
 }

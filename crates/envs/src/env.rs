@@ -20,7 +20,10 @@ impl BoxSpace {
 
     /// The same bounds in every coordinate.
     pub fn uniform(dim: usize, low: f64, high: f64) -> Self {
-        Self { low: vec![low; dim], high: vec![high; dim] }
+        Self {
+            low: vec![low; dim],
+            high: vec![high; dim],
+        }
     }
 
     pub fn dim(&self) -> usize {
@@ -72,6 +75,18 @@ impl Info {
     }
 }
 
+impl Serialize for Info {
+    /// A JSON object, keys in Gymnasium's order.
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut map = serializer.serialize_map(Some(self.items.len()))?;
+        for (k, v) in &self.items {
+            map.serialize_entry(k, v)?;
+        }
+        map.end()
+    }
+}
+
 /// The outcome of one `step`.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Step {
@@ -118,15 +133,29 @@ pub trait Env: Send {
     fn max_episode_steps(&self) -> Option<usize> {
         None
     }
+    /// The `info` Gymnasium's `reset` returns with the observation (e.g.
+    /// `x_position` for the locomotion tasks), for the state after the last
+    /// `reset*` call. Empty where Gymnasium returns `{}`.
+    fn reset_info(&self) -> Info {
+        Info::default()
+    }
 }
 
 /// Checks an action's length and finiteness (shared by every environment).
 pub fn check_action(id: &str, space: &BoxSpace, action: &[f64]) -> Result<(), EnvError> {
     if action.len() != space.dim() {
-        return Err(EnvError::ActionDim { env: id.to_string(), expected: space.dim(), got: action.len() });
+        return Err(EnvError::ActionDim {
+            env: id.to_string(),
+            expected: space.dim(),
+            got: action.len(),
+        });
     }
     if let Some(i) = action.iter().position(|a| !a.is_finite()) {
-        return Err(EnvError::ActionNotFinite { env: id.to_string(), index: i, value: action[i] });
+        return Err(EnvError::ActionNotFinite {
+            env: id.to_string(),
+            index: i,
+            value: action[i],
+        });
     }
     Ok(())
 }
@@ -141,7 +170,11 @@ pub struct TimeLimit<E> {
 
 impl<E: Env> TimeLimit<E> {
     pub fn new(inner: E, max_episode_steps: usize) -> Self {
-        Self { inner, max_episode_steps, elapsed: 0 }
+        Self {
+            inner,
+            max_episode_steps,
+            elapsed: 0,
+        }
     }
 
     pub fn inner(&self) -> &E {
@@ -186,5 +219,8 @@ impl<E: Env> Env for TimeLimit<E> {
     }
     fn max_episode_steps(&self) -> Option<usize> {
         Some(self.max_episode_steps)
+    }
+    fn reset_info(&self) -> Info {
+        self.inner.reset_info()
     }
 }

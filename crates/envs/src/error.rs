@@ -12,7 +12,11 @@ pub enum EnvError {
         "MuJoCo model asset {path} has SHA-256 {found}, not the pinned {expected} of Gymnasium 1.4.0: \
          rerun `scripts/setup.sh` (delete .deps/gymnasium-1.4.0 first) or point RPSA_ASSETS_DIR at Gymnasium 1.4.0's assets"
     )]
-    AssetHash { path: PathBuf, expected: String, found: String },
+    AssetHash {
+        path: PathBuf,
+        expected: String,
+        found: String,
+    },
     #[error("unknown MuJoCo model asset {0:?}; known: {1}")]
     UnknownAsset(String, String),
     #[error(
@@ -23,17 +27,35 @@ pub enum EnvError {
     #[error("MuJoCo failed to load {path}: {message}")]
     ModelLoad { path: PathBuf, message: String },
     #[error("{env}: action has {got} entries, the action space has {expected}")]
-    ActionDim { env: String, expected: usize, got: usize },
+    ActionDim {
+        env: String,
+        expected: usize,
+        got: usize,
+    },
     #[error("{env}: action entry {index} is {value}, not a finite number")]
-    ActionNotFinite { env: String, index: usize, value: f64 },
+    ActionNotFinite {
+        env: String,
+        index: usize,
+        value: f64,
+    },
     #[error("{env}: state has the wrong shape: {message}")]
     BadState { env: String, message: String },
     #[error("unknown environment {id:?}; available: {available}")]
     UnknownEnv { id: String, available: String },
     #[error("{env}: unknown keyword argument {key:?}; accepted: {accepted}")]
-    UnknownKwarg { env: String, key: String, accepted: String },
+    UnknownKwarg {
+        env: String,
+        key: String,
+        accepted: String,
+    },
     #[error("{env}: keyword argument {key}: {message}")]
-    BadKwarg { env: String, key: String, message: String },
+    BadKwarg {
+        env: String,
+        key: String,
+        message: String,
+    },
+    #[error("replay input: {0}")]
+    BadReplay(String),
     #[error("cannot read {path}: {source}")]
     Io {
         path: PathBuf,

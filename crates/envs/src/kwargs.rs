@@ -17,7 +17,11 @@ impl Kwargs {
         match value {
             Value::Object(m) => Ok(Self(m.clone())),
             Value::Null => Ok(Self::default()),
-            _ => Err(EnvError::BadKwarg { env: "?".into(), key: "kwargs".into(), message: "must be a JSON object".into() }),
+            _ => Err(EnvError::BadKwarg {
+                env: "?".into(),
+                key: "kwargs".into(),
+                message: "must be a JSON object".into(),
+            }),
         }
     }
 
@@ -31,7 +35,11 @@ impl Kwargs {
     pub fn check_known(&self, env: &str, accepted: &[&str]) -> Result<(), EnvError> {
         for key in self.0.keys() {
             if !accepted.contains(&key.as_str()) {
-                return Err(EnvError::UnknownKwarg { env: env.into(), key: key.clone(), accepted: accepted.join(", ") });
+                return Err(EnvError::UnknownKwarg {
+                    env: env.into(),
+                    key: key.clone(),
+                    accepted: accepted.join(", "),
+                });
             }
         }
         Ok(())
@@ -40,11 +48,14 @@ impl Kwargs {
     pub fn f64_or(&self, env: &str, key: &str, default: f64) -> Result<f64, EnvError> {
         match self.0.get(key) {
             None => Ok(default),
-            Some(v) => v.as_f64().filter(|x| x.is_finite()).ok_or_else(|| EnvError::BadKwarg {
-                env: env.into(),
-                key: key.into(),
-                message: format!("expected a finite number, got {v}"),
-            }),
+            Some(v) => v
+                .as_f64()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| EnvError::BadKwarg {
+                    env: env.into(),
+                    key: key.into(),
+                    message: format!("expected a finite number, got {v}"),
+                }),
         }
     }
 
@@ -63,11 +74,15 @@ impl Kwargs {
     pub fn usize_or(&self, env: &str, key: &str, default: usize) -> Result<usize, EnvError> {
         match self.0.get(key) {
             None => Ok(default),
-            Some(v) => v.as_u64().filter(|&n| n >= 1).map(|n| n as usize).ok_or_else(|| EnvError::BadKwarg {
-                env: env.into(),
-                key: key.into(),
-                message: format!("expected a positive integer, got {v}"),
-            }),
+            Some(v) => v
+                .as_u64()
+                .filter(|&n| n >= 1)
+                .map(|n| n as usize)
+                .ok_or_else(|| EnvError::BadKwarg {
+                    env: env.into(),
+                    key: key.into(),
+                    message: format!("expected a positive integer, got {v}"),
+                }),
         }
     }
 
@@ -76,7 +91,11 @@ impl Kwargs {
         match self.0.get(key) {
             None => Ok(None),
             Some(Value::String(s)) => Ok(Some(s)),
-            Some(v) => Err(EnvError::BadKwarg { env: env.into(), key: key.into(), message: format!("expected a string, got {v}") }),
+            Some(v) => Err(EnvError::BadKwarg {
+                env: env.into(),
+                key: key.into(),
+                message: format!("expected a string, got {v}"),
+            }),
         }
     }
 
@@ -87,7 +106,12 @@ impl Kwargs {
 
     /// A pair `[lo, hi]` with lo ≤ hi. JSON has no infinity: `null` (or the
     /// strings `"-inf"`, `"inf"`) stands for −∞ as `lo` and +∞ as `hi`.
-    pub fn range_or(&self, env: &str, key: &str, default: (f64, f64)) -> Result<(f64, f64), EnvError> {
+    pub fn range_or(
+        &self,
+        env: &str,
+        key: &str,
+        default: (f64, f64),
+    ) -> Result<(f64, f64), EnvError> {
         match self.0.get(key) {
             None => Ok(default),
             Some(v) => {

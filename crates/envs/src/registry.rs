@@ -1,9 +1,9 @@
 //! Environments by Gymnasium ID, wrapped in the time limit Gymnasium registers.
 
+use crate::EnvError;
 use crate::classic::{MountainCarContinuous, Pendulum};
 use crate::env::{Env, TimeLimit};
 use crate::kwargs::Kwargs;
-use crate::EnvError;
 
 /// A registered environment: its ID and time limit.
 #[derive(Debug, Clone, Copy)]
@@ -19,8 +19,13 @@ fn boxed<E: Env + 'static>(r: Result<E, EnvError>) -> Result<Box<dyn Env>, EnvEr
 
 /// Every environment this build provides.
 pub fn registry() -> Vec<Registration> {
+    #[cfg_attr(not(feature = "mujoco"), allow(unused_mut))]
     let mut r = vec![
-        Registration { id: Pendulum::ID, max_episode_steps: 200, make: |k| boxed(Pendulum::new(k)) },
+        Registration {
+            id: Pendulum::ID,
+            max_episode_steps: 200,
+            make: |k| boxed(Pendulum::new(k)),
+        },
         Registration {
             id: MountainCarContinuous::ID,
             max_episode_steps: 999,
@@ -34,20 +39,38 @@ pub fn registry() -> Vec<Registration> {
 
 /// Gymnasium's `gym.make(id, max_episode_steps=..., **kwargs)`: the
 /// environment wrapped in `TimeLimit` (the registered limit unless overridden).
-pub fn make(id: &str, kwargs: &Kwargs, max_episode_steps: Option<usize>) -> Result<Box<dyn Env>, EnvError> {
+pub fn make(
+    id: &str,
+    kwargs: &Kwargs,
+    max_episode_steps: Option<usize>,
+) -> Result<Box<dyn Env>, EnvError> {
     let regs = registry();
     let Some(reg) = regs.iter().find(|r| r.id == id) else {
         let available: Vec<&str> = regs.iter().map(|r| r.id).collect();
-        return Err(EnvError::UnknownEnv { id: id.to_string(), available: available.join(", ") });
+        return Err(EnvError::UnknownEnv {
+            id: id.to_string(),
+            available: available.join(", "),
+        });
     };
     let inner = (reg.make)(kwargs)?;
-    Ok(Box::new(TimeLimit::new(inner, max_episode_steps.unwrap_or(reg.max_episode_steps))))
+    Ok(Box::new(TimeLimit::new(
+        inner,
+        max_episode_steps.unwrap_or(reg.max_episode_steps),
+    )))
 }
 
 impl Registration {
     /// For registrations made outside this module (the MuJoCo tasks).
-    pub const fn new(id: &'static str, max_episode_steps: usize, make: fn(&Kwargs) -> Result<Box<dyn Env>, EnvError>) -> Self {
-        Self { id, max_episode_steps, make }
+    pub const fn new(
+        id: &'static str,
+        max_episode_steps: usize,
+        make: fn(&Kwargs) -> Result<Box<dyn Env>, EnvError>,
+    ) -> Self {
+        Self {
+            id,
+            max_episode_steps,
+            make,
+        }
     }
 }
 
@@ -73,6 +96,9 @@ impl Env for Box<dyn Env> {
     fn max_episode_steps(&self) -> Option<usize> {
         (**self).max_episode_steps()
     }
+    fn reset_info(&self) -> crate::env::Info {
+        (**self).reset_info()
+    }
 }
 
 #[cfg(test)]
@@ -81,7 +107,10 @@ mod tests {
 
     #[test]
     fn unknown_id_lists_available() {
-        let e = make("Nope-v0", &Kwargs::default(), None).err().unwrap().to_string();
+        let e = make("Nope-v0", &Kwargs::default(), None)
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("Pendulum-v1"), "{e}");
     }
 
@@ -95,13 +124,18 @@ mod tests {
         }
         let mut env = make("Pendulum-v1", &Kwargs::default(), Some(5)).unwrap();
         env.reset(1);
-        let flags: Vec<bool> = (0..5).map(|_| env.step(&[0.0]).unwrap().truncated).collect();
+        let flags: Vec<bool> = (0..5)
+            .map(|_| env.step(&[0.0]).unwrap().truncated)
+            .collect();
         assert_eq!(flags, vec![false, false, false, false, true]);
     }
 
     #[test]
     fn unknown_kwarg_is_an_error() {
-        let e = make("Pendulum-v1", &Kwargs::default().with("gravity", 9.8), None).err().unwrap().to_string();
+        let e = make("Pendulum-v1", &Kwargs::default().with("gravity", 9.8), None)
+            .err()
+            .unwrap()
+            .to_string();
         assert!(e.contains("gravity") && e.contains("accepted: g"), "{e}");
     }
 

@@ -32,7 +32,10 @@ fn every_model_loads_and_steps() {
         }
         let q1: Vec<f64> = data.qpos().to_vec();
         assert!(q1.iter().all(|x| x.is_finite()), "{name}: non-finite qpos");
-        assert!(q0.iter().zip(&q1).any(|(a, b)| a != b), "{name}: state did not change");
+        assert!(
+            q0.iter().zip(&q1).any(|(a, b)| a != b),
+            "{name}: state did not change"
+        );
         assert!(data.time() > 0.0, "{name}: time did not advance");
     }
 }
