@@ -46,7 +46,7 @@ pub enum StopReason {
     MaxEvaluations,
     MaxGenerations,
     SigmaTooSmall,
-    /// σ became infinite or NaN (a diverging run).
+    /// σ became infinite, NaN or zero.
     SigmaNotFinite,
     ObserverStopped,
 }
@@ -237,7 +237,7 @@ impl<S: Strategy> Driver<S> {
                 return Ok(self.summary(StopReason::MaxGenerations));
             }
             let sigma = self.strategy.sigma();
-            if !sigma.is_finite() {
+            if !(sigma.is_finite() && sigma > 0.0) {
                 return Ok(self.summary(StopReason::SigmaNotFinite));
             }
             if self.stopping.min_sigma.is_some_and(|s| sigma < s) {

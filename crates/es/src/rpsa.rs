@@ -50,12 +50,12 @@ pub enum SignConvention {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RpsaConfig {
-    /// Smoothing rate c_λ ∈ (0, 1] of eq. (19). Default 0.1 (the paper gives
-    /// no value).
+    /// Smoothing rate c_λ ∈ (0, 1] of eq. (19). Default 0.3 (the paper gives
+    /// no value; see the crate README for the sweep behind it).
     pub c_lambda: f64,
-    /// Tolerated rank difference r* ∈ (0, 0.5) of eq. (19). Default 0.05 (the
-    /// paper gives no value; chosen so that noiseless R1-ES on the sphere keeps
-    /// λ near λ_min, see the crate README).
+    /// Tolerated rank difference r* ∈ (0, 0.5) of eq. (19). Default 0.15 (the
+    /// paper gives no value). Noiseless R1-ES on the sphere shows an average
+    /// r ≈ −0.2 (n = 10 and 100), so r* below 0.2 keeps λ near λ_min there.
     pub r_star: f64,
     /// Damping d_λ ≥ 1 of eq. (20). Default 1, as in the paper.
     pub d_lambda: f64,
@@ -70,8 +70,8 @@ pub struct RpsaConfig {
 impl Default for RpsaConfig {
     fn default() -> Self {
         Self {
-            c_lambda: 0.1,
-            r_star: 0.05,
+            c_lambda: 0.3,
+            r_star: 0.15,
             d_lambda: 1.0,
             lambda_min: None,
             lambda_max: None,

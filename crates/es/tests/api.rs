@@ -1,0 +1,332 @@
+//! The ask/tell contract: injection, the maximising adapter, checkpoints and
+//! error paths.
+
+use std::ops::ControlFlow;
+
+use approx::assert_relative_eq;
+use rpsa_es::functions::sphere;
+use rpsa_es::{
+    Driver, EsError, Injection, Maximize, R1es, R1esConfig, RpsaConfig, Stopping, Strategy,
+};
+
+fn es(dim: usize, seed: u64) -> R1es {
+    R1es::new(
+        R1esConfig {
+            seed,
+            ..R1esConfig::default()
+        },
+        vec![3.0; dim],
+        1.0,
+    )
+    .unwrap()
+}
+
+#[test]
+fn one_generation_by_hand() {
+    // The mean after one tell is the weighted sum of the best μ candidates (eq. 11).
+    let mut s = es(6, 1);
+    let pop = s.ask().clone();
+    let f: Vec<f64> = pop.iter().map(sphere).collect();
+    let mut order: Vec<usize> = (0..f.len()).collect();
+    order.sort_by(|&a, &b| f[a].total_cmp(&f[b]));
+    let w = s.weights().to_vec();
+    let mut expected = vec![0.0; 6];
+    for (k, wk) in w.iter().enumerate() {
+        for (e, x) in expected.iter_mut().zip(pop.get(order[k])) {
+            *e += wk * x;
+        }
+    }
+    let m0 = s.mean().to_vec();
+    s.tell(&f).unwrap();
+    for (a, b) in s.mean().iter().zip(&expected) {
+        assert_relative_eq!(a, b, epsilon = 1e-12);
+    }
+    // Eq. (12) with √(c(2−c)μ_eff), from p_0 = 0.
+    let c = s.c();
+    let scale = (c * (2.0 - c) * s.mu_eff()).sqrt();
+    for ((p, m1), m0) in s.state().path.iter().zip(s.mean()).zip(&m0) {
+        assert_relative_eq!(*p, scale * (m1 - m0) / 1.0, epsilon = 1e-12);
+    }
+    // Without an initial fitness, the first tell leaves σ and s alone.
+    assert_eq!(s.sigma(), 1.0);
+    assert_eq!(s.state().s, 0.0);
+}
+
+#[test]
+fn asking_twice_gives_the_same_population_and_reuses_the_buffer() {
+    let mut s = es(50, 2);
+    let a = s.ask().clone();
+    let b = s.ask().clone();
+    assert_eq!(a, b);
+    assert_eq!(a.len(), s.lambda());
+    assert_eq!(a.dim(), 50);
+}
+
+#[test]
+fn injection_replaces_the_worst_and_clips_the_step() {
+    let dim = 20;
+    let mut s = es(dim, 3);
+    let lambda = s.lambda();
+    let pop = s.ask().clone();
+    let f: Vec<f64> = pop.iter().map(sphere).collect();
+    let worst = (0..lambda).max_by(|&a, &b| f[a].total_cmp(&f[b])).unwrap();
+    let before: Vec<Vec<f64>> = pop.iter().map(<[f64]>::to_vec).collect();
+    // A far-away solution: its step is shortened to norm c_y = √n + 2n/(n+2).
+    let far = vec![1000.0; dim];
+    let m = s.mean().to_vec();
+    let sigma = s.sigma();
+    // Recompute the expected mean: the injected (clipped) point first, then the
+    // best μ−1 of the others.
+    let metrics = s
+        .tell_with_injection(
+            &f,
+            &[Injection {
+                x: &far,
+                fitness: -1.0,
+            }],
+        )
+        .unwrap();
+    let clip = metrics.get("es/inject_clip").unwrap();
+    assert!(clip < 0.1, "clip factor {clip}");
+    assert_eq!(metrics.get("es/injected"), Some(1.0));
+    // The injected one has the best fitness, so it carries the largest weight:
+    // the mean moved towards `far` by w_1 σ · clipped step.
+    let n = dim as f64;
+    let c_y = n.sqrt() + 2.0 * n / (n + 2.0);
+    // p_0 = 0, so C = (1 − c_cov) I and the Mahalanobis norm is ‖y‖/√(1 − c_cov).
+    let y_norm = (1000.0 - 3.0) / sigma * n.sqrt() / (1.0 - s.c_cov()).sqrt();
+    assert_relative_eq!(clip, c_y / y_norm, max_relative = 1e-12);
+    let clipped: Vec<f64> = m
+        .iter()
+        .map(|mi| mi + sigma * clip * (1000.0 - mi) / sigma)
+        .collect();
+    let mut f2 = f.clone();
+    f2[worst] = -1.0;
+    let mut order: Vec<usize> = (0..lambda).collect();
+    order.sort_by(|&a, &b| f2[a].total_cmp(&f2[b]));
+    assert_eq!(order[0], worst);
+    let w = s.weights().to_vec();
+    let mut expected = vec![0.0; dim];
+    for (k, wk) in w.iter().enumerate() {
+        let x = if order[k] == worst {
+            &clipped
+        } else {
+            &before[order[k]]
+        };
+        for (e, xi) in expected.iter_mut().zip(x) {
+            *e += wk * xi;
+        }
+    }
+    for (a, b) in s.mean().iter().zip(&expected) {
+        assert_relative_eq!(a, b, epsilon = 1e-9);
+    }
+}
+
+#[test]
+fn inject_errors() {
+    let mut s = es(4, 0);
+    assert!(matches!(
+        s.inject(0, &[0.0; 4]),
+        Err(EsError::NotAsked { .. })
+    ));
+    s.ask();
+    assert!(matches!(
+        s.inject(99, &[0.0; 4]),
+        Err(EsError::InjectIndex { .. })
+    ));
+    assert!(matches!(
+        s.inject(0, &[0.0; 3]),
+        Err(EsError::Dimension { .. })
+    ));
+    assert!(matches!(
+        s.inject(0, &[f64::NAN; 4]),
+        Err(EsError::NonFinite { .. })
+    ));
+    // A near solution is not clipped.
+    let near = s.mean().to_vec();
+    assert_eq!(s.inject(0, &near).unwrap(), 1.0);
+    assert_eq!(s.ask().get(0), &near[..]);
+}
+
+#[test]
+fn tell_errors() {
+    let mut s = es(4, 0);
+    assert!(matches!(s.tell(&[0.0; 8]), Err(EsError::NotAsked { .. })));
+    let lambda = s.ask().len();
+    assert!(matches!(
+        s.tell(&vec![0.0; lambda + 1]),
+        Err(EsError::FitnessLength { .. })
+    ));
+    let mut f = vec![1.0; lambda];
+    f[2] = f64::NAN;
+    assert!(matches!(s.tell(&f), Err(EsError::NanFitness { index: 2 })));
+    f[2] = f64::INFINITY;
+    assert!(s.tell(&f).is_ok());
+}
+
+#[test]
+fn config_errors_name_the_field() {
+    let e = R1es::new(R1esConfig::default(), vec![0.0; 3], -1.0).unwrap_err();
+    assert!(e.to_string().contains("sigma0"), "{e}");
+    let e = R1es::new(
+        R1esConfig {
+            lambda: Some(1),
+            ..R1esConfig::default()
+        },
+        vec![0.0; 3],
+        1.0,
+    )
+    .unwrap_err();
+    assert!(e.to_string().contains("lambda"), "{e}");
+    let e = R1es::new(R1esConfig::default(), vec![], 1.0).unwrap_err();
+    assert!(e.to_string().contains("m0"), "{e}");
+    let e = serde_json::from_str::<R1esConfig>(r#"{"c_sigma": 0.3}"#).unwrap_err();
+    assert!(e.to_string().contains("unknown field"), "{e}");
+    let cfg: R1esConfig = serde_json::from_str(r#"{"seed": 4, "rpsa": {"r_star": 0.1}}"#).unwrap();
+    assert_eq!(cfg.rpsa.unwrap().r_star, 0.1);
+}
+
+#[test]
+fn maximize_flips_the_sign_once() {
+    // Maximising −sphere is minimising sphere: same trajectory, opposite signs.
+    let mut min = es(8, 5);
+    let mut max = Maximize::new(es(8, 5));
+    for _ in 0..30 {
+        let f: Vec<f64> = min.ask().iter().map(sphere).collect();
+        let returns: Vec<f64> = max.ask().iter().map(|x| -sphere(x)).collect();
+        let a = min.tell(&f).unwrap();
+        let b = max.tell(&returns).unwrap();
+        assert_eq!(a.get("es/best_f").unwrap(), -b.get("es/best_f").unwrap());
+        assert_eq!(a.get("es/sigma"), b.get("es/sigma"));
+    }
+    assert_eq!(min.mean(), max.mean());
+    // And the driver stops on a target in the caller's sign.
+    let stop = Stopping {
+        target: Some(-1e-6),
+        max_evaluations: Some(20_000),
+        ..Stopping::default()
+    };
+    let s = Driver::new(Maximize::new(es(8, 6)), stop)
+        .run(|x| -sphere(x), |_| ControlFlow::Continue(()))
+        .unwrap();
+    assert_eq!(s.reason, rpsa_es::StopReason::TargetReached);
+    assert!(s.best_f >= -1e-6 && s.best_f <= 0.0, "{}", s.best_f);
+}
+
+#[test]
+fn injection_under_maximize_replaces_the_lowest_return() {
+    let mut m = Maximize::new(es(5, 7));
+    let lambda = m.ask().len();
+    let returns: Vec<f64> = (0..lambda).map(|i| i as f64).collect(); // candidate 0 is the worst
+    let x = m.ask().get(lambda - 1).to_vec(); // inject a copy of the best one
+    m.tell_with_injection(
+        &returns,
+        &[Injection {
+            x: &x,
+            fitness: 100.0,
+        }],
+    )
+    .unwrap();
+    // The new mean is the weighted sum with the injected copy (in slot 0) first.
+    assert!(m.inner().state().prev_fitness[0] == -100.0);
+}
+
+#[test]
+fn checkpoint_resume_equals_an_uninterrupted_run() {
+    let dir = tempdir();
+    let path = dir.join("cp.json");
+    let cfg = R1esConfig {
+        seed: 9,
+        rpsa: Some(RpsaConfig::default()),
+        ..R1esConfig::default()
+    };
+    let make = || R1es::new(cfg.clone(), vec![2.0; 12], 0.7).unwrap();
+    let stop = |g| Stopping {
+        max_generations: Some(g),
+        ..Stopping::default()
+    };
+    let mut full = Driver::new(make(), stop(40));
+    let sf = full.run(sphere, |_| ControlFlow::Continue(())).unwrap();
+
+    let mut first = Driver::new(make(), stop(15));
+    first.run(sphere, |_| ControlFlow::Continue(())).unwrap();
+    first.save(&path).unwrap();
+    let mut second = Driver::new(make(), stop(40));
+    second.load(&path).unwrap();
+    let ss = second.run(sphere, |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!(full.strategy.state(), second.strategy.state());
+    assert_eq!(sf, ss);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
+fn set_state_rejects_a_foreign_state() {
+    let a = es(4, 0);
+    let mut b = es(5, 0);
+    assert!(matches!(
+        b.set_state(a.state().clone()),
+        Err(EsError::Dimension { .. })
+    ));
+    let with_rpsa = R1es::new(
+        R1esConfig {
+            rpsa: Some(RpsaConfig::default()),
+            ..R1esConfig::default()
+        },
+        vec![0.0; 4],
+        1.0,
+    )
+    .unwrap();
+    let mut plain = es(4, 0);
+    assert!(matches!(
+        plain.set_state(with_rpsa.state().clone()),
+        Err(EsError::IncompatibleState(_))
+    ));
+}
+
+#[test]
+fn driver_counts_evaluations_like_pypop7() {
+    // The initial mean is the first evaluation; a target met by it stops at once.
+    let mut d = Driver::new(
+        es(3, 0),
+        Stopping {
+            target: Some(100.0),
+            ..Stopping::default()
+        },
+    );
+    let s = d.run(sphere, |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!((s.evaluations, s.generations), (1, 0));
+    // A budget stops mid-generation.
+    let mut d = Driver::new(
+        es(3, 0),
+        Stopping {
+            max_evaluations: Some(10),
+            ..Stopping::default()
+        },
+    );
+    let s = d.run(sphere, |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!(s.evaluations, 10);
+    assert_eq!(s.reason, rpsa_es::StopReason::MaxEvaluations);
+    // The observer can stop the run.
+    let mut d = Driver::new(es(3, 0), Stopping::default());
+    let s = d
+        .run(sphere, |m| {
+            if m.get("es/generation") == Some(4.0) {
+                ControlFlow::Break(())
+            } else {
+                ControlFlow::Continue(())
+            }
+        })
+        .unwrap();
+    assert_eq!(s.generations, 5);
+    assert_eq!(s.reason, rpsa_es::StopReason::ObserverStopped);
+}
+
+fn tempdir() -> std::path::PathBuf {
+    let d = std::env::temp_dir().join(format!(
+        "rpsa-es-test-{}-{:?}",
+        std::process::id(),
+        std::thread::current().id()
+    ));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
