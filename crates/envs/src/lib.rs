@@ -11,6 +11,8 @@
 
 #[cfg(feature = "mujoco")]
 pub mod assets;
+#[cfg(feature = "mujoco")]
+pub mod bench;
 pub mod classic;
 pub mod env;
 pub mod error;
@@ -19,6 +21,7 @@ pub mod kwargs;
 pub mod mujoco;
 pub mod registry;
 pub mod replay;
+pub mod rollout;
 
 pub use env::{BoxSpace, Env, EnvState, Info, InfoValue, Step, TimeLimit, check_action};
 pub use error::EnvError;

@@ -65,6 +65,27 @@ pub fn registrations() -> Vec<Registration> {
     ]
 }
 
+/// The default model file and `frame_skip` of MuJoCo task `id` (for raw-speed baselines).
+pub fn task_model(id: &str) -> Option<(&'static str, usize)> {
+    fn info<T: Task>() -> (&'static str, &'static str, usize) {
+        (T::ID, T::XML, T::FRAME_SKIP)
+    }
+    [
+        info::<HalfCheetah>(),
+        info::<Hopper>(),
+        info::<Walker2d>(),
+        info::<Ant>(),
+        info::<Swimmer>(),
+        info::<Reacher>(),
+        info::<Humanoid>(),
+        info::<InvertedPendulum>(),
+        info::<InvertedDoublePendulum>(),
+    ]
+    .into_iter()
+    .find(|(i, _, _)| *i == id)
+    .map(|(_, xml, fs)| (xml, fs))
+}
+
 /// The model handle every worker's `MjData` shares.
 pub type SharedModel = Arc<MjModel>;
 
