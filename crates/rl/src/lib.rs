@@ -1,4 +1,27 @@
 //! Off-policy reinforcement learning on burn (Flex CPU backend with autodiff):
-//! multilayer perceptrons, a replay buffer and SAC.
+//! a replay buffer, Soft Actor-Critic, the actor's flat-vector view and a
+//! hand-written deterministic policy over it, and a training loop over a
+//! small environment trait.
+//!
+//! - [`SacConfig`]: hyperparameters, presets [`SacConfig::paper`] and [`SacConfig::sb3`].
+//! - [`ReplayBuffer`]: struct-of-arrays ring buffer, seeded sampling, binary checkpoints.
+//! - [`Sac`]: `act`, `act_deterministic`, `update`, `actor_flat`/`set_actor_flat`,
+//!   `save_state`/`load_state`.
+//! - [`FlatPolicy`], [`ActorLayout`]: the flat-vector layout (see [`policy`]).
+//! - [`runner`]: the SAC-alone loop (random warm-up, one update per step,
+//!   deterministic evaluation), resumable at episode boundaries.
 
-pub mod mlp;
+pub mod buffer;
+mod codec;
+pub mod config;
+pub mod error;
+mod params;
+pub mod policy;
+pub mod runner;
+pub mod sac;
+
+pub use buffer::{Batch, ReplayBuffer};
+pub use config::SacConfig;
+pub use error::RlError;
+pub use policy::{ActorLayout, Block, FlatPolicy, Scratch};
+pub use sac::Sac;

@@ -1,0 +1,198 @@
+//! SAC integration tests: determinism, checkpoint resume, NaN robustness,
+//! flat-vector round trips, and a short Pendulum-v1 learning run.
+
+use rpsa_agents::runner::{EnvStep, Runner, TrainEnv, evaluate};
+use rpsa_agents::{FlatPolicy, ReplayBuffer, RlError, Sac, SacConfig};
+use rpsa_core::{Rng, derive_rng};
+use rpsa_envs::{Env, Kwargs};
+
+struct Gym(Box<dyn Env>);
+
+impl TrainEnv for Gym {
+    fn reset(&mut self, rng: &mut Rng) -> Result<Vec<f64>, RlError> {
+        Ok(self.0.reset_with(rng))
+    }
+    fn step(&mut self, action: &[f64]) -> Result<EnvStep, RlError> {
+        let s = self.0.step(action).map_err(|e| RlError::Env(e.to_string()))?;
+        Ok(EnvStep { obs: s.obs, reward: s.reward, terminated: s.terminated, truncated: s.truncated })
+    }
+}
+
+fn pendulum() -> Gym {
+    Gym(rpsa_envs::make("Pendulum-v1", &Kwargs::default(), None).unwrap())
+}
+
+fn small() -> SacConfig {
+    SacConfig { hidden: vec![32, 32], batch_size: 32, ..SacConfig::sb3() }
+}
+
+/// A buffer of random Pendulum transitions.
+fn filled_buffer(n: usize, seed: u64) -> ReplayBuffer {
+    let mut env = pendulum();
+    let mut rng = derive_rng(seed, &[99]);
+    let mut buf = ReplayBuffer::new(10_000, 3, 1).unwrap();
+    let mut obs = env.reset(&mut rng).unwrap();
+    for t in 0..n {
+        let a = [((t * 7919) % 400) as f64 / 100.0 - 2.0];
+        let s = env.step(&a).unwrap();
+        buf.push(&obs, &a, s.reward, &s.obs, s.terminated).unwrap();
+        obs = if s.truncated || s.terminated { env.reset(&mut rng).unwrap() } else { s.obs };
+    }
+    buf
+}
+
+fn losses(sac: &mut Sac, buf: &ReplayBuffer, rng: &mut Rng, n: usize) -> Vec<[u64; 3]> {
+    (0..n)
+        .map(|_| {
+            let m = sac.update(buf, rng).unwrap();
+            ["losses/critic", "losses/actor", "losses/alpha"].map(|k| m.get(k).unwrap().to_bits())
+        })
+        .collect()
+}
+
+#[test]
+fn same_seed_same_losses_bitwise() {
+    let buf = filled_buffer(600, 0);
+    let run = || {
+        let mut sac = Sac::new(small(), 3, &[-2.0], &[2.0], 7).unwrap();
+        let mut rng = derive_rng(7, &[4]);
+        losses(&mut sac, &buf, &mut rng, 1000)
+    };
+    let (a, b) = (run(), run());
+    assert_eq!(a.len(), 1000);
+    assert!(a == b, "first differing update: {:?}", a.iter().zip(&b).position(|(x, y)| x != y));
+    // And a different seed differs.
+    let mut sac = Sac::new(small(), 3, &[-2.0], &[2.0], 8).unwrap();
+    let c = losses(&mut sac, &buf, &mut derive_rng(7, &[4]), 3);
+    assert_ne!(a[..3], c[..]);
+}
+
+#[test]
+fn checkpoint_resume_is_bit_exact() {
+    let buf = filled_buffer(400, 1);
+    let (n, m) = (30, 20);
+    let mut whole = Sac::new(small(), 3, &[-2.0], &[2.0], 3).unwrap();
+    let mut rng = derive_rng(3, &[4]);
+    let all = losses(&mut whole, &buf, &mut rng, n + m);
+
+    let mut first = Sac::new(small(), 3, &[-2.0], &[2.0], 3).unwrap();
+    let mut rng = derive_rng(3, &[4]);
+    let head = losses(&mut first, &buf, &mut rng, n);
+    let bytes = first.save_state().unwrap();
+    let rng_json = serde_json::to_string(&rng).unwrap();
+    drop(first);
+    let buf2 = ReplayBuffer::from_bytes(&buf.to_bytes()).unwrap();
+    let mut resumed = Sac::load_state(&bytes).unwrap();
+    let mut rng: Rng = serde_json::from_str(&rng_json).unwrap();
+    let tail = losses(&mut resumed, &buf2, &mut rng, m);
+    assert_eq!(&all[..n], &head[..]);
+    assert_eq!(&all[n..], &tail[..]);
+    assert_eq!(whole.save_state().unwrap(), resumed.save_state().unwrap());
+
+    // Corrupt checkpoints are errors, not panics.
+    for cut in [0, 10, bytes.len() / 2, bytes.len() - 1] {
+        assert!(Sac::load_state(&bytes[..cut]).is_err());
+    }
+}
+
+#[test]
+fn runner_resume_is_bit_exact() {
+    let cfg = SacConfig { learning_starts: 150, ..small() };
+    let run = |split: bool| -> Vec<u8> {
+        let mut r = Runner::new(Sac::new(cfg.clone(), 3, &[-2.0], &[2.0], 5).unwrap(), 5).unwrap();
+        let (mut env, mut ev) = (pendulum(), pendulum());
+        for ep in 0..3 {
+            if split && ep == 2 {
+                r = Runner::load(&r.save().unwrap()).unwrap();
+                env = pendulum();
+            }
+            let rep = r.run_episode(&mut env, &mut ev, 10_000, 400, 1).unwrap();
+            assert!(rep.finished && rep.length == 200);
+        }
+        r.save().unwrap()
+    };
+    assert_eq!(run(false), run(true));
+}
+
+#[test]
+fn non_finite_parameters_and_losses_are_reported() {
+    let buf = filled_buffer(300, 2);
+    let mut rng = derive_rng(0, &[4]);
+    // A NaN critic weight: the critic loss is NaN, the update is refused, nothing changes.
+    let mut sac = Sac::new(small(), 3, &[-2.0], &[2.0], 0).unwrap();
+    sac.update(&buf, &mut rng).unwrap();
+    let before = sac.save_state().unwrap();
+    let mut bad = Sac::load_state(&before).unwrap();
+    bad.set_actor_flat(&sac.actor_flat()).unwrap();
+    let e = bad.set_actor_flat(&vec![f32::NAN; sac.actor_dim()]).unwrap_err();
+    assert!(e.to_string().contains("index 0"), "{e}");
+    // NaN reward in the buffer cannot happen (push refuses it), so inject through a
+    // huge reward that overflows the squared error in f32.
+    let mut huge = ReplayBuffer::new(10, 3, 1).unwrap();
+    for _ in 0..10 {
+        huge.push(&[0.0, 1.0, 0.0], &[0.0], 3.0e38, &[0.0, 1.0, 0.0], false).unwrap();
+    }
+    let e = bad.update(&huge, &mut rng).unwrap_err();
+    let msg = e.to_string();
+    assert!(matches!(e, RlError::NonFiniteLoss { loss: "critic", update: 2, .. }), "{msg}");
+    assert!(msg.contains("critic") && msg.contains("update 2"), "{msg}");
+    // The refused update changed nothing: the state still saves, identical.
+    assert_eq!(bad.save_state().unwrap(), before);
+    assert_eq!(bad.updates(), 1);
+    // Bad inputs.
+    assert!(sac.act(&[0.0, f64::NAN, 0.0], &mut rng).is_err());
+    assert!(sac.act_deterministic(&[0.0]).is_err());
+    assert!(Sac::new(small(), 3, &[2.0], &[-2.0], 0).is_err());
+    assert!(Sac::new(SacConfig { gamma: 2.0, ..small() }, 3, &[-2.0], &[2.0], 0).is_err());
+    let wrong = ReplayBuffer::new(10, 4, 1).unwrap();
+    assert!(sac.update(&wrong, &mut rng).is_err());
+}
+
+#[test]
+fn flat_vector_round_trip_and_policy_agreement() {
+    let sac = Sac::new(SacConfig { hidden: vec![17, 9], ..SacConfig::sb3() }, 3, &[-2.0], &[2.0], 11).unwrap();
+    let flat = sac.actor_flat();
+    assert_eq!(flat.len(), sac.actor_dim());
+    assert_eq!(flat.len(), sac.actor_layout().dim());
+    let mut other = Sac::new(SacConfig { hidden: vec![17, 9], ..SacConfig::sb3() }, 3, &[-2.0], &[2.0], 12).unwrap();
+    assert_ne!(other.actor_flat(), flat);
+    other.set_actor_flat(&flat).unwrap();
+    assert_eq!(other.actor_flat(), flat);
+    let pol = FlatPolicy::new(sac.actor_layout().clone(), &flat).unwrap();
+    let obs = [0.1, -0.9, 0.4];
+    let mut out = [0.0];
+    pol.act(&obs, &mut out).unwrap();
+    assert_eq!(out.to_vec(), sac.act_deterministic(&obs).unwrap());
+    assert_eq!(out.to_vec(), other.act_deterministic(&obs).unwrap());
+    // A change of the first mean-head weight changes the action; of the log-std head, not.
+    let blocks = sac.actor_layout().blocks();
+    let mut f2 = flat.clone();
+    f2[blocks.iter().find(|b| b.name == "log_std.bias").unwrap().offset] += 1.0;
+    other.set_actor_flat(&f2).unwrap();
+    assert_eq!(out.to_vec(), other.act_deterministic(&obs).unwrap());
+    f2[blocks.iter().find(|b| b.name == "mean.bias").unwrap().offset] += 1.0;
+    other.set_actor_flat(&f2).unwrap();
+    assert_ne!(out.to_vec(), other.act_deterministic(&obs).unwrap());
+}
+
+/// Pendulum-v1 with the SB3 preset: evaluation return ≥ −200 within 15k steps.
+/// Slow (a few minutes in release); run with `--ignored`.
+#[test]
+#[ignore]
+fn pendulum_learns() {
+    let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
+    let mut r = Runner::new(Sac::new(SacConfig::sb3(), 3, &[-2.0], &[2.0], seed).unwrap(), seed).unwrap();
+    let (mut env, mut ev) = (pendulum(), pendulum());
+    let mut best = f64::NEG_INFINITY;
+    while r.state.step < 15_000 {
+        let rep = r.run_episode(&mut env, &mut ev, 15_000, 1000, 10).unwrap();
+        for (step, mean, _) in &rep.evals {
+            eprintln!("seed {seed} step {step} eval {mean:.1}");
+            best = best.max(*mean);
+        }
+    }
+    let last = evaluate(&r.sac, &mut ev, 10, seed, 999).unwrap();
+    let mean = last.iter().sum::<f64>() / 10.0;
+    eprintln!("seed {seed}: final eval {mean:.1}, best {best:.1}");
+    assert!(best >= -200.0, "best eval {best}");
+}
