@@ -37,7 +37,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             let r = m.get("es/rpsa_r").unwrap_or(f64::NAN);
             rs.push(r);
             let g = m.get("es/generation").unwrap_or(0.0);
-            if g as u64 % (gens / 20).max(1) == 0 {
+            if (g as u64).is_multiple_of((gens / 20).max(1)) {
                 println!(
                     "g {g:5} r {r:+.3} psi {:+.3} lambda {:4} sigma {:.3e} best {:.3e}",
                     m.get("es/rpsa_psi").unwrap_or(0.0),

@@ -283,11 +283,11 @@ impl<S: Strategy> Driver<S> {
             metrics
                 .set("es/evaluations", self.evaluations as f64)
                 .set("es/best_so_far_f", self.best_f);
-            if let Some((path, every)) = &self.checkpoint {
-                if self.strategy.generation() % every == 0 {
-                    let path = path.clone();
-                    self.save(&path)?;
-                }
+            if let Some((path, every)) = &self.checkpoint
+                && self.strategy.generation().is_multiple_of(*every)
+            {
+                let path = path.clone();
+                self.save(&path)?;
             }
             if observer(&metrics).is_break() {
                 return Ok(self.summary(StopReason::ObserverStopped));

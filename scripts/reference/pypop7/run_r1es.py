@@ -12,7 +12,8 @@ Also times one generation (lambda = 10) at n = 1e4, 1e5, 1e6 the way R1ES runs
 it (`iterate` + `_update_distribution`, sphere evaluations included).
 
 Usage: run_r1es.py [--out PATH] [--functions a,b] [--dims 10,100] [--seeds N]
-                   [--timing-only] [--no-timing]
+                   [--timing-only] [--no-timing] [--merge OLD.json]
+(the committed file: a full run, then `--dims 10 --no-timing --merge` of it)
 Writes JSON (see `crates/es/tests/data/pypop7_r1es.json`).
 """
 import argparse
@@ -26,6 +27,8 @@ from pypop7.benchmarks import base_functions
 from pypop7.optimizers.es.r1es import R1ES
 
 BUDGET = {10: 100_000, 100: 400_000, 1000: 500_000}
+# n = 10 is cheap and its medians are noisy (rosenbrock: 27k-48k over 5 seeds): 15 seeds there.
+SEEDS = {10: 15, 100: 5, 1000: 5}
 
 
 def run_one(name, dim, seed):
@@ -87,9 +90,10 @@ def main():
     ap.add_argument("--out", default="crates/es/tests/data/pypop7_r1es.json")
     ap.add_argument("--functions", default="sphere,ellipsoid,rosenbrock,cigar,discus")
     ap.add_argument("--dims", default="10,100,1000")
-    ap.add_argument("--seeds", type=int, default=5)
+    ap.add_argument("--seeds", type=int, default=None, help="seeds 0..N-1 (default: 15 at n=10, else 5)")
     ap.add_argument("--timing-only", action="store_true")
     ap.add_argument("--no-timing", action="store_true")
+    ap.add_argument("--merge", help="replace the matching rows of this JSON file and write the result to --out")
     args = ap.parse_args()
     out = {
         "pypop7": version("pypop7"),
@@ -103,7 +107,7 @@ def main():
     if not args.timing_only:
         for name in args.functions.split(","):
             for dim in [int(d) for d in args.dims.split(",")]:
-                runs = [run_one(name, dim, seed) for seed in range(args.seeds)]
+                runs = [run_one(name, dim, seed) for seed in range(args.seeds or SEEDS[dim])]
                 ev = [r["evaluations"] for r in runs]
                 med = float(np.median(ev)) if all(e is not None for e in ev) else None
                 row = {"function": name, "dim": dim, "runs": runs, "median_evaluations": med,
@@ -116,6 +120,13 @@ def main():
             t = time_generation(dim)
             out["timing"].append(t)
             print(json.dumps(t), flush=True)
+    if args.merge:
+        with open(args.merge) as f:
+            old = json.load(f)
+        new_keys = {(r["function"], r["dim"]) for r in out["convergence"]}
+        out["convergence"] = [r for r in old["convergence"] if (r["function"], r["dim"]) not in new_keys] + out["convergence"]
+        out["convergence"].sort(key=lambda r: (["sphere", "ellipsoid", "rosenbrock", "cigar", "discus"].index(r["function"]), r["dim"]))
+        out["timing"] = out["timing"] or old.get("timing", [])
     with open(args.out, "w") as f:
         json.dump(out, f, indent=1)
         f.write("\n")

@@ -1,0 +1,109 @@
+//! RPSA on the noisy sphere: λ grows with the noise strength, and at an equal
+//! evaluation budget the noise-free f of its mean beats fixed-λ R1-ES. The
+//! full table comes from `cargo run --release -p rpsa-es --example noise`.
+
+use std::ops::ControlFlow;
+
+use rpsa_es::functions::{Noise, NoisyProblem, Problem, TestFunction};
+use rpsa_es::{
+    Driver, InitialMean, R1es, R1esConfig, RpsaConfig, SignConvention, Stopping, Strategy,
+};
+
+const DIM: usize = 10;
+const BUDGET: u64 = 20_000;
+
+/// (median true f of the final mean, median of the largest λ) over seeds 0..5.
+fn run(noise: Noise, rpsa: Option<RpsaConfig>) -> (f64, f64) {
+    let (mut fs, mut ls) = (Vec::new(), Vec::new());
+    for seed in 0..5 {
+        let m0 = InitialMean::Uniform {
+            lo: -10.0,
+            hi: 10.0,
+        }
+        .sample(DIM, seed);
+        let es = R1es::new(
+            R1esConfig {
+                seed,
+                rpsa: rpsa.clone(),
+                ..R1esConfig::default()
+            },
+            m0,
+            20.0 / 3.0,
+        )
+        .unwrap();
+        let mut p = NoisyProblem::new(Problem::new(TestFunction::Sphere, DIM), noise, seed);
+        let mut d = Driver::new(
+            es,
+            Stopping {
+                max_evaluations: Some(BUDGET),
+                ..Stopping::default()
+            },
+        );
+        let mut lmax = 0.0f64;
+        d.run(
+            |x| p.eval(x),
+            |m| {
+                lmax = lmax.max(m.get("es/lambda").unwrap_or(0.0));
+                ControlFlow::Continue(())
+            },
+        )
+        .unwrap();
+        fs.push(p.true_value(d.strategy.mean()));
+        ls.push(lmax);
+    }
+    fs.sort_by(f64::total_cmp);
+    ls.sort_by(f64::total_cmp);
+    (fs[2], ls[2])
+}
+
+#[test]
+fn lambda_grows_with_additive_noise() {
+    let rpsa = Some(RpsaConfig::default());
+    let lambdas: Vec<f64> = [0.0, 0.01, 0.1]
+        .iter()
+        .map(|&s| run(Noise::Additive(s), rpsa.clone()).1)
+        .collect();
+    assert!(
+        lambdas[0] < 2.0 * 10.0,
+        "noiseless λ should stay near λ0 = 10: {lambdas:?}"
+    );
+    assert!(lambdas[1] > 3.0 * lambdas[0], "{lambdas:?}");
+    assert!(lambdas[2] >= lambdas[1], "{lambdas:?}");
+}
+
+#[test]
+fn rpsa_beats_fixed_lambda_under_additive_noise() {
+    let noise = Noise::Additive(0.1);
+    let (fixed, _) = run(noise, None);
+    let (rpsa, _) = run(noise, Some(RpsaConfig::default()));
+    assert!(
+        rpsa < fixed,
+        "true f of the mean: RPSA {rpsa:.3e} vs R1-ES {fixed:.3e}"
+    );
+}
+
+#[test]
+fn literal_sign_shrinks_lambda_under_noise() {
+    // The printed eq. (19): with indistinguishable generations λ goes down.
+    let lit = RpsaConfig {
+        sign: SignConvention::Literal,
+        lambda_min: Some(4),
+        ..RpsaConfig::default()
+    };
+    let cfg = R1esConfig {
+        seed: 0,
+        rpsa: Some(lit),
+        ..R1esConfig::default()
+    };
+    let mut es = R1es::new(cfg, vec![0.0; DIM], 1.0).unwrap();
+    let mut p = NoisyProblem::new(
+        Problem::new(TestFunction::Sphere, DIM),
+        Noise::Additive(100.0),
+        0,
+    );
+    for _ in 0..60 {
+        let f: Vec<f64> = es.ask().iter().map(|x| p.eval(x)).collect();
+        es.tell(&f).unwrap();
+    }
+    assert!(es.lambda() < 10, "λ = {}", es.lambda());
+}
