@@ -116,3 +116,19 @@ fn rosenbrock_10() {
 fn ellipsoid_10_is_not_solved_by_either() {
     check(TestFunction::Ellipsoid, 10);
 }
+
+#[test]
+fn sphere_1000() {
+    check(TestFunction::Sphere, 1000);
+}
+
+#[test]
+fn rosenbrock_100() {
+    check(TestFunction::Rosenbrock, 100);
+}
+
+#[test]
+fn cigar_10_and_discus_10_are_not_solved_by_either() {
+    check(TestFunction::Cigar, 10);
+    check(TestFunction::Discus, 10);
+}
