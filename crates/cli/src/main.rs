@@ -3,7 +3,9 @@
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
+mod bench_env;
 mod demo;
+mod env_cmd;
 mod es;
 
 #[derive(Parser)]
@@ -15,6 +17,10 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Environments: list them, replay a trajectory.
+    Env(env_cmd::EnvArgs),
+    /// Benchmarks (`rpsa bench env`: env steps/s against raw MuJoCo).
+    Bench(bench_env::BenchArgs),
     /// Load a MuJoCo task, step it with random actions and print what happened.
     Demo(demo::DemoArgs),
     /// Run R1-ES (optionally with RPSA) on a test function and print progress and a JSON summary.
@@ -24,6 +30,8 @@ enum Command {
 fn main() -> Result<()> {
     let cli = Cli::parse();
     match cli.command {
+        Command::Env(args) => env_cmd::run(&args),
+        Command::Bench(args) => bench_env::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Es(args) => es::run(&args),
     }

@@ -73,8 +73,8 @@ MUJOCO = {
     "Swimmer-v5": [
         ("long", {}, None, False, 300, 1.2, (0.1, 0.3), None),
         ("truncate", {}, 20, False, 20, 1.0, (0.1, 0.3), "truncated"),
-        ("kwargs", {"ctrl_cost_weight": 0.01, "exclude_current_positions_from_observation": False},
-         None, False, 60, 1.0, (0.1, 0.3), None),
+        ("kwargs", {"ctrl_cost_weight": 0.01, "exclude_current_positions_from_observation": False,
+                    "frame_skip": 3}, None, False, 60, 1.0, (0.1, 0.3), None),
     ],
     "Reacher-v5": [
         ("long", {}, 400, False, 300, 1.2, (0.1, 0.5), None),

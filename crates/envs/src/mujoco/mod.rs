@@ -471,6 +471,62 @@ mod tests {
         ));
     }
 
+    #[derive(Clone, Copy, Debug)]
+    enum Noise {
+        Uniform(f64),
+        Normal(f64),
+    }
+
+    /// Deviations from init_qpos / init_qvel over many resets.
+    fn deviations<T: Task>() -> (Vec<f64>, Vec<f64>) {
+        let mut env = MujocoEnv::<T>::new(&Kwargs::default()).unwrap();
+        let (q0, v0) = (env.sim().init_qpos.clone(), env.sim().init_qvel.clone());
+        let (mut dq, mut dv) = (Vec::new(), Vec::new());
+        for seed in 0..300 {
+            env.reset(seed);
+            dq.extend(env.sim().qpos().iter().zip(&q0).map(|(a, b)| a - b));
+            dv.extend(env.sim().qvel().iter().zip(&v0).map(|(a, b)| a - b));
+        }
+        (dq, dv)
+    }
+
+    fn check_noise(id: &str, what: &str, x: &[f64], noise: Noise) {
+        let n = x.len() as f64;
+        let mean = x.iter().sum::<f64>() / n;
+        let sd = (x.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / n).sqrt();
+        let max = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        match noise {
+            Noise::Uniform(s) => {
+                assert!(max <= s && max > 0.99 * s, "{id} {what}: max |dev| {max} for U(±{s})");
+                let want = s / 3f64.sqrt();
+                assert!((sd / want - 1.0).abs() < 0.05, "{id} {what}: sd {sd}, U(±{s}) has {want}");
+            }
+            Noise::Normal(s) => {
+                assert!(max > 2.5 * s, "{id} {what}: max |dev| {max} too small for N(0, {s}²)");
+                assert!((sd / s - 1.0).abs() < 0.05, "{id} {what}: sd {sd} for N(0, {s}²)");
+            }
+        }
+        assert!(mean.abs() < 0.1 * sd, "{id} {what}: mean {mean}");
+    }
+
+    #[test]
+    fn reset_noise_follows_gymnasium_distributions() {
+        use Noise::{Normal, Uniform};
+        fn case<T: Task>(q: Noise, v: Noise) {
+            let (dq, dv) = deviations::<T>();
+            check_noise(T::ID, "qpos", &dq, q);
+            check_noise(T::ID, "qvel", &dv, v);
+        }
+        case::<Hopper>(Uniform(5e-3), Uniform(5e-3));
+        case::<Walker2d>(Uniform(5e-3), Uniform(5e-3));
+        case::<HalfCheetah>(Uniform(0.1), Normal(0.1));
+        case::<Swimmer>(Uniform(0.1), Uniform(0.1));
+        case::<Ant>(Uniform(0.1), Normal(0.1));
+        case::<Humanoid>(Uniform(1e-2), Uniform(1e-2));
+        case::<InvertedPendulum>(Uniform(0.01), Uniform(0.01));
+        case::<InvertedDoublePendulum>(Uniform(0.1), Normal(0.1));
+    }
+
     #[test]
     fn reset_noise_has_gymnasium_scale() {
         // Hopper: uniform(-5e-3, 5e-3) on init_qpos / init_qvel.
