@@ -113,10 +113,7 @@ impl AdamState {
             let denom = v.sqrt() / bc2_sqrt + eps;
             *w -= step_size * (*m / denom);
         }
-        let data = std::mem::take(&mut p.data);
-        let bad = p.first_non_finite(&data);
-        p.data = data;
-        bad
+        (0..p.len()).find(|&k| !all_finite(p.tensor(k)))
     }
 }
 

@@ -515,14 +515,4 @@ impl Sac {
         }
         Ok(sac)
     }
-
-    #[cfg(test)]
-    pub(crate) fn corrupt_actor_for_test(&mut self, value: f32) {
-        self.actor.data[0] = value;
-    }
-    #[cfg(test)]
-    pub(crate) fn corrupt_critic_for_test(&mut self, value: f32) {
-        let r = self.critic.range(2);
-        self.critic.data[r.start] = value;
-    }
 }
