@@ -7,6 +7,7 @@ mod bench_env;
 mod demo;
 mod env_cmd;
 mod es;
+mod train_cmd;
 
 #[derive(Parser)]
 #[command(name = "rpsa", version, about = "Evolutionary reinforcement learning: RPSA-RL, R1-ES, SAC")]
@@ -25,6 +26,12 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Run R1-ES (optionally with RPSA) on a test function and print progress and a JSON summary.
     Es(es::EsArgs),
+    /// Train an agent: rpsa-rl, r1es-rl, r1es or sac (writes a resumable run directory).
+    Train(train_cmd::TrainArgs),
+    /// Continue a run from its checkpoint.
+    Resume(train_cmd::ResumeArgs),
+    /// Evaluate a run's saved policy: mean ± std return of deterministic episodes.
+    Eval(train_cmd::EvalArgs),
 }
 
 fn main() -> Result<()> {
@@ -34,5 +41,8 @@ fn main() -> Result<()> {
         Command::Bench(args) => bench_env::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Es(args) => es::run(&args),
+        Command::Train(args) => train_cmd::train(&args),
+        Command::Resume(args) => train_cmd::resume(&args),
+        Command::Eval(args) => train_cmd::eval(&args),
     }
 }

@@ -1,2 +1,15 @@
-//! The hybrid trainer: Algorithm 1 of the RPSA-RL paper, and the presets
-//! `rpsa-rl`, `r1es-rl`, `r1es` and `sac` as one code path with parts off.
+//! The hybrid trainer: Algorithm 1 of the RPSA-RL paper.
+//!
+//! One code path, four presets ([`Algo`]): `rpsa-rl` (R1-ES with RPSA + SAC),
+//! `r1es-rl` (fixed λ), `r1es` (no SAC, no buffer, no gradient steps) and
+//! `sac` (no ES). See [`trainer`] for one generation's data flow and the
+//! decisions this crate makes where the paper is silent.
+
+pub mod config;
+pub mod error;
+pub mod rollout;
+pub mod trainer;
+
+pub use config::{Algo, InjectionMode, TrainConfig};
+pub use error::ErlError;
+pub use trainer::{GenerationReport, Trainer};

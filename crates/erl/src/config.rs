@@ -1,0 +1,352 @@
+//! The training configuration: one serde struct, presets per algorithm,
+//! overridden by a TOML file and `--set key=value` pairs. Unknown keys are
+//! errors that name the key and the keys allowed there.
+
+use rpsa_agents::SacConfig;
+use rpsa_es::{R1esConfig, RpsaConfig};
+use serde::{Deserialize, Serialize};
+
+use crate::ErlError;
+
+/// The four algorithms of the paper's comparison, as presets of one code path.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub enum Algo {
+    /// R1-ES with RPSA population-size control + SAC (the paper's method).
+    #[serde(rename = "rpsa-rl")]
+    RpsaRl,
+    /// R1-ES with fixed λ + SAC.
+    #[serde(rename = "r1es-rl")]
+    R1esRl,
+    /// R1-ES alone: no SAC, no replay buffer, no gradient steps.
+    #[serde(rename = "r1es")]
+    R1es,
+    /// SAC alone: no ES.
+    #[serde(rename = "sac")]
+    Sac,
+}
+
+impl Algo {
+    pub const ALL: [Algo; 4] = [Algo::RpsaRl, Algo::R1esRl, Algo::R1es, Algo::Sac];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Algo::RpsaRl => "rpsa-rl",
+            Algo::R1esRl => "r1es-rl",
+            Algo::R1es => "r1es",
+            Algo::Sac => "sac",
+        }
+    }
+
+    pub fn parse(s: &str) -> Result<Self, ErlError> {
+        Self::ALL.into_iter().find(|a| a.name() == s).ok_or_else(|| {
+            ErlError::Config(format!("unknown algorithm {s:?}; allowed: rpsa-rl, r1es-rl, r1es, sac"))
+        })
+    }
+
+    pub fn uses_es(self) -> bool {
+        !matches!(self, Algo::Sac)
+    }
+
+    pub fn uses_sac(self) -> bool {
+        !matches!(self, Algo::R1es)
+    }
+}
+
+/// Which way Algorithm 1 line 29 moves an actor every ω generations.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum InjectionMode {
+    /// ERL's reading (default): the SAC actor is evaluated with the ES
+    /// candidates, replaces the worst of them and enters ranking and
+    /// recombination; R1-ES clips its search step (x − m)/σ in norm.
+    RlToEs,
+    /// The other reading: the best ES candidate of the generation is copied
+    /// into the SAC actor (its log-std head is kept).
+    EsToRl,
+    /// No exchange between the two.
+    None,
+}
+
+/// Settings of the ES side.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EsSection {
+    /// Initial step size σ0 over the actor's flat parameter vector.
+    pub sigma0: f64,
+    /// R1-ES parameters (`lambda` is λ0; `seed` is ignored: the run's seed is used).
+    pub r1es: R1esConfig,
+}
+
+/// How the two halves of the hybrid exchange information and share compute.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct HybridSection {
+    /// Synchronisation period ω in generations (paper: 1).
+    pub omega: u64,
+    /// Direction of Algorithm 1 line 29.
+    pub injection: InjectionMode,
+    /// Gradient steps per environment step collected in a generation (the
+    /// paper leaves "number of updates" open; default 1: as many as the
+    /// environment steps of the generation).
+    pub updates_per_env_step: f64,
+}
+
+/// Deterministic evaluation episodes on a step grid, logged to `eval.jsonl`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvalSection {
+    /// Evaluate after the first generation that reaches each multiple of this
+    /// many environment steps (and at the end of the run).
+    pub every_steps: u64,
+    /// Episodes per evaluation.
+    pub episodes: usize,
+}
+
+/// Everything a training run depends on. Written to the run directory as
+/// `config.toml`, from which `rpsa resume` rebuilds the run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// Algorithm preset: rpsa-rl, r1es-rl, r1es or sac.
+    pub algo: Algo,
+    /// Gymnasium ID of the environment (`rpsa env list`).
+    pub env: String,
+    /// Constructor keyword arguments of the environment.
+    pub env_kwargs: serde_json::Map<String, serde_json::Value>,
+    /// Overrides the registered time limit (0: keep it).
+    pub max_episode_steps: usize,
+    /// Total environment steps (every rollout counts: ES candidates, SAC
+    /// episodes; evaluation episodes do not).
+    pub steps: u64,
+    /// Seed of every random draw of the run.
+    pub seed: u64,
+    /// Worker threads for the ES rollouts (0: all cores). Results do not depend on it.
+    pub threads: usize,
+    /// Write a checkpoint after the first generation that reaches each
+    /// multiple of this many environment steps (0: only at the end).
+    pub checkpoint_every_steps: u64,
+    pub es: EsSection,
+    pub sac: SacConfig,
+    pub hybrid: HybridSection,
+    pub eval: EvalSection,
+}
+
+impl TrainConfig {
+    /// The preset of `algo` (the paper's settings where it gives them).
+    pub fn preset(algo: Algo, env: &str, steps: u64, seed: u64) -> Self {
+        let rpsa = matches!(algo, Algo::RpsaRl).then(RpsaConfig::default);
+        Self {
+            algo,
+            env: env.to_string(),
+            env_kwargs: Default::default(),
+            max_episode_steps: 0,
+            steps,
+            seed,
+            threads: 0,
+            checkpoint_every_steps: 50_000,
+            es: EsSection {
+                sigma0: 0.05,
+                // The paper: λ0 = 10.
+                r1es: R1esConfig { lambda: Some(10), rpsa, ..R1esConfig::default() },
+            },
+            sac: SacConfig::paper(),
+            hybrid: HybridSection { omega: 1, injection: InjectionMode::RlToEs, updates_per_env_step: 1.0 },
+            eval: EvalSection { every_steps: 10_000, episodes: 10 },
+        }
+    }
+
+    /// Builds a config: the preset, then `file` (TOML text), then each
+    /// `key=value` of `sets` (dotted keys, TOML values; bare words are strings).
+    pub fn resolve(base: TrainConfig, file: Option<&str>, sets: &[String]) -> Result<Self, ErlError> {
+        let mut value = toml::Value::try_from(&base).map_err(|e| ErlError::Config(e.to_string()))?;
+        if let Some(text) = file {
+            let overlay: toml::Table = toml::from_str(text).map_err(|e| ErlError::Config(format!("config file: {e}")))?;
+            // A file may switch the algorithm: start from that preset then.
+            if let Some(algo) = overlay.get("algo").and_then(|v| v.as_str()) {
+                let algo = Algo::parse(algo)?;
+                if algo != base.algo {
+                    let mut b = base.clone();
+                    b.algo = algo;
+                    b.es.r1es.rpsa = matches!(algo, Algo::RpsaRl).then(RpsaConfig::default);
+                    value = toml::Value::try_from(&b).map_err(|e| ErlError::Config(e.to_string()))?;
+                }
+            }
+            merge(&mut value, toml::Value::Table(overlay));
+        }
+        for set in sets {
+            let (key, raw) = set
+                .split_once('=')
+                .ok_or_else(|| ErlError::Config(format!("--set {set:?}: expected key=value, e.g. sac.batch_size=256")))?;
+            set_path(&mut value, key.trim(), parse_value(raw.trim()))?;
+        }
+        let text = toml::to_string(&value).map_err(|e| ErlError::Config(e.to_string()))?;
+        let cfg: TrainConfig = toml::from_str(&text).map_err(|e| ErlError::Config(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Range checks, each naming the key and its allowed values.
+    pub fn validate(&self) -> Result<(), ErlError> {
+        let bad = |key: &str, value: String, allowed: &str| Err(ErlError::Config(format!("{key} = {value}; allowed: {allowed}")));
+        if self.steps == 0 {
+            return bad("steps", self.steps.to_string(), ">= 1");
+        }
+        if !(self.es.sigma0.is_finite() && self.es.sigma0 > 0.0) {
+            return bad("es.sigma0", self.es.sigma0.to_string(), "a finite number > 0");
+        }
+        if self.es.r1es.lambda.is_some_and(|l| l < 2) {
+            return bad("es.r1es.lambda", format!("{:?}", self.es.r1es.lambda), ">= 2");
+        }
+        if self.hybrid.omega == 0 {
+            return bad("hybrid.omega", "0".into(), ">= 1");
+        }
+        if !(self.hybrid.updates_per_env_step.is_finite() && self.hybrid.updates_per_env_step >= 0.0) {
+            return bad("hybrid.updates_per_env_step", self.hybrid.updates_per_env_step.to_string(), "a finite number >= 0");
+        }
+        if self.eval.episodes == 0 {
+            return bad("eval.episodes", "0".into(), ">= 1");
+        }
+        if self.eval.every_steps == 0 {
+            return bad("eval.every_steps", "0".into(), ">= 1");
+        }
+        if self.threads > 1024 {
+            return bad("threads", self.threads.to_string(), "0 (all cores) to 1024");
+        }
+        match self.algo {
+            Algo::RpsaRl if self.es.r1es.rpsa.is_none() => {
+                return bad("es.r1es.rpsa", "absent".into(), "an [es.r1es.rpsa] table for algo rpsa-rl");
+            }
+            Algo::R1esRl | Algo::R1es if self.es.r1es.rpsa.is_some() => {
+                return bad("es.r1es.rpsa", "present".into(), "absent for a fixed-λ algorithm (use algo = \"rpsa-rl\")");
+            }
+            _ => {}
+        }
+        self.sac.validate().map_err(|e| ErlError::Config(format!("sac: {e}")))?;
+        Ok(())
+    }
+
+    pub fn to_toml(&self) -> Result<String, ErlError> {
+        toml::to_string_pretty(self).map_err(|e| ErlError::Config(e.to_string()))
+    }
+
+    pub fn from_toml(text: &str) -> Result<Self, ErlError> {
+        let cfg: TrainConfig = toml::from_str(text).map_err(|e| ErlError::Config(e.to_string()))?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+fn merge(base: &mut toml::Value, overlay: toml::Value) {
+    match (base, overlay) {
+        (toml::Value::Table(b), toml::Value::Table(o)) => {
+            for (k, v) in o {
+                match b.get_mut(&k) {
+                    Some(slot) if slot.is_table() && v.is_table() => merge(slot, v),
+                    _ => {
+                        b.insert(k, v);
+                    }
+                }
+            }
+        }
+        (b, o) => *b = o,
+    }
+}
+
+fn parse_value(raw: &str) -> toml::Value {
+    // A TOML value if it parses as one (numbers, booleans, arrays, quoted
+    // strings, inline tables), else the bare text as a string.
+    let doc = format!("v = {raw}");
+    match toml::from_str::<toml::Table>(&doc) {
+        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.to_string())),
+        Err(_) => toml::Value::String(raw.to_string()),
+    }
+}
+
+fn set_path(root: &mut toml::Value, key: &str, value: toml::Value) -> Result<(), ErlError> {
+    let parts: Vec<&str> = key.split('.').collect();
+    if parts.iter().any(|p| p.is_empty()) {
+        return Err(ErlError::Config(format!("--set: malformed key {key:?}")));
+    }
+    let mut cur = root;
+    for (depth, part) in parts.iter().enumerate() {
+        let last = depth + 1 == parts.len();
+        let table = cur.as_table_mut().ok_or_else(|| {
+            ErlError::Config(format!("--set {key}: {} is not a table", parts[..depth].join(".")))
+        })?;
+        if last {
+            // Unknown leaf names are caught (with the allowed names) when the
+            // table is deserialised; optional keys absent from the preset are fine.
+            table.insert(part.to_string(), value);
+            return Ok(());
+        }
+        if !table.contains_key(*part) {
+            let here = if depth == 0 { "the top level".to_string() } else { parts[..depth].join(".") };
+            let known: Vec<&String> = table.keys().collect();
+            return Err(ErlError::Config(format!(
+                "--set {key}: unknown key {part:?} at {here}; known: {}",
+                known.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+            )));
+        }
+        cur = table.get_mut(*part).expect("checked above");
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn base() -> TrainConfig {
+        TrainConfig::preset(Algo::RpsaRl, "Pendulum-v1", 1000, 0)
+    }
+
+    #[test]
+    fn presets_validate_and_roundtrip() {
+        for algo in Algo::ALL {
+            let c = TrainConfig::preset(algo, "Hopper-v5", 100, 3);
+            c.validate().unwrap();
+            let back = TrainConfig::from_toml(&c.to_toml().unwrap()).unwrap();
+            assert_eq!(back, c);
+        }
+    }
+
+    #[test]
+    fn set_overrides_typed_values() {
+        let c = TrainConfig::resolve(
+            base(),
+            None,
+            &["sac.batch_size=256".into(), "es.sigma0=0.1".into(), "hybrid.injection=es-to-rl".into()],
+        )
+        .unwrap();
+        assert_eq!(c.sac.batch_size, 256);
+        assert_eq!(c.es.sigma0, 0.1);
+        assert_eq!(c.hybrid.injection, InjectionMode::EsToRl);
+    }
+
+    #[test]
+    fn unknown_keys_are_named() {
+        let e = TrainConfig::resolve(base(), None, &["sac.batchsize=256".into()]).unwrap_err().to_string();
+        assert!(e.contains("batchsize") && e.contains("batch_size"), "{e}");
+        let e = TrainConfig::resolve(base(), None, &["nope.x=1".into()]).unwrap_err().to_string();
+        assert!(e.contains("nope") && e.contains("known"), "{e}");
+        let e = TrainConfig::resolve(base(), Some("[eval]\nepisodez = 3\n"), &[]).unwrap_err().to_string();
+        assert!(e.contains("episodez") && e.contains("episodes"), "{e}");
+    }
+
+    #[test]
+    fn out_of_range_values_are_named() {
+        let e = TrainConfig::resolve(base(), None, &["es.sigma0=-1".into()]).unwrap_err().to_string();
+        assert!(e.contains("es.sigma0") && e.contains("> 0"), "{e}");
+        let e = TrainConfig::resolve(base(), None, &["eval.episodes=0".into()]).unwrap_err().to_string();
+        assert!(e.contains("eval.episodes"), "{e}");
+        let e = TrainConfig::resolve(base(), None, &["algo=\"ppo\"".into()]).unwrap_err().to_string();
+        assert!(e.contains("ppo") || e.contains("algo"), "{e}");
+    }
+
+    #[test]
+    fn file_may_switch_algorithm() {
+        let c = TrainConfig::resolve(base(), Some("algo = \"r1es-rl\"\n"), &[]).unwrap();
+        assert_eq!(c.algo, Algo::R1esRl);
+        assert!(c.es.r1es.rpsa.is_none());
+    }
+}

@@ -1,0 +1,18 @@
+/// What can stop a training run.
+#[derive(Debug, thiserror::Error)]
+pub enum ErlError {
+    #[error("config: {0}")]
+    Config(String),
+    #[error(transparent)]
+    Env(#[from] rpsa_envs::EnvError),
+    #[error("ES: {0}")]
+    Es(#[from] rpsa_es::EsError),
+    #[error("SAC: {0}")]
+    Rl(#[from] rpsa_agents::RlError),
+    #[error(transparent)]
+    Fs(#[from] rpsa_core::FsError),
+    #[error(transparent)]
+    Checkpoint(#[from] rpsa_core::CheckpointError),
+    #[error("{0}")]
+    Data(String),
+}

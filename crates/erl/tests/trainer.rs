@@ -1,0 +1,119 @@
+//! The trainer end to end on Pendulum-v1 with small networks: every preset
+//! runs; results do not depend on the thread count; a run interrupted after a
+//! checkpoint and resumed ends with exactly the metrics of an uninterrupted run.
+
+use std::path::Path;
+
+use rpsa_erl::{Algo, Trainer, TrainConfig};
+
+fn small(algo: Algo, steps: u64, threads: usize) -> TrainConfig {
+    let sets: Vec<String> = [
+        "sac.hidden=[16, 16]",
+        "sac.batch_size=32",
+        "sac.learning_starts=200",
+        "sac.buffer_size=5000",
+        "eval.every_steps=1000",
+        "eval.episodes=2",
+        "checkpoint_every_steps=1000",
+        "es.r1es.lambda=4",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([format!("threads={threads}")])
+    .collect();
+    TrainConfig::resolve(TrainConfig::preset(algo, "Pendulum-v1", steps, 7), None, &sets).unwrap()
+}
+
+fn read(dir: &Path, name: &str) -> String {
+    std::fs::read_to_string(dir.join(name)).unwrap()
+}
+
+#[test]
+fn every_preset_runs_and_logs() {
+    for algo in Algo::ALL {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut t = Trainer::create(small(algo, 1600, 2), tmp.path()).unwrap();
+        t.run(|_| {}).unwrap();
+        assert!(t.total_steps() >= 1600);
+        let metrics = read(tmp.path(), "metrics.jsonl");
+        let eval = read(tmp.path(), "eval.jsonl");
+        assert!(metrics.lines().count() >= 2, "{algo:?}");
+        // An evaluation at the 1000-step grid point and one at the end.
+        assert!(eval.lines().count() >= 2, "{algo:?}: {eval}");
+        for line in eval.lines() {
+            let v: serde_json::Value = serde_json::from_str(line).unwrap();
+            assert!(v["eval/return"].as_f64().unwrap().is_finite());
+        }
+        if algo.uses_sac() {
+            assert!(metrics.contains("losses/critic"), "{algo:?} did no gradient step");
+        } else {
+            assert!(!metrics.contains("losses/critic"));
+        }
+        if algo.uses_es() {
+            assert!(metrics.contains("es/sigma"));
+        }
+        assert!(tmp.path().join("checkpoint.bin").exists());
+        assert!(tmp.path().join("config.toml").exists());
+    }
+}
+
+#[test]
+fn thread_count_does_not_change_results() {
+    let a = tempfile::tempdir().unwrap();
+    let b = tempfile::tempdir().unwrap();
+    let mut t1 = Trainer::create(small(Algo::RpsaRl, 1500, 1), a.path()).unwrap();
+    t1.run(|_| {}).unwrap();
+    let mut t2 = Trainer::create(small(Algo::RpsaRl, 1500, 2), b.path()).unwrap();
+    t2.run(|_| {}).unwrap();
+    assert_eq!(read(a.path(), "metrics.jsonl"), read(b.path(), "metrics.jsonl"));
+    assert_eq!(read(a.path(), "eval.jsonl"), read(b.path(), "eval.jsonl"));
+}
+
+#[test]
+fn resume_after_interruption_is_bit_exact() {
+    for algo in [Algo::RpsaRl, Algo::R1es] {
+        let full = tempfile::tempdir().unwrap();
+        let mut t = Trainer::create(small(algo, 3000, 2), full.path()).unwrap();
+        t.run(|_| {}).unwrap();
+
+        let cut = tempfile::tempdir().unwrap();
+        let mut t = Trainer::create(small(algo, 3000, 2), cut.path()).unwrap();
+        t.stop_after_checkpoint_at = Some(1500);
+        t.run(|_| {}).unwrap();
+        assert!(t.total_steps() < 3000);
+        drop(t);
+        // Lines written after the checkpoint (a crash would leave them) are cut on resume.
+        let mut t = Trainer::resume(cut.path()).unwrap();
+        t.run(|_| {}).unwrap();
+        for f in ["metrics.jsonl", "eval.jsonl", "metrics.csv", "eval.csv"] {
+            assert_eq!(read(full.path(), f), read(cut.path(), f), "{algo:?}: {f} differs after resume");
+        }
+    }
+}
+
+#[test]
+fn corrupt_or_foreign_checkpoint_is_refused() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(small(Algo::Sac, 600, 1), tmp.path()).unwrap();
+    t.run(|_| {}).unwrap();
+    drop(t);
+    let ck = tmp.path().join("checkpoint.bin");
+    let mut bytes = std::fs::read(&ck).unwrap();
+    let mid = bytes.len() / 2;
+    bytes[mid] ^= 0xff;
+    std::fs::write(&ck, &bytes).unwrap();
+    let e = Trainer::resume(tmp.path()).err().unwrap().to_string();
+    assert!(e.contains("corrupt"), "{e}");
+    std::fs::write(&ck, b"not a checkpoint").unwrap();
+    let e = Trainer::resume(tmp.path()).err().unwrap().to_string();
+    assert!(e.contains("not an rpsa-rl checkpoint"), "{e}");
+}
+
+#[test]
+fn refuses_to_overwrite_a_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(small(Algo::R1es, 300, 1), tmp.path()).unwrap();
+    t.run(|_| {}).unwrap();
+    let e = Trainer::create(small(Algo::R1es, 300, 1), tmp.path()).err().unwrap().to_string();
+    assert!(e.contains("already holds a run"), "{e}");
+}
