@@ -11,8 +11,8 @@
 use rand::Rng as _;
 use rpsa_core::Rng;
 
-use crate::codec::{Reader, Writer};
 use crate::RlError;
+use crate::codec::{Reader, Writer};
 
 const MAGIC: &[u8; 8] = b"RPSARB01";
 
@@ -52,10 +52,21 @@ pub struct Batch {
 
 fn check(what: &'static str, v: &[f64], dim: usize) -> Result<(), RlError> {
     if v.len() != dim {
-        return Err(RlError::Dim { what, expected: dim, got: v.len() });
+        return Err(RlError::Dim {
+            what,
+            expected: dim,
+            got: v.len(),
+        });
     }
-    if let Some(i) = v.iter().position(|x| !x.is_finite() || x.abs() > f32::MAX as f64) {
-        return Err(RlError::NonFiniteInput { what, index: i, value: v[i] });
+    if let Some(i) = v
+        .iter()
+        .position(|x| !x.is_finite() || x.abs() > f32::MAX as f64)
+    {
+        return Err(RlError::NonFiniteInput {
+            what,
+            index: i,
+            value: v[i],
+        });
     }
     Ok(())
 }
@@ -64,10 +75,18 @@ impl ReplayBuffer {
     /// Allocates storage for `capacity` transitions up front.
     pub fn new(capacity: usize, obs_dim: usize, act_dim: usize) -> Result<Self, RlError> {
         if capacity == 0 {
-            return Err(RlError::Config { field: "buffer_size", value: "0".into(), allowed: ">= 1" });
+            return Err(RlError::Config {
+                field: "buffer_size",
+                value: "0".into(),
+                allowed: ">= 1",
+            });
         }
         if obs_dim == 0 || act_dim == 0 {
-            return Err(RlError::Dim { what: "replay buffer obs_dim/act_dim", expected: 1, got: 0 });
+            return Err(RlError::Dim {
+                what: "replay buffer obs_dim/act_dim",
+                expected: 1,
+                got: 0,
+            });
         }
         Ok(Self {
             capacity,
@@ -108,7 +127,14 @@ impl ReplayBuffer {
     /// Stores one transition. `action` is at environment scale; `terminated`
     /// excludes truncation. Wrong lengths and non-finite values are errors and
     /// leave the buffer unchanged.
-    pub fn push(&mut self, obs: &[f64], action: &[f64], reward: f64, next_obs: &[f64], terminated: bool) -> Result<(), RlError> {
+    pub fn push(
+        &mut self,
+        obs: &[f64],
+        action: &[f64],
+        reward: f64,
+        next_obs: &[f64],
+        terminated: bool,
+    ) -> Result<(), RlError> {
         check("replay push: obs", obs, self.obs_dim)?;
         check("replay push: action", action, self.act_dim)?;
         check("replay push: next_obs", next_obs, self.obs_dim)?;
@@ -134,9 +160,17 @@ impl ReplayBuffer {
 
     /// Samples `size` transitions uniformly with replacement into `batch`
     /// (reusing its allocations). Draws exactly `size` integers from `rng`.
-    pub fn sample_into(&self, size: usize, rng: &mut Rng, batch: &mut Batch) -> Result<(), RlError> {
+    pub fn sample_into(
+        &self,
+        size: usize,
+        rng: &mut Rng,
+        batch: &mut Batch,
+    ) -> Result<(), RlError> {
         if self.len == 0 || size == 0 {
-            return Err(RlError::BufferTooSmall { len: self.len, needed: size.max(1) });
+            return Err(RlError::BufferTooSmall {
+                len: self.len,
+                needed: size.max(1),
+            });
         }
         let (o, a) = (self.obs_dim, self.act_dim);
         batch.size = size;
@@ -148,8 +182,12 @@ impl ReplayBuffer {
         for _ in 0..size {
             let i = rng.random_range(0..self.len);
             batch.obs.extend_from_slice(&self.obs[i * o..(i + 1) * o]);
-            batch.next_obs.extend_from_slice(&self.next_obs[i * o..(i + 1) * o]);
-            batch.actions.extend_from_slice(&self.actions[i * a..(i + 1) * a]);
+            batch
+                .next_obs
+                .extend_from_slice(&self.next_obs[i * o..(i + 1) * o]);
+            batch
+                .actions
+                .extend_from_slice(&self.actions[i * a..(i + 1) * a]);
             batch.rewards.push(self.rewards[i]);
             batch.terminated.push(self.terminated[i]);
         }
@@ -166,7 +204,13 @@ impl ReplayBuffer {
     /// Compact binary form: a header and the `len` stored rows, in slot order.
     pub fn to_bytes(&self) -> Vec<u8> {
         let mut w = Writer::new(MAGIC);
-        for v in [self.capacity, self.obs_dim, self.act_dim, self.pos, self.len] {
+        for v in [
+            self.capacity,
+            self.obs_dim,
+            self.act_dim,
+            self.pos,
+            self.len,
+        ] {
             w.u64(v as u64);
         }
         w.u64(self.total);
@@ -182,10 +226,19 @@ impl ReplayBuffer {
     /// Inverse of [`to_bytes`](Self::to_bytes).
     pub fn from_bytes(bytes: &[u8]) -> Result<Self, RlError> {
         let mut r = Reader::new(bytes, MAGIC, "replay buffer")?;
-        let (capacity, obs_dim, act_dim, pos, len) = (r.usize()?, r.usize()?, r.usize()?, r.usize()?, r.usize()?);
+        let (capacity, obs_dim, act_dim, pos, len) =
+            (r.usize()?, r.usize()?, r.usize()?, r.usize()?, r.usize()?);
         let total = r.u64()?;
-        if capacity == 0 || obs_dim == 0 || act_dim == 0 || len > capacity || pos >= capacity || capacity > 1 << 31 {
-            return Err(r.err(format!("bad header: capacity {capacity}, dims {obs_dim}/{act_dim}, pos {pos}, len {len}")));
+        if capacity == 0
+            || obs_dim == 0
+            || act_dim == 0
+            || len > capacity
+            || pos >= capacity
+            || capacity > 1 << 31
+        {
+            return Err(r.err(format!(
+                "bad header: capacity {capacity}, dims {obs_dim}/{act_dim}, pos {pos}, len {len}"
+            )));
         }
         let mut b = Self::new(capacity, obs_dim, act_dim)?;
         b.obs[..len * obs_dim].copy_from_slice(&r.f32s_exact(len * obs_dim, "obs")?);
@@ -211,7 +264,8 @@ mod tests {
         let mut b = ReplayBuffer::new(3, 2, 1).unwrap();
         for t in 0..5 {
             let x = t as f64;
-            b.push(&[x, x], &[x], x, &[x + 1.0, x + 1.0], t == 4).unwrap();
+            b.push(&[x, x], &[x], x, &[x + 1.0, x + 1.0], t == 4)
+                .unwrap();
         }
         assert_eq!(b.len(), 3);
         assert_eq!(b.total_pushed(), 5);
@@ -226,9 +280,17 @@ mod tests {
     fn bad_input_is_an_error_and_changes_nothing() {
         let mut b = ReplayBuffer::new(3, 2, 1).unwrap();
         assert!(b.push(&[0.0], &[0.0], 0.0, &[0.0, 0.0], false).is_err());
-        let e = b.push(&[0.0, f64::NAN], &[0.0], 0.0, &[0.0, 0.0], false).unwrap_err();
-        assert!(e.to_string().contains("obs") && e.to_string().contains("index 1"), "{e}");
-        assert!(b.push(&[0.0, 0.0], &[0.0], f64::INFINITY, &[0.0, 0.0], false).is_err());
+        let e = b
+            .push(&[0.0, f64::NAN], &[0.0], 0.0, &[0.0, 0.0], false)
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("obs") && e.to_string().contains("index 1"),
+            "{e}"
+        );
+        assert!(
+            b.push(&[0.0, 0.0], &[0.0], f64::INFINITY, &[0.0, 0.0], false)
+                .is_err()
+        );
         assert_eq!(b.len(), 0);
         assert!(b.sample(4, &mut derive_rng(0, &[])).is_err());
     }
@@ -237,7 +299,8 @@ mod tests {
     fn sampling_is_seeded() {
         let mut b = ReplayBuffer::new(100, 1, 1).unwrap();
         for t in 0..50 {
-            b.push(&[t as f64], &[0.0], t as f64, &[0.0], false).unwrap();
+            b.push(&[t as f64], &[0.0], t as f64, &[0.0], false)
+                .unwrap();
         }
         let x = b.sample(16, &mut derive_rng(3, &[4])).unwrap();
         let y = b.sample(16, &mut derive_rng(3, &[4])).unwrap();
@@ -249,10 +312,14 @@ mod tests {
     #[test]
     fn corrupt_bytes_are_errors() {
         let mut b = ReplayBuffer::new(4, 2, 1).unwrap();
-        b.push(&[1.0, 2.0], &[0.5], 1.0, &[2.0, 3.0], false).unwrap();
+        b.push(&[1.0, 2.0], &[0.5], 1.0, &[2.0, 3.0], false)
+            .unwrap();
         let bytes = b.to_bytes();
         for cut in [0, 7, 8, 20, bytes.len() - 1] {
-            assert!(ReplayBuffer::from_bytes(&bytes[..cut]).is_err(), "cut {cut}");
+            assert!(
+                ReplayBuffer::from_bytes(&bytes[..cut]).is_err(),
+                "cut {cut}"
+            );
         }
     }
 }

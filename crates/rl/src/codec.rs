@@ -10,7 +10,9 @@ pub(crate) struct Writer {
 
 impl Writer {
     pub fn new(magic: &[u8; 8]) -> Self {
-        Self { buf: magic.to_vec() }
+        Self {
+            buf: magic.to_vec(),
+        }
     }
     pub fn u64(&mut self, v: u64) {
         self.buf.extend_from_slice(&v.to_le_bytes());
@@ -46,22 +48,34 @@ pub(crate) struct Reader<'a> {
 impl<'a> Reader<'a> {
     pub fn new(data: &'a [u8], magic: &[u8; 8], what: &'static str) -> Result<Self, RlError> {
         if data.len() < 8 || &data[..8] != magic {
-            return Err(RlError::Checkpoint { what, reason: format!("missing magic {:?}", String::from_utf8_lossy(magic)) });
+            return Err(RlError::Checkpoint {
+                what,
+                reason: format!("missing magic {:?}", String::from_utf8_lossy(magic)),
+            });
         }
         Ok(Self { data, pos: 8, what })
     }
     pub fn err(&self, reason: impl Into<String>) -> RlError {
-        RlError::Checkpoint { what: self.what, reason: reason.into() }
+        RlError::Checkpoint {
+            what: self.what,
+            reason: reason.into(),
+        }
     }
     fn take(&mut self, n: usize) -> Result<&'a [u8], RlError> {
-        let end = self.pos.checked_add(n).filter(|&e| e <= self.data.len()).ok_or_else(|| self.err(format!("truncated at byte {}", self.pos)))?;
+        let end = self
+            .pos
+            .checked_add(n)
+            .filter(|&e| e <= self.data.len())
+            .ok_or_else(|| self.err(format!("truncated at byte {}", self.pos)))?;
         let s = &self.data[self.pos..end];
         self.pos = end;
         Ok(s)
     }
     pub fn u64(&mut self) -> Result<u64, RlError> {
         let b = self.take(8)?;
-        Ok(u64::from_le_bytes(b.try_into().map_err(|_| self.err("bad u64"))?))
+        Ok(u64::from_le_bytes(
+            b.try_into().map_err(|_| self.err("bad u64"))?,
+        ))
     }
     pub fn usize(&mut self) -> Result<usize, RlError> {
         let v = self.u64()?;
@@ -85,12 +99,16 @@ impl<'a> Reader<'a> {
     pub fn f32s(&mut self) -> Result<Vec<f32>, RlError> {
         let n = self.len(4)?;
         let b = self.take(n * 4)?;
-        Ok(b.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect())
+        Ok(b.chunks_exact(4)
+            .map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect())
     }
     pub fn f64s(&mut self) -> Result<Vec<f64>, RlError> {
         let n = self.len(8)?;
         let b = self.take(n * 8)?;
-        Ok(b.chunks_exact(8).map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]])).collect())
+        Ok(b.chunks_exact(8)
+            .map(|c| f64::from_le_bytes([c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7]]))
+            .collect())
     }
     pub fn f32s_exact(&mut self, n: usize, name: &str) -> Result<Vec<f32>, RlError> {
         let v = self.f32s()?;

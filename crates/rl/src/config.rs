@@ -107,19 +107,39 @@ impl SacConfig {
         match name {
             "paper" => Ok(Self::paper()),
             "sb3" => Ok(Self::sb3()),
-            _ => Err(RlError::Config { field: "preset", value: name.to_string(), allowed: "\"paper\" or \"sb3\"" }),
+            _ => Err(RlError::Config {
+                field: "preset",
+                value: name.to_string(),
+                allowed: "\"paper\" or \"sb3\"",
+            }),
         }
     }
 
     /// Checks every field; the error names the field and its allowed range.
     pub fn validate(&self) -> Result<(), RlError> {
-        fn err(field: &'static str, value: impl std::fmt::Display, allowed: &'static str) -> Result<(), RlError> {
-            Err(RlError::Config { field, value: value.to_string(), allowed })
+        fn err(
+            field: &'static str,
+            value: impl std::fmt::Display,
+            allowed: &'static str,
+        ) -> Result<(), RlError> {
+            Err(RlError::Config {
+                field,
+                value: value.to_string(),
+                allowed,
+            })
         }
         if self.hidden.is_empty() || self.hidden.iter().any(|&h| h == 0 || h > 1 << 16) {
-            return err("hidden", format!("{:?}", self.hidden), "one or more widths in 1..=65536");
+            return err(
+                "hidden",
+                format!("{:?}", self.hidden),
+                "one or more widths in 1..=65536",
+            );
         }
-        for (field, v) in [("actor_lr", self.actor_lr), ("critic_lr", self.critic_lr), ("alpha_lr", self.alpha_lr)] {
+        for (field, v) in [
+            ("actor_lr", self.actor_lr),
+            ("critic_lr", self.critic_lr),
+            ("alpha_lr", self.alpha_lr),
+        ] {
             if !(v.is_finite() && v > 0.0 && v <= 1.0) {
                 return err(field, v, "(0, 1]");
             }
@@ -140,7 +160,11 @@ impl SacConfig {
             return err("train_freq", self.train_freq, ">= 1");
         }
         if self.target_update_interval == 0 {
-            return err("target_update_interval", self.target_update_interval, ">= 1");
+            return err(
+                "target_update_interval",
+                self.target_update_interval,
+                ">= 1",
+            );
         }
         if !(self.init_alpha.is_finite() && self.init_alpha > 0.0) {
             return err("init_alpha", self.init_alpha, "finite and > 0");
@@ -150,14 +174,20 @@ impl SacConfig {
         {
             return err("target_entropy", t, "a finite number or absent (−dim(A))");
         }
-        if !(self.log_std_min.is_finite() && self.log_std_max.is_finite() && self.log_std_min < self.log_std_max) {
+        if !(self.log_std_min.is_finite()
+            && self.log_std_max.is_finite()
+            && self.log_std_min < self.log_std_max)
+        {
             return err(
                 "log_std_min",
                 format!("{} (log_std_max {})", self.log_std_min, self.log_std_max),
                 "finite, log_std_min < log_std_max",
             );
         }
-        for (field, v) in [("adam_beta1", self.adam_beta1), ("adam_beta2", self.adam_beta2)] {
+        for (field, v) in [
+            ("adam_beta1", self.adam_beta1),
+            ("adam_beta2", self.adam_beta2),
+        ] {
             if !(v.is_finite() && (0.0..1.0).contains(&v)) {
                 return err(field, v, "[0, 1)");
             }
@@ -186,14 +216,22 @@ mod tests {
 
     #[test]
     fn errors_name_the_field() {
-        let c = SacConfig { tau: 1.5, ..SacConfig::sb3() };
+        let c = SacConfig {
+            tau: 1.5,
+            ..SacConfig::sb3()
+        };
         let e = c.validate().unwrap_err().to_string();
         assert!(e.contains("`tau`") && e.contains("(0, 1]"), "{e}");
-        let c = SacConfig { hidden: vec![], ..SacConfig::sb3() };
+        let c = SacConfig {
+            hidden: vec![],
+            ..SacConfig::sb3()
+        };
         assert!(c.validate().unwrap_err().to_string().contains("hidden"));
         let mut v = serde_json::to_value(SacConfig::sb3()).unwrap();
         v["bogus"] = 1.into();
-        let e = serde_json::from_value::<SacConfig>(v).unwrap_err().to_string();
+        let e = serde_json::from_value::<SacConfig>(v)
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("bogus"), "{e}");
     }
 }

@@ -5,25 +5,55 @@
 pub enum RlError {
     /// A configuration field outside its allowed range.
     #[error("invalid SAC config: `{field}` = {value}; allowed: {allowed}")]
-    Config { field: &'static str, value: String, allowed: &'static str },
+    Config {
+        field: &'static str,
+        value: String,
+        allowed: &'static str,
+    },
     /// A vector of the wrong length (observation, action, flat parameters...).
     #[error("{what}: expected length {expected}, got {got}")]
-    Dim { what: &'static str, expected: usize, got: usize },
+    Dim {
+        what: &'static str,
+        expected: usize,
+        got: usize,
+    },
     /// A non-finite (NaN or infinite) input value.
     #[error("{what}: non-finite value {value} at index {index}")]
-    NonFiniteInput { what: &'static str, index: usize, value: f64 },
+    NonFiniteInput {
+        what: &'static str,
+        index: usize,
+        value: f64,
+    },
     /// Action bounds that are not finite or not `low < high`.
-    #[error("action bounds: coordinate {index} has low {low}, high {high}; both must be finite with low < high")]
+    #[error(
+        "action bounds: coordinate {index} has low {low}, high {high}; both must be finite with low < high"
+    )]
     ActionBounds { index: usize, low: f64, high: f64 },
     /// A loss became NaN or infinite; the update was not applied.
     #[error("non-finite {loss} loss ({value}) at update {update}; the update was not applied")]
-    NonFiniteLoss { loss: &'static str, value: f64, update: u64 },
+    NonFiniteLoss {
+        loss: &'static str,
+        value: f64,
+        update: u64,
+    },
     /// A gradient became NaN or infinite; the update was not applied.
-    #[error("non-finite gradient of {network} parameter `{tensor}` at update {update}; the update was not applied")]
-    NonFiniteGradient { network: &'static str, tensor: String, update: u64 },
+    #[error(
+        "non-finite gradient of {network} parameter `{tensor}` at update {update}; the update was not applied"
+    )]
+    NonFiniteGradient {
+        network: &'static str,
+        tensor: String,
+        update: u64,
+    },
     /// A parameter became NaN or infinite after an optimiser step.
-    #[error("non-finite {network} parameter `{tensor}` after update {update}; the agent is poisoned and will not be saved")]
-    NonFiniteParameter { network: &'static str, tensor: String, update: u64 },
+    #[error(
+        "non-finite {network} parameter `{tensor}` after update {update}; the agent is poisoned and will not be saved"
+    )]
+    NonFiniteParameter {
+        network: &'static str,
+        tensor: String,
+        update: u64,
+    },
     /// An operation on an agent that earlier hit a non-finite parameter.
     #[error("the agent is poisoned by an earlier error ({0}); load a checkpoint")]
     Poisoned(String),

@@ -20,7 +20,12 @@ pub(crate) struct ParamSet {
 
 impl ParamSet {
     pub fn new() -> Self {
-        Self { names: Vec::new(), shapes: Vec::new(), offsets: Vec::new(), data: Vec::new() }
+        Self {
+            names: Vec::new(),
+            shapes: Vec::new(),
+            offsets: Vec::new(),
+            data: Vec::new(),
+        }
     }
 
     pub fn push(&mut self, name: String, shape: Vec<usize>, data: Vec<f32>) {
@@ -92,7 +97,11 @@ pub(crate) struct AdamHp {
 
 impl AdamState {
     pub fn new(p: &ParamSet) -> Self {
-        Self { m: vec![0.0; p.numel()], v: vec![0.0; p.numel()], t: 0 }
+        Self {
+            m: vec![0.0; p.numel()],
+            v: vec![0.0; p.numel()],
+            t: 0,
+        }
     }
 
     /// One step of PyTorch's (single-tensor) Adam:
@@ -107,7 +116,13 @@ impl AdamState {
         let step_size = (hp.lr / bc1) as f32;
         let bc2_sqrt = bc2.sqrt() as f32;
         let (b1, b2, eps) = (hp.beta1 as f32, hp.beta2 as f32, hp.eps as f32);
-        for (((w, &g), m), v) in p.data.iter_mut().zip(grads).zip(self.m.iter_mut()).zip(self.v.iter_mut()) {
+        for (((w, &g), m), v) in p
+            .data
+            .iter_mut()
+            .zip(grads)
+            .zip(self.m.iter_mut())
+            .zip(self.v.iter_mut())
+        {
             *m += (g - *m) * (1.0 - b1);
             *v = *v * b2 + g * g * (1.0 - b2);
             let denom = v.sqrt() / bc2_sqrt + eps;
@@ -157,7 +172,12 @@ mod tests {
         let mut p = ParamSet::new();
         p.push("w".into(), vec![3], vec![1.0, 1.0, 1.0]);
         let mut st = AdamState::new(&p);
-        let hp = AdamHp { lr: 0.1, beta1: 0.9, beta2: 0.999, eps: 1e-8 };
+        let hp = AdamHp {
+            lr: 0.1,
+            beta1: 0.9,
+            beta2: 0.999,
+            eps: 1e-8,
+        };
         assert_eq!(st.step(&mut p, &[2.0, -0.5, 0.0], hp), None);
         approx::assert_relative_eq!(p.data[0], 0.9, epsilon = 1e-6);
         approx::assert_relative_eq!(p.data[1], 1.1, epsilon = 1e-6);

@@ -54,29 +54,60 @@ impl Block {
 
 pub(crate) fn check_bounds(low: &[f64], high: &[f64]) -> Result<(), RlError> {
     if low.len() != high.len() {
-        return Err(RlError::Dim { what: "action bounds (high vs low)", expected: low.len(), got: high.len() });
+        return Err(RlError::Dim {
+            what: "action bounds (high vs low)",
+            expected: low.len(),
+            got: high.len(),
+        });
     }
     if low.is_empty() {
-        return Err(RlError::Dim { what: "action dimension", expected: 1, got: 0 });
+        return Err(RlError::Dim {
+            what: "action dimension",
+            expected: 1,
+            got: 0,
+        });
     }
     for (i, (&l, &h)) in low.iter().zip(high).enumerate() {
         if !(l.is_finite() && h.is_finite() && l < h) {
-            return Err(RlError::ActionBounds { index: i, low: l, high: h });
+            return Err(RlError::ActionBounds {
+                index: i,
+                low: l,
+                high: h,
+            });
         }
     }
     Ok(())
 }
 
 impl ActorLayout {
-    pub fn new(obs_dim: usize, hidden: Vec<usize>, act_low: Vec<f64>, act_high: Vec<f64>) -> Result<Self, RlError> {
+    pub fn new(
+        obs_dim: usize,
+        hidden: Vec<usize>,
+        act_low: Vec<f64>,
+        act_high: Vec<f64>,
+    ) -> Result<Self, RlError> {
         check_bounds(&act_low, &act_high)?;
         if obs_dim == 0 {
-            return Err(RlError::Dim { what: "observation dimension", expected: 1, got: 0 });
+            return Err(RlError::Dim {
+                what: "observation dimension",
+                expected: 1,
+                got: 0,
+            });
         }
         if hidden.is_empty() || hidden.contains(&0) {
-            return Err(RlError::Config { field: "hidden", value: format!("{hidden:?}"), allowed: "one or more widths >= 1" });
+            return Err(RlError::Config {
+                field: "hidden",
+                value: format!("{hidden:?}"),
+                allowed: "one or more widths >= 1",
+            });
         }
-        Ok(Self { obs_dim, hidden, act_dim: act_low.len(), act_low, act_high })
+        Ok(Self {
+            obs_dim,
+            hidden,
+            act_dim: act_low.len(),
+            act_low,
+            act_high,
+        })
     }
 
     /// The blocks of the flat vector, in order (see the module docs).
@@ -84,7 +115,11 @@ impl ActorLayout {
         let mut out = Vec::new();
         let mut off = 0;
         let mut push = |name: String, shape: [usize; 2]| {
-            out.push(Block { name, shape, offset: off });
+            out.push(Block {
+                name,
+                shape,
+                offset: off,
+            });
             off += shape[0] * shape[1];
         };
         let mut n_in = self.obs_dim;
@@ -112,7 +147,13 @@ impl ActorLayout {
 
     /// The widest layer (scratch size of a forward pass).
     pub fn max_width(&self) -> usize {
-        self.hidden.iter().copied().max().unwrap_or(0).max(self.obs_dim).max(self.act_dim)
+        self.hidden
+            .iter()
+            .copied()
+            .max()
+            .unwrap_or(0)
+            .max(self.obs_dim)
+            .max(self.act_dim)
     }
 }
 
@@ -141,7 +182,13 @@ fn dense(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32], relu: bool) {
 /// Trunk forward: writes the last hidden activation into `h` (returned slice)
 /// using `a`/`b` as ping-pong scratch of length `max_width`.
 #[inline(always)]
-fn trunk<'s>(layout: &ActorLayout, params: &[f32], obs: &[f64], a: &'s mut [f32], b: &'s mut [f32]) -> (&'s [f32], usize) {
+fn trunk<'s>(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    a: &'s mut [f32],
+    b: &'s mut [f32],
+) -> (&'s [f32], usize) {
     for (d, s) in a.iter_mut().zip(obs) {
         *d = *s as f32;
     }
@@ -171,34 +218,84 @@ fn scale(layout: &ActorLayout, u: &[f32], out: &mut [f64]) {
 /// Deterministic action `tanh(mean(s))`, rescaled; scratch `a`, `b` of
 /// `max_width`, `m` of `act_dim`.
 #[inline(always)]
-fn det_generic(layout: &ActorLayout, params: &[f32], obs: &[f64], out: &mut [f64], a: &mut [f32], b: &mut [f32], m: &mut [f32]) {
+fn det_generic(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    out: &mut [f64],
+    a: &mut [f32],
+    b: &mut [f32],
+    m: &mut [f32],
+) {
     let (h, off) = trunk(layout, params, obs, a, b);
     let n = h.len();
     let k = layout.act_dim;
-    dense(h, &params[off..off + n * k], &params[off + n * k..off + n * k + k], m, false);
+    dense(
+        h,
+        &params[off..off + n * k],
+        &params[off + n * k..off + n * k + k],
+        m,
+        false,
+    );
     scale(layout, m, out);
 }
 
 /// Mean and log-std heads (for SAC's stochastic action).
 #[inline(always)]
-fn heads_generic(layout: &ActorLayout, params: &[f32], obs: &[f64], a: &mut [f32], b: &mut [f32], mean: &mut [f32], log_std: &mut [f32]) {
+fn heads_generic(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    a: &mut [f32],
+    b: &mut [f32],
+    mean: &mut [f32],
+    log_std: &mut [f32],
+) {
     let (h, off) = trunk(layout, params, obs, a, b);
     let n = h.len();
     let k = layout.act_dim;
-    dense(h, &params[off..off + n * k], &params[off + n * k..off + n * k + k], mean, false);
+    dense(
+        h,
+        &params[off..off + n * k],
+        &params[off + n * k..off + n * k + k],
+        mean,
+        false,
+    );
     let off = off + n * k + k;
-    dense(h, &params[off..off + n * k], &params[off + n * k..off + n * k + k], log_std, false);
+    dense(
+        h,
+        &params[off..off + n * k],
+        &params[off + n * k..off + n * k + k],
+        log_std,
+        false,
+    );
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn det_avx2(layout: &ActorLayout, params: &[f32], obs: &[f64], out: &mut [f64], a: &mut [f32], b: &mut [f32], m: &mut [f32]) {
+unsafe fn det_avx2(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    out: &mut [f64],
+    a: &mut [f32],
+    b: &mut [f32],
+    m: &mut [f32],
+) {
     det_generic(layout, params, obs, out, a, b, m)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn heads_avx2(layout: &ActorLayout, params: &[f32], obs: &[f64], a: &mut [f32], b: &mut [f32], mean: &mut [f32], log_std: &mut [f32]) {
+unsafe fn heads_avx2(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    a: &mut [f32],
+    b: &mut [f32],
+    mean: &mut [f32],
+    log_std: &mut [f32],
+) {
     heads_generic(layout, params, obs, a, b, mean, log_std)
 }
 
@@ -248,7 +345,14 @@ thread_local! {
 }
 
 /// Evaluates the mean and log-std heads (no clamping) into `mean`, `log_std`.
-pub(crate) fn actor_heads(layout: &ActorLayout, params: &[f32], obs: &[f64], scratch: &mut Scratch, mean: &mut [f32], log_std: &mut [f32]) {
+pub(crate) fn actor_heads(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    scratch: &mut Scratch,
+    mean: &mut [f32],
+    log_std: &mut [f32],
+) {
     scratch.fit(layout);
     let Scratch { a, b, .. } = scratch;
     #[cfg(target_arch = "x86_64")]
@@ -261,7 +365,13 @@ pub(crate) fn actor_heads(layout: &ActorLayout, params: &[f32], obs: &[f64], scr
 }
 
 /// Evaluates the deterministic action (environment scale) into `out`.
-pub(crate) fn actor_deterministic(layout: &ActorLayout, params: &[f32], obs: &[f64], out: &mut [f64], scratch: &mut Scratch) {
+pub(crate) fn actor_deterministic(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    out: &mut [f64],
+    scratch: &mut Scratch,
+) {
     scratch.fit(layout);
     let Scratch { a, b, m, .. } = scratch;
     #[cfg(target_arch = "x86_64")]
@@ -290,12 +400,24 @@ impl FlatPolicy {
     pub fn new(layout: ActorLayout, params: &[f32]) -> Result<Self, RlError> {
         let (full, det) = (layout.dim(), layout.deterministic_dim());
         if params.len() != full && params.len() != det {
-            return Err(RlError::Dim { what: "FlatPolicy parameters", expected: full, got: params.len() });
+            return Err(RlError::Dim {
+                what: "FlatPolicy parameters",
+                expected: full,
+                got: params.len(),
+            });
         }
         if let Some(i) = params.iter().position(|x| !x.is_finite()) {
-            return Err(RlError::NonFiniteInput { what: "FlatPolicy parameters", index: i, value: params[i] as f64 });
+            return Err(RlError::NonFiniteInput {
+                what: "FlatPolicy parameters",
+                index: i,
+                value: params[i] as f64,
+            });
         }
-        Ok(Self { params: params[..det].to_vec(), layout, avx2: has_avx2() })
+        Ok(Self {
+            params: params[..det].to_vec(),
+            layout,
+            avx2: has_avx2(),
+        })
     }
 
     /// Like [`new`](Self::new) from `f64` parameters (the ES works in `f64`).
@@ -310,13 +432,26 @@ impl FlatPolicy {
 
     /// The action for `obs`, written into `out` (environment scale), with
     /// caller-owned scratch. Wrong lengths are errors.
-    pub fn act_with(&self, obs: &[f64], out: &mut [f64], scratch: &mut Scratch) -> Result<(), RlError> {
+    pub fn act_with(
+        &self,
+        obs: &[f64],
+        out: &mut [f64],
+        scratch: &mut Scratch,
+    ) -> Result<(), RlError> {
         let l = &self.layout;
         if obs.len() != l.obs_dim {
-            return Err(RlError::Dim { what: "FlatPolicy observation", expected: l.obs_dim, got: obs.len() });
+            return Err(RlError::Dim {
+                what: "FlatPolicy observation",
+                expected: l.obs_dim,
+                got: obs.len(),
+            });
         }
         if out.len() != l.act_dim {
-            return Err(RlError::Dim { what: "FlatPolicy action output", expected: l.act_dim, got: out.len() });
+            return Err(RlError::Dim {
+                what: "FlatPolicy action output",
+                expected: l.act_dim,
+                got: out.len(),
+            });
         }
         scratch.fit(l);
         let Scratch { a, b, m, .. } = scratch;
@@ -351,7 +486,16 @@ mod tests {
         let names: Vec<&str> = b.iter().map(|b| b.name.as_str()).collect();
         assert_eq!(
             names,
-            ["trunk.0.weight", "trunk.0.bias", "trunk.1.weight", "trunk.1.bias", "mean.weight", "mean.bias", "log_std.weight", "log_std.bias"]
+            [
+                "trunk.0.weight",
+                "trunk.0.bias",
+                "trunk.1.weight",
+                "trunk.1.bias",
+                "mean.weight",
+                "mean.bias",
+                "log_std.weight",
+                "log_std.bias"
+            ]
         );
         assert_eq!(l.dim(), 3 * 4 + 4 + 4 * 5 + 5 + 2 * (5 * 2 + 2));
         assert_eq!(l.deterministic_dim(), l.dim() - 12);
@@ -362,7 +506,9 @@ mod tests {
     #[test]
     fn matches_naive_forward() {
         let l = layout();
-        let p: Vec<f32> = (0..l.dim()).map(|i| ((i * 37 % 23) as f32 - 11.0) / 17.0).collect();
+        let p: Vec<f32> = (0..l.dim())
+            .map(|i| ((i * 37 % 23) as f32 - 11.0) / 17.0)
+            .collect();
         let pol = FlatPolicy::new(l.clone(), &p).unwrap();
         let obs = [0.3, -1.2, 0.7];
         let mut out = [0.0; 2];
@@ -372,11 +518,19 @@ mod tests {
         let mut x: Vec<f64> = obs.to_vec();
         let lin = |x: &[f64], w: &Block, b: &Block| -> Vec<f64> {
             (0..w.shape[1])
-                .map(|j| p[b.offset + j] as f64 + (0..w.shape[0]).map(|i| x[i] * p[w.offset + i * w.shape[1] + j] as f64).sum::<f64>())
+                .map(|j| {
+                    p[b.offset + j] as f64
+                        + (0..w.shape[0])
+                            .map(|i| x[i] * p[w.offset + i * w.shape[1] + j] as f64)
+                            .sum::<f64>()
+                })
                 .collect()
         };
         for k in 0..2 {
-            x = lin(&x, &blocks[2 * k], &blocks[2 * k + 1]).into_iter().map(|v| v.max(0.0)).collect();
+            x = lin(&x, &blocks[2 * k], &blocks[2 * k + 1])
+                .into_iter()
+                .map(|v| v.max(0.0))
+                .collect();
         }
         let m = lin(&x, &blocks[4], &blocks[5]);
         for j in 0..2 {

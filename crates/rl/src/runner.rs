@@ -81,7 +81,13 @@ const MAGIC: &[u8; 8] = b"RPSARUN1";
 
 /// Mean return of `episodes` deterministic episodes of `policy`; episode `k`
 /// resets from the stream `(seed, EVAL, eval_index, k)`.
-pub fn evaluate(sac: &Sac, env: &mut dyn TrainEnv, episodes: usize, seed: u64, eval_index: u64) -> Result<Vec<f64>, RlError> {
+pub fn evaluate(
+    sac: &Sac,
+    env: &mut dyn TrainEnv,
+    episodes: usize,
+    seed: u64,
+    eval_index: u64,
+) -> Result<Vec<f64>, RlError> {
     let policy = sac.flat_policy()?;
     let mut out = vec![0.0; sac.act_dim()];
     let mut returns = Vec::with_capacity(episodes);
@@ -122,12 +128,22 @@ impl Runner {
     /// have been taken in total. Evaluates (`eval_episodes` deterministic
     /// episodes on `eval_env`) whenever the step count reaches a multiple of
     /// `eval_every` (0: never).
-    pub fn run_episode(&mut self, env: &mut dyn TrainEnv, eval_env: &mut dyn TrainEnv, max_step: u64, eval_every: u64, eval_episodes: usize) -> Result<EpisodeReport, RlError> {
+    pub fn run_episode(
+        &mut self,
+        env: &mut dyn TrainEnv,
+        eval_env: &mut dyn TrainEnv,
+        max_step: u64,
+        eval_every: u64,
+        eval_episodes: usize,
+    ) -> Result<EpisodeReport, RlError> {
         let t0 = std::time::Instant::now();
         let cfg = self.sac.config().clone();
         let low = self.sac.actor_layout().act_low.clone();
         let high = self.sac.actor_layout().act_high.clone();
-        let mut rep = EpisodeReport { episode: self.state.episodes, ..Default::default() };
+        let mut rep = EpisodeReport {
+            episode: self.state.episodes,
+            ..Default::default()
+        };
         let mut obs = env.reset(&mut self.state.reset_rng)?;
         let mut action = vec![0.0; low.len()];
         while self.state.step < max_step {
@@ -139,7 +155,8 @@ impl Runner {
                 action = self.sac.act(&obs, &mut self.state.act_rng)?;
             }
             let s = env.step(&action)?;
-            self.buffer.push(&obs, &action, s.reward, &s.obs, s.terminated)?;
+            self.buffer
+                .push(&obs, &action, s.reward, &s.obs, s.terminated)?;
             self.state.step += 1;
             rep.episode_return += s.reward;
             rep.length += 1;
@@ -147,13 +164,20 @@ impl Runner {
             if t > cfg.learning_starts as u64 && t % cfg.train_freq as u64 == 0 {
                 let tu = std::time::Instant::now();
                 for _ in 0..cfg.gradient_steps {
-                    rep.last_update = Some(self.sac.update(&self.buffer, &mut self.state.update_rng)?);
+                    rep.last_update =
+                        Some(self.sac.update(&self.buffer, &mut self.state.update_rng)?);
                     rep.updates += 1;
                 }
                 rep.update_seconds += tu.elapsed().as_secs_f64();
             }
             if eval_every > 0 && t % eval_every == 0 {
-                let returns = evaluate(&self.sac, eval_env, eval_episodes, self.state.seed, self.state.evals)?;
+                let returns = evaluate(
+                    &self.sac,
+                    eval_env,
+                    eval_episodes,
+                    self.state.seed,
+                    self.state.evals,
+                )?;
                 self.state.evals += 1;
                 let mean = returns.iter().sum::<f64>() / returns.len().max(1) as f64;
                 rep.evals.push((t, mean, returns));
@@ -175,7 +199,12 @@ impl Runner {
     /// The whole run (agent, buffer, counters and generators) as bytes.
     pub fn save(&self) -> Result<Vec<u8>, RlError> {
         let mut w = Writer::new(MAGIC);
-        w.str(&serde_json::to_string(&self.state).map_err(|e| RlError::Checkpoint { what: "runner", reason: e.to_string() })?);
+        w.str(
+            &serde_json::to_string(&self.state).map_err(|e| RlError::Checkpoint {
+                what: "runner",
+                reason: e.to_string(),
+            })?,
+        );
         w.bytes(&self.sac.save_state()?);
         w.bytes(&self.buffer.to_bytes());
         Ok(w.buf)
@@ -184,7 +213,8 @@ impl Runner {
     /// Inverse of [`save`](Self::save).
     pub fn load(bytes: &[u8]) -> Result<Self, RlError> {
         let mut r = Reader::new(bytes, MAGIC, "runner")?;
-        let state: RunnerState = serde_json::from_str(&r.str()?).map_err(|e| r.err(format!("state: {e}")))?;
+        let state: RunnerState =
+            serde_json::from_str(&r.str()?).map_err(|e| r.err(format!("state: {e}")))?;
         let sac = Sac::load_state(r.bytes()?)?;
         let buffer = ReplayBuffer::from_bytes(r.bytes()?)?;
         r.finish()?;

@@ -21,12 +21,12 @@ use rand_distr::{Distribution, StandardNormal};
 use rpsa_core::rng::streams;
 use rpsa_core::{Metrics, Rng, derive_rng};
 
+use crate::RlError;
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::codec::{Reader, Writer};
 use crate::config::SacConfig;
 use crate::params::{AdamHp, AdamState, ParamSet, ScalarAdam, all_finite, polyak};
 use crate::policy::{ActorLayout, FlatPolicy, Scratch, actor_heads, check_bounds};
-use crate::RlError;
 
 const MAGIC: &[u8; 8] = b"RPSASAC1";
 const LN_2: f32 = std::f32::consts::LN_2;
@@ -60,7 +60,11 @@ pub struct Sac {
 
 impl std::fmt::Debug for Sac {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Sac").field("layout", &self.layout).field("updates", &self.updates).field("log_alpha", &self.log_alpha).finish_non_exhaustive()
+        f.debug_struct("Sac")
+            .field("layout", &self.layout)
+            .field("updates", &self.updates)
+            .field("log_alpha", &self.log_alpha)
+            .finish_non_exhaustive()
     }
 }
 
@@ -69,16 +73,26 @@ fn upload<const D: usize>(data: &[f32], shape: &[usize], device: &Device) -> Ten
 }
 
 fn download<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>, RlError> {
-    t.into_data().try_into_vec::<f32>().map_err(|e| RlError::Env(format!("burn tensor read-back: {e:?}")))
+    t.into_data()
+        .try_into_vec::<f32>()
+        .map_err(|e| RlError::Env(format!("burn tensor read-back: {e:?}")))
 }
 
 fn scalar<const D: usize>(t: Tensor<D>) -> Result<f32, RlError> {
     let v = download(t)?;
-    v.first().copied().ok_or_else(|| RlError::Env("burn returned an empty scalar".into()))
+    v.first()
+        .copied()
+        .ok_or_else(|| RlError::Env("burn returned an empty scalar".into()))
 }
 
 /// Actor forward: `[batch, obs_dim] -> ([batch, act_dim] mean, [batch, act_dim] clamped log_std)`.
-fn actor_forward(w: &[Tensor<2>], obs: Tensor<2>, n_hidden: usize, ls_min: f32, ls_max: f32) -> (Tensor<2>, Tensor<2>) {
+fn actor_forward(
+    w: &[Tensor<2>],
+    obs: Tensor<2>,
+    n_hidden: usize,
+    ls_min: f32,
+    ls_max: f32,
+) -> (Tensor<2>, Tensor<2>) {
     let mut x = obs;
     for l in 0..n_hidden {
         // [batch, n_in] -> [batch, n_out]
@@ -86,7 +100,10 @@ fn actor_forward(w: &[Tensor<2>], obs: Tensor<2>, n_hidden: usize, ls_min: f32, 
     }
     let k = 2 * n_hidden;
     let mean = x.clone().matmul(w[k].clone()).add(w[k + 1].clone());
-    let log_std = x.matmul(w[k + 2].clone()).add(w[k + 3].clone()).clamp(ls_min, ls_max);
+    let log_std = x
+        .matmul(w[k + 2].clone())
+        .add(w[k + 3].clone())
+        .clamp(ls_min, ls_max);
     (mean, log_std)
 }
 
@@ -98,8 +115,15 @@ fn actor_forward(w: &[Tensor<2>], obs: Tensor<2>, n_hidden: usize, ls_min: f32, 
 fn squash(mean: Tensor<2>, log_std: Tensor<2>, eps: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
     let u = mean.add(log_std.clone().exp().mul(eps.clone()));
     let a = u.clone().tanh();
-    let gauss = eps.square().mul_scalar(-0.5).sub(log_std).sub_scalar(HALF_LN_2PI);
-    let corr = log_sigmoid(u.clone().mul_scalar(2.0)).sub(u).add_scalar(LN_2).mul_scalar(2.0);
+    let gauss = eps
+        .square()
+        .mul_scalar(-0.5)
+        .sub(log_std)
+        .sub_scalar(HALF_LN_2PI);
+    let corr = log_sigmoid(u.clone().mul_scalar(2.0))
+        .sub(u)
+        .add_scalar(LN_2)
+        .mul_scalar(2.0);
     let logp = gauss.sub(corr).sum_dim(1);
     (a, logp)
 }
@@ -132,17 +156,32 @@ impl Sac {
     /// A fresh learner. Weights are drawn from the streams
     /// `(seed, NET_INIT, 0)` (actor) and `(seed, NET_INIT, 1)` (critics);
     /// the targets start as copies of the critics.
-    pub fn new(config: SacConfig, obs_dim: usize, act_low: &[f64], act_high: &[f64], seed: u64) -> Result<Self, RlError> {
+    pub fn new(
+        config: SacConfig,
+        obs_dim: usize,
+        act_low: &[f64],
+        act_high: &[f64],
+        seed: u64,
+    ) -> Result<Self, RlError> {
         config.validate()?;
         check_bounds(act_low, act_high)?;
-        let layout = ActorLayout::new(obs_dim, config.hidden.clone(), act_low.to_vec(), act_high.to_vec())?;
+        let layout = ActorLayout::new(
+            obs_dim,
+            config.hidden.clone(),
+            act_low.to_vec(),
+            act_high.to_vec(),
+        )?;
         let act_dim = act_low.len();
 
         let mut rng = derive_rng(seed, &[streams::NET_INIT, 0]);
         let mut actor = ParamSet::new();
         for b in layout.blocks() {
             // fan-in of a block: the weight's input width (biases share their weight's).
-            let fan_in = if b.name.ends_with("weight") { b.shape[0] } else { actor.shapes.last().map(|s| s[0]).unwrap_or(1) };
+            let fan_in = if b.name.ends_with("weight") {
+                b.shape[0]
+            } else {
+                actor.shapes.last().map(|s| s[0]).unwrap_or(1)
+            };
             let data = ParamSet::uniform(&mut rng, b.len(), fan_in);
             actor.push(b.name, b.shape.to_vec(), data);
         }
@@ -236,10 +275,18 @@ impl Sac {
     /// clear them). Wrong length or non-finite values are errors and change nothing.
     pub fn set_actor_flat(&mut self, flat: &[f32]) -> Result<(), RlError> {
         if flat.len() != self.actor_dim() {
-            return Err(RlError::Dim { what: "actor flat vector", expected: self.actor_dim(), got: flat.len() });
+            return Err(RlError::Dim {
+                what: "actor flat vector",
+                expected: self.actor_dim(),
+                got: flat.len(),
+            });
         }
         if let Some(i) = flat.iter().position(|x| !x.is_finite()) {
-            return Err(RlError::NonFiniteInput { what: "actor flat vector", index: i, value: flat[i] as f64 });
+            return Err(RlError::NonFiniteInput {
+                what: "actor flat vector",
+                index: i,
+                value: flat[i] as f64,
+            });
         }
         self.actor.data.copy_from_slice(flat);
         Ok(())
@@ -247,8 +294,15 @@ impl Sac {
 
     /// [`set_actor_flat`](Self::set_actor_flat) from `f64` (rounded to `f32`).
     pub fn set_actor_flat_f64(&mut self, flat: &[f64]) -> Result<(), RlError> {
-        if let Some(i) = flat.iter().position(|x| !x.is_finite() || x.abs() > f32::MAX as f64) {
-            return Err(RlError::NonFiniteInput { what: "actor flat vector", index: i, value: flat[i] });
+        if let Some(i) = flat
+            .iter()
+            .position(|x| !x.is_finite() || x.abs() > f32::MAX as f64)
+        {
+            return Err(RlError::NonFiniteInput {
+                what: "actor flat vector",
+                index: i,
+                value: flat[i],
+            });
         }
         let v: Vec<f32> = flat.iter().map(|&x| x as f32).collect();
         self.set_actor_flat(&v)
@@ -266,10 +320,18 @@ impl Sac {
 
     fn check_obs(&self, obs: &[f64]) -> Result<(), RlError> {
         if obs.len() != self.obs_dim {
-            return Err(RlError::Dim { what: "observation", expected: self.obs_dim, got: obs.len() });
+            return Err(RlError::Dim {
+                what: "observation",
+                expected: self.obs_dim,
+                got: obs.len(),
+            });
         }
         if let Some(i) = obs.iter().position(|x| !x.is_finite()) {
-            return Err(RlError::NonFiniteInput { what: "observation", index: i, value: obs[i] });
+            return Err(RlError::NonFiniteInput {
+                what: "observation",
+                index: i,
+                value: obs[i],
+            });
         }
         Ok(())
     }
@@ -279,14 +341,25 @@ impl Sac {
     pub fn act(&mut self, obs: &[f64], rng: &mut Rng) -> Result<Vec<f64>, RlError> {
         self.check_obs(obs)?;
         let (mean, log_std) = &mut self.heads;
-        actor_heads(&self.layout, &self.actor.data, obs, &mut self.scratch, mean, log_std);
-        let (lo, hi) = (self.config.log_std_min as f32, self.config.log_std_max as f32);
+        actor_heads(
+            &self.layout,
+            &self.actor.data,
+            obs,
+            &mut self.scratch,
+            mean,
+            log_std,
+        );
+        let (lo, hi) = (
+            self.config.log_std_min as f32,
+            self.config.log_std_max as f32,
+        );
         let mut out = vec![0.0; self.act_dim];
         for j in 0..self.act_dim {
             let e: f32 = StandardNormal.sample(rng);
             let u = mean[j] + log_std[j].clamp(lo, hi).exp() * e;
             let t = (u as f64).tanh();
-            out[j] = self.layout.act_low[j] + 0.5 * (t + 1.0) * (self.layout.act_high[j] - self.layout.act_low[j]);
+            out[j] = self.layout.act_low[j]
+                + 0.5 * (t + 1.0) * (self.layout.act_high[j] - self.layout.act_low[j]);
         }
         Ok(out)
     }
@@ -296,12 +369,23 @@ impl Sac {
         self.check_obs(obs)?;
         let mut out = vec![0.0; self.act_dim];
         let mut scratch = Scratch::new(&self.layout);
-        crate::policy::actor_deterministic(&self.layout, &self.actor.data, obs, &mut out, &mut scratch);
+        crate::policy::actor_deterministic(
+            &self.layout,
+            &self.actor.data,
+            obs,
+            &mut out,
+            &mut scratch,
+        );
         Ok(out)
     }
 
     fn hp(&self, lr: f64) -> AdamHp {
-        AdamHp { lr, beta1: self.config.adam_beta1, beta2: self.config.adam_beta2, eps: self.config.adam_eps }
+        AdamHp {
+            lr,
+            beta1: self.config.adam_beta1,
+            beta2: self.config.adam_beta2,
+            eps: self.config.adam_eps,
+        }
     }
 
     fn poison(&mut self, e: RlError) -> RlError {
@@ -325,7 +409,11 @@ impl Sac {
             return Err(RlError::Poisoned(p.clone()));
         }
         if buffer.obs_dim() != self.obs_dim || buffer.act_dim() != self.act_dim {
-            return Err(RlError::Dim { what: "replay buffer obs_dim + act_dim", expected: self.obs_dim + self.act_dim, got: buffer.obs_dim() + buffer.act_dim() });
+            return Err(RlError::Dim {
+                what: "replay buffer obs_dim + act_dim",
+                expected: self.obs_dim + self.act_dim,
+                got: buffer.obs_dim() + buffer.act_dim(),
+            });
         }
         let update = self.updates + 1;
         let (bs, o, a) = (self.config.batch_size, self.obs_dim, self.act_dim);
@@ -337,7 +425,8 @@ impl Sac {
         // Stored actions are at env scale: map to [-1, 1] for the critics.
         self.obs_act.clear();
         for r in 0..bs {
-            self.obs_act.extend_from_slice(&self.batch.obs[r * o..(r + 1) * o]);
+            self.obs_act
+                .extend_from_slice(&self.batch.obs[r * o..(r + 1) * o]);
             for j in 0..a {
                 let (lo, hi) = (self.layout.act_low[j], self.layout.act_high[j]);
                 let x = self.batch.actions[r * a + j] as f64;
@@ -345,16 +434,30 @@ impl Sac {
             }
         }
         let gamma = self.config.gamma as f32;
-        let disc: Vec<f32> = self.batch.terminated.iter().map(|&d| gamma * (1.0 - d)).collect();
+        let disc: Vec<f32> = self
+            .batch
+            .terminated
+            .iter()
+            .map(|&d| gamma * (1.0 - d))
+            .collect();
 
         let dev = self.device.clone();
         let ad = dev.clone().autodiff();
         let nh = self.config.hidden.len();
-        let (ls_min, ls_max) = (self.config.log_std_min as f32, self.config.log_std_max as f32);
+        let (ls_min, ls_max) = (
+            self.config.log_std_min as f32,
+            self.config.log_std_max as f32,
+        );
 
-        let actor_ad: Vec<Tensor<2>> = (0..self.actor.len()).map(|k| upload::<2>(self.actor.tensor(k), &self.actor.shapes[k], &ad).require_grad()).collect();
-        let actor_in: Vec<Tensor<2>> = (0..self.actor.len()).map(|k| upload::<2>(self.actor.tensor(k), &self.actor.shapes[k], &dev)).collect();
-        let target_in: Vec<Tensor<3>> = (0..self.target.len()).map(|k| upload::<3>(self.target.tensor(k), &self.target.shapes[k], &dev)).collect();
+        let actor_ad: Vec<Tensor<2>> = (0..self.actor.len())
+            .map(|k| upload::<2>(self.actor.tensor(k), &self.actor.shapes[k], &ad).require_grad())
+            .collect();
+        let actor_in: Vec<Tensor<2>> = (0..self.actor.len())
+            .map(|k| upload::<2>(self.actor.tensor(k), &self.actor.shapes[k], &dev))
+            .collect();
+        let target_in: Vec<Tensor<3>> = (0..self.target.len())
+            .map(|k| upload::<3>(self.target.tensor(k), &self.target.shapes[k], &dev))
+            .collect();
 
         // 1. Policy on s (tracked): ã ~ π(·|s), log π(ã|s)   [bs, a], [bs, 1]
         let obs_t: Tensor<2> = upload(&self.batch.obs, &[bs, o], &ad);
@@ -363,7 +466,11 @@ impl Sac {
         let (a_pi, logp_pi) = squash(mean, log_std, eps_pi);
         let logp_mean = scalar(logp_pi.clone().inner().mean())?;
         if !logp_mean.is_finite() {
-            return Err(RlError::NonFiniteLoss { loss: "alpha (log-probability of the actor)", value: logp_mean as f64, update });
+            return Err(RlError::NonFiniteLoss {
+                loss: "alpha (log-probability of the actor)",
+                value: logp_mean as f64,
+                update,
+            });
         }
 
         // 2. Temperature: loss −log α · (log π + H̄), gradient −(mean log π + H̄).
@@ -371,12 +478,20 @@ impl Sac {
         let alpha_loss = -self.log_alpha * (logp_mean + self.target_entropy);
         let mut alpha_opt = self.alpha_opt;
         let new_log_alpha = if self.config.auto_alpha {
-            alpha_opt.step(self.log_alpha, -(logp_mean + self.target_entropy), self.hp(self.config.alpha_lr))
+            alpha_opt.step(
+                self.log_alpha,
+                -(logp_mean + self.target_entropy),
+                self.hp(self.config.alpha_lr),
+            )
         } else {
             self.log_alpha
         };
         if !new_log_alpha.is_finite() {
-            return Err(RlError::NonFiniteParameter { network: "temperature", tensor: "log_alpha".into(), update });
+            return Err(RlError::NonFiniteParameter {
+                network: "temperature",
+                tensor: "log_alpha".into(),
+                update,
+            });
         }
 
         // 3. Critic target, eq. (6): y = r + γ(1 − d)(min_k Q_targ,k(s', ã') − α log π(ã'|s')).
@@ -384,61 +499,101 @@ impl Sac {
         let (mean2, log_std2) = actor_forward(&actor_in, next_obs_t.clone(), nh, ls_min, ls_max);
         let eps_next: Tensor<2> = upload(&self.noise[bs * a..], &[bs, a], &dev);
         let (a_next, logp_next) = squash(mean2, log_std2, eps_next);
-        let q_next = twin_min(critic_forward(&target_in, Tensor::cat(vec![next_obs_t, a_next], 1)));
+        let q_next = twin_min(critic_forward(
+            &target_in,
+            Tensor::cat(vec![next_obs_t, a_next], 1),
+        ));
         let rew: Tensor<2> = upload(&self.batch.rewards, &[bs, 1], &dev);
         let disc_t: Tensor<2> = upload(&disc, &[bs, 1], &dev);
         let y = q_next.sub(logp_next.mul_scalar(alpha)).mul(disc_t).add(rew);
 
         // 4. Critic step, eq. (7): ½ Σ_k mean (Q_k(s, a) − y)² = mean over both twins.
-        let critic_ad: Vec<Tensor<3>> = (0..self.critic.len()).map(|k| upload::<3>(self.critic.tensor(k), &self.critic.shapes[k], &ad).require_grad()).collect();
+        let critic_ad: Vec<Tensor<3>> = (0..self.critic.len())
+            .map(|k| upload::<3>(self.critic.tensor(k), &self.critic.shapes[k], &ad).require_grad())
+            .collect();
         let x: Tensor<2> = upload(&self.obs_act, &[bs, o + a], &ad);
         let q = critic_forward(&critic_ad, x); // [2, bs, 1]
         let q_mean = scalar(q.clone().inner().mean())?;
         let critic_loss = q.sub(y.reshape([1, bs, 1])).square().mean();
         let critic_loss_v = scalar(critic_loss.clone().inner())?;
         if !critic_loss_v.is_finite() {
-            return Err(RlError::NonFiniteLoss { loss: "critic", value: critic_loss_v as f64, update });
+            return Err(RlError::NonFiniteLoss {
+                loss: "critic",
+                value: critic_loss_v as f64,
+                update,
+            });
         }
         let grads = critic_loss.backward();
         let mut g_critic = Vec::with_capacity(self.critic.numel());
         for t in &critic_ad {
-            g_critic.extend(download(t.grad(&grads).ok_or_else(|| RlError::Env("critic gradient missing".into()))?)?);
+            g_critic
+                .extend(download(t.grad(&grads).ok_or_else(|| {
+                    RlError::Env("critic gradient missing".into())
+                })?)?);
         }
         drop(grads);
         if let Some(k) = self.critic.first_non_finite(&g_critic) {
-            return Err(RlError::NonFiniteGradient { network: "critic", tensor: self.critic.names[k].clone(), update });
+            return Err(RlError::NonFiniteGradient {
+                network: "critic",
+                tensor: self.critic.names[k].clone(),
+                update,
+            });
         }
         // Commit the temperature and critic steps.
         self.log_alpha = new_log_alpha;
         self.alpha_opt = alpha_opt;
         let hp = self.hp(self.config.critic_lr);
         if let Some(k) = self.critic_opt.step(&mut self.critic, &g_critic, hp) {
-            let e = RlError::NonFiniteParameter { network: "critic", tensor: self.critic.names[k].clone(), update };
+            let e = RlError::NonFiniteParameter {
+                network: "critic",
+                tensor: self.critic.names[k].clone(),
+                update,
+            };
             return Err(self.poison(e));
         }
 
         // 5. Actor step, eq. (8): mean(α log π(ã|s) − min_k Q_k(s, ã)); critics are constants.
-        let critic_in: Vec<Tensor<3>> = (0..self.critic.len()).map(|k| upload::<3>(self.critic.tensor(k), &self.critic.shapes[k], &dev)).collect();
-        let q_pi = twin_min(critic_forward(&critic_in, Tensor::cat(vec![obs_t, a_pi], 1)));
+        let critic_in: Vec<Tensor<3>> = (0..self.critic.len())
+            .map(|k| upload::<3>(self.critic.tensor(k), &self.critic.shapes[k], &dev))
+            .collect();
+        let q_pi = twin_min(critic_forward(
+            &critic_in,
+            Tensor::cat(vec![obs_t, a_pi], 1),
+        ));
         let actor_loss = logp_pi.mul_scalar(alpha).sub(q_pi).mean();
         let actor_loss_v = scalar(actor_loss.clone().inner())?;
         if !actor_loss_v.is_finite() {
-            let e = RlError::NonFiniteLoss { loss: "actor", value: actor_loss_v as f64, update };
+            let e = RlError::NonFiniteLoss {
+                loss: "actor",
+                value: actor_loss_v as f64,
+                update,
+            };
             return Err(self.poison(e));
         }
         let grads = actor_loss.backward();
         let mut g_actor = Vec::with_capacity(self.actor.numel());
         for t in &actor_ad {
-            g_actor.extend(download(t.grad(&grads).ok_or_else(|| RlError::Env("actor gradient missing".into()))?)?);
+            g_actor
+                .extend(download(t.grad(&grads).ok_or_else(|| {
+                    RlError::Env("actor gradient missing".into())
+                })?)?);
         }
         drop(grads);
         if let Some(k) = self.actor.first_non_finite(&g_actor) {
-            let e = RlError::NonFiniteGradient { network: "actor", tensor: self.actor.names[k].clone(), update };
+            let e = RlError::NonFiniteGradient {
+                network: "actor",
+                tensor: self.actor.names[k].clone(),
+                update,
+            };
             return Err(self.poison(e));
         }
         let hp = self.hp(self.config.actor_lr);
         if let Some(k) = self.actor_opt.step(&mut self.actor, &g_actor, hp) {
-            let e = RlError::NonFiniteParameter { network: "actor", tensor: self.actor.names[k].clone(), update };
+            let e = RlError::NonFiniteParameter {
+                network: "actor",
+                tensor: self.actor.names[k].clone(),
+                update,
+            };
             return Err(self.poison(e));
         }
 
@@ -467,7 +622,12 @@ impl Sac {
             return Err(RlError::Poisoned(p.clone()));
         }
         let mut w = Writer::new(MAGIC);
-        w.str(&serde_json::to_string(&self.config).map_err(|e| RlError::Checkpoint { what: "SAC", reason: e.to_string() })?);
+        w.str(
+            &serde_json::to_string(&self.config).map_err(|e| RlError::Checkpoint {
+                what: "SAC",
+                reason: e.to_string(),
+            })?,
+        );
         w.u64(self.obs_dim as u64);
         w.f64s(&self.layout.act_low);
         w.f64s(&self.layout.act_high);
@@ -488,15 +648,21 @@ impl Sac {
     /// Inverse of [`save_state`](Self::save_state).
     pub fn load_state(bytes: &[u8]) -> Result<Self, RlError> {
         let mut r = Reader::new(bytes, MAGIC, "SAC")?;
-        let config: SacConfig = serde_json::from_str(&r.str()?).map_err(|e| r.err(format!("config: {e}")))?;
+        let config: SacConfig =
+            serde_json::from_str(&r.str()?).map_err(|e| r.err(format!("config: {e}")))?;
         let obs_dim = r.usize()?;
         let (low, high) = (r.f64s()?, r.f64s()?);
-        let mut sac = Sac::new(config, obs_dim, &low, &high, 0).map_err(|e| r.err(e.to_string()))?;
+        let mut sac =
+            Sac::new(config, obs_dim, &low, &high, 0).map_err(|e| r.err(e.to_string()))?;
         sac.updates = r.u64()?;
         let la = r.f32s_exact(3, "log_alpha")?;
         (sac.log_alpha, sac.alpha_opt.m, sac.alpha_opt.v) = (la[0], la[1], la[2]);
         sac.alpha_opt.t = r.u64()?;
-        for (p, name) in [(&mut sac.actor, "actor"), (&mut sac.critic, "critic"), (&mut sac.target, "target critic")] {
+        for (p, name) in [
+            (&mut sac.actor, "actor"),
+            (&mut sac.critic, "critic"),
+            (&mut sac.target, "target critic"),
+        ] {
             p.data = r.f32s_exact(p.data.len(), name)?;
         }
         for s in [&mut sac.actor_opt, &mut sac.critic_opt] {
@@ -505,7 +671,11 @@ impl Sac {
             s.v = r.f32s_exact(s.v.len(), "adam second moment")?;
         }
         r.finish()?;
-        for (net, p) in [("actor", &sac.actor), ("critic", &sac.critic), ("target critic", &sac.target)] {
+        for (net, p) in [
+            ("actor", &sac.actor),
+            ("critic", &sac.critic),
+            ("target critic", &sac.target),
+        ] {
             if let Some(k) = p.first_non_finite(&p.data) {
                 return Err(r.err(format!("{net} parameter `{}` is not finite", p.names[k])));
             }

@@ -13,8 +13,16 @@ impl TrainEnv for Gym {
         Ok(self.0.reset_with(rng))
     }
     fn step(&mut self, action: &[f64]) -> Result<EnvStep, RlError> {
-        let s = self.0.step(action).map_err(|e| RlError::Env(e.to_string()))?;
-        Ok(EnvStep { obs: s.obs, reward: s.reward, terminated: s.terminated, truncated: s.truncated })
+        let s = self
+            .0
+            .step(action)
+            .map_err(|e| RlError::Env(e.to_string()))?;
+        Ok(EnvStep {
+            obs: s.obs,
+            reward: s.reward,
+            terminated: s.terminated,
+            truncated: s.truncated,
+        })
     }
 }
 
@@ -23,7 +31,11 @@ fn pendulum() -> Gym {
 }
 
 fn small() -> SacConfig {
-    SacConfig { hidden: vec![32, 32], batch_size: 32, ..SacConfig::sb3() }
+    SacConfig {
+        hidden: vec![32, 32],
+        batch_size: 32,
+        ..SacConfig::sb3()
+    }
 }
 
 /// A buffer of random Pendulum transitions.
@@ -36,7 +48,11 @@ fn filled_buffer(n: usize, seed: u64) -> ReplayBuffer {
         let a = [((t * 7919) % 400) as f64 / 100.0 - 2.0];
         let s = env.step(&a).unwrap();
         buf.push(&obs, &a, s.reward, &s.obs, s.terminated).unwrap();
-        obs = if s.truncated || s.terminated { env.reset(&mut rng).unwrap() } else { s.obs };
+        obs = if s.truncated || s.terminated {
+            env.reset(&mut rng).unwrap()
+        } else {
+            s.obs
+        };
     }
     buf
 }
@@ -60,7 +76,11 @@ fn same_seed_same_losses_bitwise() {
     };
     let (a, b) = (run(), run());
     assert_eq!(a.len(), 1000);
-    assert!(a == b, "first differing update: {:?}", a.iter().zip(&b).position(|(x, y)| x != y));
+    assert!(
+        a == b,
+        "first differing update: {:?}",
+        a.iter().zip(&b).position(|(x, y)| x != y)
+    );
     // And a different seed differs.
     let mut sac = Sac::new(small(), 3, &[-2.0], &[2.0], 8).unwrap();
     let c = losses(&mut sac, &buf, &mut derive_rng(7, &[4]), 3);
@@ -97,7 +117,10 @@ fn checkpoint_resume_is_bit_exact() {
 
 #[test]
 fn runner_resume_is_bit_exact() {
-    let cfg = SacConfig { learning_starts: 150, ..small() };
+    let cfg = SacConfig {
+        learning_starts: 150,
+        ..small()
+    };
     let run = |split: bool| -> Vec<u8> {
         let mut r = Runner::new(Sac::new(cfg.clone(), 3, &[-2.0], &[2.0], 5).unwrap(), 5).unwrap();
         let (mut env, mut ev) = (pendulum(), pendulum());
@@ -124,17 +147,30 @@ fn non_finite_parameters_and_losses_are_reported() {
     let before = sac.save_state().unwrap();
     let mut bad = Sac::load_state(&before).unwrap();
     bad.set_actor_flat(&sac.actor_flat()).unwrap();
-    let e = bad.set_actor_flat(&vec![f32::NAN; sac.actor_dim()]).unwrap_err();
+    let e = bad
+        .set_actor_flat(&vec![f32::NAN; sac.actor_dim()])
+        .unwrap_err();
     assert!(e.to_string().contains("index 0"), "{e}");
     // NaN reward in the buffer cannot happen (push refuses it), so inject through a
     // huge reward that overflows the squared error in f32.
     let mut huge = ReplayBuffer::new(10, 3, 1).unwrap();
     for _ in 0..10 {
-        huge.push(&[0.0, 1.0, 0.0], &[0.0], 3.0e38, &[0.0, 1.0, 0.0], false).unwrap();
+        huge.push(&[0.0, 1.0, 0.0], &[0.0], 3.0e38, &[0.0, 1.0, 0.0], false)
+            .unwrap();
     }
     let e = bad.update(&huge, &mut rng).unwrap_err();
     let msg = e.to_string();
-    assert!(matches!(e, RlError::NonFiniteLoss { loss: "critic", update: 2, .. }), "{msg}");
+    assert!(
+        matches!(
+            e,
+            RlError::NonFiniteLoss {
+                loss: "critic",
+                update: 2,
+                ..
+            }
+        ),
+        "{msg}"
+    );
     assert!(msg.contains("critic") && msg.contains("update 2"), "{msg}");
     // The refused update changed nothing: the state still saves, identical.
     assert_eq!(bad.save_state().unwrap(), before);
@@ -143,18 +179,50 @@ fn non_finite_parameters_and_losses_are_reported() {
     assert!(sac.act(&[0.0, f64::NAN, 0.0], &mut rng).is_err());
     assert!(sac.act_deterministic(&[0.0]).is_err());
     assert!(Sac::new(small(), 3, &[2.0], &[-2.0], 0).is_err());
-    assert!(Sac::new(SacConfig { gamma: 2.0, ..small() }, 3, &[-2.0], &[2.0], 0).is_err());
+    assert!(
+        Sac::new(
+            SacConfig {
+                gamma: 2.0,
+                ..small()
+            },
+            3,
+            &[-2.0],
+            &[2.0],
+            0
+        )
+        .is_err()
+    );
     let wrong = ReplayBuffer::new(10, 4, 1).unwrap();
     assert!(sac.update(&wrong, &mut rng).is_err());
 }
 
 #[test]
 fn flat_vector_round_trip_and_policy_agreement() {
-    let sac = Sac::new(SacConfig { hidden: vec![17, 9], ..SacConfig::sb3() }, 3, &[-2.0], &[2.0], 11).unwrap();
+    let sac = Sac::new(
+        SacConfig {
+            hidden: vec![17, 9],
+            ..SacConfig::sb3()
+        },
+        3,
+        &[-2.0],
+        &[2.0],
+        11,
+    )
+    .unwrap();
     let flat = sac.actor_flat();
     assert_eq!(flat.len(), sac.actor_dim());
     assert_eq!(flat.len(), sac.actor_layout().dim());
-    let mut other = Sac::new(SacConfig { hidden: vec![17, 9], ..SacConfig::sb3() }, 3, &[-2.0], &[2.0], 12).unwrap();
+    let mut other = Sac::new(
+        SacConfig {
+            hidden: vec![17, 9],
+            ..SacConfig::sb3()
+        },
+        3,
+        &[-2.0],
+        &[2.0],
+        12,
+    )
+    .unwrap();
     assert_ne!(other.actor_flat(), flat);
     other.set_actor_flat(&flat).unwrap();
     assert_eq!(other.actor_flat(), flat);
@@ -167,21 +235,37 @@ fn flat_vector_round_trip_and_policy_agreement() {
     // A change of the first mean-head weight changes the action; of the log-std head, not.
     let blocks = sac.actor_layout().blocks();
     let mut f2 = flat.clone();
-    f2[blocks.iter().find(|b| b.name == "log_std.bias").unwrap().offset] += 1.0;
+    f2[blocks
+        .iter()
+        .find(|b| b.name == "log_std.bias")
+        .unwrap()
+        .offset] += 1.0;
     other.set_actor_flat(&f2).unwrap();
     assert_eq!(out.to_vec(), other.act_deterministic(&obs).unwrap());
-    f2[blocks.iter().find(|b| b.name == "mean.bias").unwrap().offset] += 1.0;
+    f2[blocks
+        .iter()
+        .find(|b| b.name == "mean.bias")
+        .unwrap()
+        .offset] += 1.0;
     other.set_actor_flat(&f2).unwrap();
     assert_ne!(out.to_vec(), other.act_deterministic(&obs).unwrap());
 }
 
-/// Pendulum-v1 with the SB3 preset: evaluation return ≥ −200 within 15k steps.
-/// Slow (a few minutes in release); run with `--ignored`.
+/// Pendulum-v1 with the SB3 preset: a mean evaluation return (10 deterministic
+/// episodes, every 1000 steps) ≥ −200 within 15k steps; stops at the first.
+/// Slow (minutes); run with `--ignored`, seed from `SEED`.
 #[test]
 #[ignore]
 fn pendulum_learns() {
-    let seed: u64 = std::env::var("SEED").ok().and_then(|s| s.parse().ok()).unwrap_or(0);
-    let mut r = Runner::new(Sac::new(SacConfig::sb3(), 3, &[-2.0], &[2.0], seed).unwrap(), seed).unwrap();
+    let seed: u64 = std::env::var("SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let mut r = Runner::new(
+        Sac::new(SacConfig::sb3(), 3, &[-2.0], &[2.0], seed).unwrap(),
+        seed,
+    )
+    .unwrap();
     let (mut env, mut ev) = (pendulum(), pendulum());
     let mut best = f64::NEG_INFINITY;
     while r.state.step < 15_000 {
@@ -189,6 +273,9 @@ fn pendulum_learns() {
         for (step, mean, _) in &rep.evals {
             eprintln!("seed {seed} step {step} eval {mean:.1}");
             best = best.max(*mean);
+        }
+        if best >= -200.0 {
+            break;
         }
     }
     let last = evaluate(&r.sac, &mut ev, 10, seed, 999).unwrap();
