@@ -24,8 +24,9 @@ struct BenchEnvArgs {
     /// Env steps per measurement.
     #[arg(long, default_value_t = 20_000)]
     steps: usize,
-    /// Repeats of the single-thread measurements (the median is reported).
-    #[arg(long, default_value_t = 3)]
+    /// Passes over the actions for the single-thread figures (env and raw loops alternate in
+    /// blocks of 500 steps; rates are total steps over total time).
+    #[arg(long, default_value_t = 5)]
     repeats: usize,
     /// Thread counts for the scaling, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = vec![1, 2])]

@@ -54,6 +54,13 @@ pub struct Info {
 }
 
 impl Info {
+    /// An empty record with room for `n` entries (one allocation per step).
+    pub fn with_capacity(n: usize) -> Self {
+        Self {
+            items: Vec::with_capacity(n),
+        }
+    }
+
     pub fn push(&mut self, key: &'static str, value: f64) {
         self.items.push((key, InfoValue::Scalar(value)));
     }

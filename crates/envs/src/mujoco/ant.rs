@@ -148,7 +148,7 @@ impl Task for Ant {
         let reward = (forward_reward + healthy_reward) - (ctrl_cost + contact_cost);
         let terminated = !healthy && self.terminate_when_unhealthy;
         let (x, y) = (sim.qpos()[0], sim.qpos()[1]);
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("x_position", x);
         info.push("y_position", y);
         info.push("distance_from_origin", (x * x + y * y).sqrt());
@@ -163,7 +163,7 @@ impl Task for Ant {
 
     fn reset_info(&self, sim: &Sim) -> Info {
         let (x, y) = (sim.qpos()[0], sim.qpos()[1]);
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("x_position", x);
         info.push("y_position", y);
         info.push("distance_from_origin", (x * x + y * y).sqrt());

@@ -65,7 +65,7 @@ impl Task for HalfCheetah {
         let forward_reward = self.forward_reward_weight * x_velocity;
         let ctrl_cost = self.ctrl_cost_weight * sum_sq(action);
         let reward = forward_reward - ctrl_cost;
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("x_position", x_after);
         info.push("x_velocity", x_velocity);
         info.push("reward_forward", forward_reward);
@@ -74,7 +74,7 @@ impl Task for HalfCheetah {
     }
 
     fn reset_info(&self, sim: &Sim) -> Info {
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("x_position", sim.qpos()[0]);
         info
     }

@@ -162,7 +162,7 @@ impl Task for Humanoid {
 
     fn reset_info(&self, sim: &Sim) -> Info {
         let (x, y) = (sim.qpos()[0], sim.qpos()[1]);
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("x_position", x);
         info.push("y_position", y);
         info.push_vec("tendon_length", sim.data.ten_length().to_vec());

@@ -55,7 +55,7 @@ impl Task for InvertedDoublePendulum {
         let vel_penalty = 1e-3 * v1.powi(2) + 5e-3 * v2.powi(2);
         let alive_bonus = if terminated { 0.0 } else { self.healthy_reward };
         let reward = alive_bonus - dist_penalty - vel_penalty;
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("reward_survive", alive_bonus);
         info.push("distance_penalty", -dist_penalty);
         info.push("velocity_penalty", -vel_penalty);

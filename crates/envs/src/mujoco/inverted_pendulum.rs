@@ -45,7 +45,7 @@ impl Task for InvertedPendulum {
         let finite = sim.qpos().iter().chain(sim.qvel()).all(|x| x.is_finite());
         let terminated = !finite || sim.qpos()[1].abs() > 0.2;
         let reward = if terminated { 0.0 } else { 1.0 };
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("reward_survive", reward);
         (reward, terminated, info)
     }

@@ -497,13 +497,25 @@ mod tests {
         let max = x.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         match noise {
             Noise::Uniform(s) => {
-                assert!(max <= s && max > 0.99 * s, "{id} {what}: max |dev| {max} for U(±{s})");
+                assert!(
+                    max <= s && max > 0.99 * s,
+                    "{id} {what}: max |dev| {max} for U(±{s})"
+                );
                 let want = s / 3f64.sqrt();
-                assert!((sd / want - 1.0).abs() < 0.05, "{id} {what}: sd {sd}, U(±{s}) has {want}");
+                assert!(
+                    (sd / want - 1.0).abs() < 0.05,
+                    "{id} {what}: sd {sd}, U(±{s}) has {want}"
+                );
             }
             Noise::Normal(s) => {
-                assert!(max > 2.5 * s, "{id} {what}: max |dev| {max} too small for N(0, {s}²)");
-                assert!((sd / s - 1.0).abs() < 0.05, "{id} {what}: sd {sd} for N(0, {s}²)");
+                assert!(
+                    max > 2.5 * s,
+                    "{id} {what}: max |dev| {max} too small for N(0, {s}²)"
+                );
+                assert!(
+                    (sd / s - 1.0).abs() < 0.05,
+                    "{id} {what}: sd {sd} for N(0, {s}²)"
+                );
             }
         }
         assert!(mean.abs() < 0.1 * sd, "{id} {what}: mean {mean}");

@@ -81,7 +81,7 @@ impl Task for Reacher {
         let reward_dist = -sum_sq(&v).sqrt() * self.reward_dist_weight;
         let reward_ctrl = -sum_sq(action) * self.reward_control_weight;
         let reward = reward_dist + reward_ctrl;
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("reward_dist", reward_dist);
         info.push("reward_ctrl", reward_ctrl);
         (reward, false, info)

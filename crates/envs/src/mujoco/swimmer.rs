@@ -65,7 +65,7 @@ impl Task for Swimmer {
         let forward_reward = self.forward_reward_weight * x_velocity;
         let ctrl_cost = self.ctrl_cost_weight * sum_sq(action);
         let reward = forward_reward - ctrl_cost;
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("x_position", x1);
         info.push("y_position", y1);
         info.push("distance_from_origin", (x1 * x1 + y1 * y1).sqrt());
@@ -78,7 +78,7 @@ impl Task for Swimmer {
 
     fn reset_info(&self, sim: &Sim) -> Info {
         let (x, y) = (sim.qpos()[0], sim.qpos()[1]);
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("x_position", x);
         info.push("y_position", y);
         info.push("distance_from_origin", (x * x + y * y).sqrt());

@@ -91,7 +91,7 @@ impl Task for Walker2d {
         let ctrl_cost = self.ctrl_cost_weight * sum_sq(action);
         let reward = (forward_reward + healthy_reward) - ctrl_cost;
         let terminated = !healthy && self.terminate_when_unhealthy;
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("x_position", x_after);
         info.push("z_distance_from_origin", sim.qpos()[1] - sim.init_qpos[1]);
         info.push("x_velocity", x_velocity);
@@ -102,7 +102,7 @@ impl Task for Walker2d {
     }
 
     fn reset_info(&self, sim: &Sim) -> Info {
-        let mut info = Info::default();
+        let mut info = Info::with_capacity(12);
         info.push("x_position", sim.qpos()[0]);
         info.push("z_distance_from_origin", sim.qpos()[1] - sim.init_qpos[1]);
         info
