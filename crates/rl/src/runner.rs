@@ -161,7 +161,7 @@ impl Runner {
             rep.episode_return += s.reward;
             rep.length += 1;
             let t = self.state.step;
-            if t > cfg.learning_starts as u64 && t % cfg.train_freq as u64 == 0 {
+            if t > cfg.learning_starts as u64 && t.is_multiple_of(cfg.train_freq as u64) {
                 let tu = std::time::Instant::now();
                 for _ in 0..cfg.gradient_steps {
                     rep.last_update =
@@ -170,7 +170,7 @@ impl Runner {
                 }
                 rep.update_seconds += tu.elapsed().as_secs_f64();
             }
-            if eval_every > 0 && t % eval_every == 0 {
+            if eval_every > 0 && t.is_multiple_of(eval_every) {
                 let returns = evaluate(
                     &self.sac,
                     eval_env,

@@ -598,7 +598,7 @@ impl Sac {
         }
 
         // 6. Targets, eq. (9).
-        if update % self.config.target_update_interval as u64 == 0 {
+        if update.is_multiple_of(self.config.target_update_interval as u64) {
             polyak(&mut self.target, &self.critic, self.config.tau);
         }
         self.updates = update;
