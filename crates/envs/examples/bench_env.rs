@@ -11,7 +11,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     }
     println!(
         "{:<16} {:>3} {:>12} {:>14} {:>12} {:>7} {:>12} {:>12} {:>8}",
-        "env", "fs", "env steps/s", "mj_step/s", "raw/fs", "ratio", "1 thread", "2 threads", "scaling"
+        "env",
+        "fs",
+        "env steps/s",
+        "mj_step/s",
+        "raw/fs",
+        "ratio",
+        "1 thread",
+        "2 threads",
+        "scaling"
     );
     for id in ids {
         let b = rpsa_envs::bench::bench_env(id, steps, 3, &[1, 2])?;
@@ -19,7 +27,15 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let t2 = b.threads[1].1;
         println!(
             "{:<16} {:>3} {:>12.0} {:>14.0} {:>12.0} {:>7.3} {:>12.0} {:>12.0} {:>8.2}",
-            b.id, b.frame_skip, b.env_steps_per_s, b.mj_steps_per_s, b.raw_env_steps_per_s, b.ratio, t1, t2, t2 / t1
+            b.id,
+            b.frame_skip,
+            b.env_steps_per_s,
+            b.mj_steps_per_s,
+            b.raw_env_steps_per_s,
+            b.ratio,
+            t1,
+            t2,
+            t2 / t1
         );
     }
     Ok(())

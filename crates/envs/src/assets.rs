@@ -145,6 +145,13 @@ pub fn load_model(name: &str) -> Result<MjModel, EnvError> {
 /// Loads an MJCF file (no hash check: for user models).
 pub fn load_model_file(path: &Path) -> Result<MjModel, EnvError> {
     check_mujoco_version()?;
+    // mujoco-rs passes the path as a C string (and panics on a NUL byte).
+    if path.to_str().is_none_or(|p| p.contains('\0')) {
+        return Err(EnvError::ModelLoad {
+            path: path.to_path_buf(),
+            message: "not a valid UTF-8 path without NUL bytes".into(),
+        });
+    }
     MjModel::from_xml(path).map_err(|e| EnvError::ModelLoad {
         path: path.to_path_buf(),
         message: format!("{e:?}"),

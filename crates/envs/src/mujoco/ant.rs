@@ -50,7 +50,7 @@ fn main_body(k: &Kwargs, sim: &Sim) -> Result<usize, EnvError> {
     let nbody = sim.model().ffi().nbody as usize;
     match k.get("main_body") {
         None => Ok(1),
-        Some(Value::String(name)) => sim.body_id(Ant::ID, name),
+        Some(Value::String(name)) => sim.body_id(Ant::ID, "main_body", name),
         Some(v) => v
             .as_u64()
             .map(|n| n as usize)

@@ -185,15 +185,19 @@ impl Sim {
         }
     }
 
-    /// The id of body `name`, or an error naming the model's missing body.
-    pub fn body_id(&self, env: &str, name: &str) -> Result<usize, EnvError> {
-        self.model()
-            .name_to_id(_mjtObjBase::mjOBJ_BODY, name)
-            .ok_or_else(|| EnvError::BadKwarg {
-                env: env.into(),
-                key: "xml_file".into(),
-                message: format!("the model has no body named {name:?}"),
-            })
+    /// The id of body `name`, or an error about keyword argument `key` (the
+    /// one that chose the model or the body).
+    pub fn body_id(&self, env: &str, key: &str, name: &str) -> Result<usize, EnvError> {
+        let found = if name.contains('\0') {
+            None // mj_name2id takes a C string; no body has such a name.
+        } else {
+            self.model().name_to_id(_mjtObjBase::mjOBJ_BODY, name)
+        };
+        found.ok_or_else(|| EnvError::BadKwarg {
+            env: env.into(),
+            key: key.into(),
+            message: format!("the model has no body named {name:?}"),
+        })
     }
 
     /// Cartesian position of body `id`'s frame (Gymnasium's `get_body_com`).
@@ -464,6 +468,26 @@ mod tests {
             crate::make("Ant-v5", &k, None).err(),
             Some(EnvError::UnknownKwarg { .. })
         ));
+        let k = Kwargs::default().with("main_body", "tor\0so");
+        assert!(matches!(
+            crate::make("Ant-v5", &k, None).err(),
+            Some(EnvError::BadKwarg { .. })
+        ));
+        let k = Kwargs::default().with("main_body", 99);
+        assert!(matches!(
+            crate::make("Ant-v5", &k, None).err(),
+            Some(EnvError::BadKwarg { .. })
+        ));
+        assert!(
+            crate::make(
+                "Ant-v5",
+                &Kwargs::default().with("main_body", "torso"),
+                None
+            )
+            .is_ok()
+        );
+        let k = Kwargs::default().with("xml_file", "/nonexistent/model.xml");
+        assert!(crate::make("Ant-v5", &k, None).is_err());
         let k = Kwargs::default().with("frame_skip", 0);
         assert!(matches!(
             crate::make("Ant-v5", &k, None).err(),

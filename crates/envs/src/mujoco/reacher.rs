@@ -36,8 +36,8 @@ impl Task for Reacher {
         Ok(Self {
             reward_dist_weight: k.f64_or(id, "reward_dist_weight", 1.0)?,
             reward_control_weight: k.f64_or(id, "reward_control_weight", 1.0)?,
-            fingertip: sim.body_id(id, "fingertip")?,
-            target: sim.body_id(id, "target")?,
+            fingertip: sim.body_id(id, "xml_file", "fingertip")?,
+            target: sim.body_id(id, "xml_file", "target")?,
         })
     }
 
