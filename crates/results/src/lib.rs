@@ -1,0 +1,43 @@
+//! Everything after training: experiment grids over algorithms × environments
+//! × seeds (`experiment`), loading run directories written by `rpsa train`
+//! (`run`), putting seeds on a common step grid (`curves`), statistics
+//! (`stats`: mean ± std, bootstrap CI, Welch's t-test), Figure 2 of the paper
+//! (`plot`) and the final/AUC tables (`report`).
+//!
+//! The crate reads run directories as files (config.toml, eval.jsonl,
+//! metrics.jsonl, timing.jsonl); it does not link the trainer, so it builds
+//! and tests quickly.
+
+pub mod curves;
+pub mod error;
+pub mod experiment;
+pub mod plot;
+pub mod report;
+pub mod run;
+pub mod stats;
+
+pub use curves::{Band, Curve, EnvCurves, build_curves};
+pub use error::{Result, ResultsError};
+pub use experiment::{ExperimentSpec, RunPlan, RunState, RunStatus};
+pub use run::{EvalPoint, RunData, discover_runs, load_runs};
+
+/// The paper's algorithms in the order of its legend; others follow alphabetically.
+pub const ALGO_ORDER: &[&str] = &["rpsa-rl", "r1es-rl", "r1es", "sac"];
+/// The paper's six tasks in the order of Figure 2; others follow alphabetically.
+pub const ENV_ORDER: &[&str] = &[
+    "HalfCheetah",
+    "Hopper",
+    "Walker2d",
+    "Ant",
+    "Swimmer",
+    "Reacher",
+];
+
+/// Sort key: position in `order` by prefix match (so `Hopper-v5` matches `Hopper`), then the name.
+pub(crate) fn order_key(order: &[&str], name: &str) -> (usize, String) {
+    let pos = order
+        .iter()
+        .position(|o| name == *o || name.strip_prefix(o).is_some_and(|r| r.starts_with('-')))
+        .unwrap_or(order.len());
+    (pos, name.to_string())
+}

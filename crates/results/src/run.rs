@@ -1,0 +1,272 @@
+//! Reading the run directories that `rpsa train` writes.
+//!
+//! Only the files' formats are relied on: `config.toml` (the resolved
+//! TrainConfig: `algo`, `env`, `seed`, `steps`), `eval.jsonl` (one object per
+//! evaluation: `step`, `grid_step`, `eval/return`, `eval/return_std`, ...),
+//! `metrics.jsonl` (one object per generation, with `step`) and
+//! `timing.jsonl` (`step`, `time/wall_s`). A last line without its newline is
+//! a line being written by a live run and is skipped; any other bad line is an
+//! error that names the file and the line.
+
+use std::path::{Path, PathBuf};
+
+use serde_json::{Map, Value};
+
+use crate::error::{Result, ResultsError};
+
+pub const CONFIG_FILE: &str = "config.toml";
+pub const EVAL_FILE: &str = "eval.jsonl";
+pub const METRICS_FILE: &str = "metrics.jsonl";
+pub const TIMING_FILE: &str = "timing.jsonl";
+pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
+
+/// One evaluation of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EvalPoint {
+    /// Environment steps when the evaluation ran.
+    pub step: u64,
+    /// The point of the evaluation grid it stands for (a multiple of
+    /// `eval.every_steps`, or the final step count).
+    pub grid_step: u64,
+    /// Mean return of the deterministic evaluation episodes.
+    pub ret: f64,
+    /// Their standard deviation.
+    pub ret_std: f64,
+}
+
+/// What `plot` and `report` need of one run directory.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunData {
+    pub dir: PathBuf,
+    pub algo: String,
+    pub env: String,
+    pub seed: u64,
+    /// The run's step budget (`steps` of its config).
+    pub steps: u64,
+    /// Evaluations in file order (increasing steps).
+    pub evals: Vec<EvalPoint>,
+}
+
+impl RunData {
+    /// Loads `dir/config.toml` and `dir/eval.jsonl`.
+    pub fn load(dir: &Path) -> Result<Self> {
+        let cfg = RunConfig::load(dir)?;
+        let path = dir.join(EVAL_FILE);
+        let mut evals = Vec::new();
+        for (line, obj) in read_jsonl(&path)? {
+            let num = |key: &str| -> Result<f64> {
+                obj.get(key).and_then(Value::as_f64).ok_or_else(|| {
+                    ResultsError::data(
+                        &path,
+                        format!("line {line}: missing or non-numeric {key:?}"),
+                    )
+                })
+            };
+            let step = num("step")?;
+            // `grid_step` is absent from hand-written or older files: fall back to `step`.
+            let grid_step = obj.get("grid_step").and_then(Value::as_f64).unwrap_or(step);
+            let ret = num("eval/return")?;
+            let ret_std = obj
+                .get("eval/return_std")
+                .and_then(Value::as_f64)
+                .unwrap_or(0.0);
+            if step < 0.0 || grid_step < 0.0 {
+                return Err(ResultsError::data(
+                    &path,
+                    format!("line {line}: negative step"),
+                ));
+            }
+            evals.push(EvalPoint {
+                step: step as u64,
+                grid_step: grid_step as u64,
+                ret,
+                ret_std,
+            });
+        }
+        if let Some(w) = evals.windows(2).find(|w| w[1].grid_step <= w[0].grid_step) {
+            return Err(ResultsError::data(
+                &path,
+                format!(
+                    "grid_step does not increase ({} then {})",
+                    w[0].grid_step, w[1].grid_step
+                ),
+            ));
+        }
+        Ok(Self {
+            dir: dir.to_path_buf(),
+            algo: cfg.algo,
+            env: cfg.env,
+            seed: cfg.seed,
+            steps: cfg.steps,
+            evals,
+        })
+    }
+
+    /// Has the run reached its budget (a final evaluation at `step >= steps`)?
+    pub fn finished(&self) -> bool {
+        self.evals.last().is_some_and(|e| e.step >= self.steps)
+    }
+}
+
+/// The keys of a run's `config.toml` that identify it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunConfig {
+    pub algo: String,
+    pub env: String,
+    pub seed: u64,
+    pub steps: u64,
+}
+
+impl RunConfig {
+    pub fn load(dir: &Path) -> Result<Self> {
+        let path = dir.join(CONFIG_FILE);
+        let text = std::fs::read_to_string(&path).map_err(|e| ResultsError::io(&path, e))?;
+        let table: toml::Table =
+            toml::from_str(&text).map_err(|e| ResultsError::data(&path, e.to_string()))?;
+        let s = |key: &str| -> Result<String> {
+            table
+                .get(key)
+                .and_then(|v| v.as_str())
+                .map(str::to_string)
+                .ok_or_else(|| ResultsError::data(&path, format!("missing string key {key:?}")))
+        };
+        let u = |key: &str| -> Result<u64> {
+            table
+                .get(key)
+                .and_then(|v| v.as_integer())
+                .and_then(|i| u64::try_from(i).ok())
+                .ok_or_else(|| {
+                    ResultsError::data(&path, format!("missing or negative integer key {key:?}"))
+                })
+        };
+        Ok(Self {
+            algo: s("algo")?,
+            env: s("env")?,
+            seed: u("seed")?,
+            steps: u("steps")?,
+        })
+    }
+}
+
+/// Parses a JSONL file into (1-based line number, object) pairs. A final line
+/// without its newline (being written) is skipped.
+pub fn read_jsonl(path: &Path) -> Result<Vec<(usize, Map<String, Value>)>> {
+    let text = std::fs::read_to_string(path).map_err(|e| ResultsError::io(path, e))?;
+    parse_jsonl(path, &text)
+}
+
+fn parse_jsonl(path: &Path, text: &str) -> Result<Vec<(usize, Map<String, Value>)>> {
+    let complete = match text.rfind('\n') {
+        Some(i) => &text[..=i],
+        None => "",
+    };
+    let mut out = Vec::new();
+    for (i, line) in complete.lines().enumerate() {
+        if line.trim().is_empty() {
+            continue;
+        }
+        match serde_json::from_str::<Value>(line) {
+            Ok(Value::Object(m)) => out.push((i + 1, m)),
+            Ok(_) => {
+                return Err(ResultsError::data(
+                    path,
+                    format!("line {}: not a JSON object", i + 1),
+                ));
+            }
+            Err(e) => return Err(ResultsError::data(path, format!("line {}: {e}", i + 1))),
+        }
+    }
+    Ok(out)
+}
+
+/// The `key` of the last complete line of a JSONL file; `None` if the file is
+/// missing or has no complete line.
+pub fn last_value(path: &Path, key: &str) -> Result<Option<f64>> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let rows = read_jsonl(path)?;
+    Ok(rows
+        .last()
+        .and_then(|(_, m)| m.get(key))
+        .and_then(Value::as_f64))
+}
+
+/// Every run directory (one holding `config.toml` and `eval.jsonl`) at or
+/// below each root, sorted by path. A root that does not exist is an error.
+pub fn discover_runs(roots: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut found = Vec::new();
+    for root in roots {
+        if !root.exists() {
+            return Err(ResultsError::io(
+                root,
+                std::io::Error::new(std::io::ErrorKind::NotFound, "no such directory"),
+            ));
+        }
+        walk(root, &mut found, 0)?;
+    }
+    found.sort();
+    found.dedup();
+    Ok(found)
+}
+
+fn walk(dir: &Path, found: &mut Vec<PathBuf>, depth: usize) -> Result<()> {
+    if depth > 12 || !dir.is_dir() {
+        return Ok(());
+    }
+    if dir.join(CONFIG_FILE).is_file() && dir.join(EVAL_FILE).is_file() {
+        found.push(dir.to_path_buf());
+        return Ok(());
+    }
+    let entries = std::fs::read_dir(dir).map_err(|e| ResultsError::io(dir, e))?;
+    let mut subdirs: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok())
+        .map(|e| e.path())
+        .filter(|p| p.is_dir())
+        .collect();
+    subdirs.sort();
+    for sub in subdirs {
+        walk(&sub, found, depth + 1)?;
+    }
+    Ok(())
+}
+
+/// Loads every run below `roots`. Unfinished runs are dropped (and listed in
+/// the second return value) unless `include_partial`.
+pub fn load_runs(roots: &[PathBuf], include_partial: bool) -> Result<(Vec<RunData>, Vec<RunData>)> {
+    let dirs = discover_runs(roots)?;
+    if dirs.is_empty() {
+        let list: Vec<String> = roots.iter().map(|r| r.display().to_string()).collect();
+        return Err(ResultsError::Empty(format!(
+            "no run directories (with {CONFIG_FILE} and {EVAL_FILE}) under {}",
+            list.join(", ")
+        )));
+    }
+    let (mut kept, mut dropped) = (Vec::new(), Vec::new());
+    for d in dirs {
+        let run = RunData::load(&d)?;
+        if run.evals.is_empty() || (!include_partial && !run.finished()) {
+            dropped.push(run);
+        } else {
+            kept.push(run);
+        }
+    }
+    Ok((kept, dropped))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn partial_last_line_is_skipped_but_bad_lines_are_errors() {
+        let p = Path::new("x.jsonl");
+        let rows = parse_jsonl(p, "{\"step\": 1}\n{\"step\": 2}\n{\"ste").unwrap();
+        assert_eq!(rows.len(), 2);
+        let e = parse_jsonl(p, "{\"step\": 1}\nnot json\n{}\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x.jsonl") && e.contains("line 2"), "{e}");
+        assert!(parse_jsonl(p, "[1]\n").is_err());
+    }
+}

@@ -1,0 +1,289 @@
+//! Synthetic run directories (hand-written config.toml / eval.jsonl /
+//! metrics.jsonl / timing.jsonl) through loading, curves, report, plots and
+//! experiment status.
+
+use std::path::Path;
+
+use approx::assert_relative_eq;
+use rpsa_results::experiment::{self, ExperimentSpec, LOCK_FILE, RunState};
+use rpsa_results::{Band, RunData, build_curves, load_runs, plot, report};
+
+fn write_run(
+    dir: &Path,
+    algo: &str,
+    env: &str,
+    seed: u64,
+    steps: u64,
+    evals: &[(u64, u64, f64)],
+    checkpoint: bool,
+) {
+    std::fs::create_dir_all(dir).unwrap();
+    std::fs::write(
+        dir.join("config.toml"),
+        format!("algo = \"{algo}\"\nenv = \"{env}\"\nsteps = {steps}\nseed = {seed}\nthreads = 1\n\n[eval]\nevery_steps = 100\n"),
+    )
+    .unwrap();
+    let mut ev = String::new();
+    let mut me = String::new();
+    let mut ti = String::new();
+    for (i, &(step, grid, ret)) in evals.iter().enumerate() {
+        ev.push_str(&format!(
+            "{{\"step\":{step},\"grid_step\":{grid},\"eval/return\":{ret},\"eval/return_std\":1.0,\"eval/sac\":{ret}}}\n"
+        ));
+        me.push_str(&format!(
+            "{{\"step\":{step},\"generation\":{i},\"es/lambda\":10}}\n"
+        ));
+        ti.push_str(&format!(
+            "{{\"step\":{step},\"time/wall_s\":{}}}\n",
+            step as f64 / 50.0
+        ));
+    }
+    std::fs::write(dir.join("eval.jsonl"), ev).unwrap();
+    std::fs::write(dir.join("metrics.jsonl"), me).unwrap();
+    std::fs::write(dir.join("timing.jsonl"), ti).unwrap();
+    if checkpoint {
+        std::fs::write(dir.join("checkpoint.bin"), b"x").unwrap();
+    }
+}
+
+/// Two tasks × two algorithms × three seeds; the seeds differ by a constant offset.
+fn grid(root: &Path) {
+    for env in ["Hopper-v5", "Pendulum-v1"] {
+        for (algo, slope) in [("sac", 1.0), ("rpsa-rl", 2.0)] {
+            for seed in 0..3u64 {
+                let off = seed as f64;
+                let evals: Vec<(u64, u64, f64)> = [0u64, 100, 200, 300]
+                    .iter()
+                    .map(|&g| (g + 3, g, slope * g as f64 + off))
+                    .collect();
+                write_run(
+                    &root.join(env).join(algo).join(format!("seed{seed}")),
+                    algo,
+                    env,
+                    seed,
+                    300,
+                    &evals,
+                    true,
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn load_group_report_and_plot() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("runs");
+    grid(&root);
+    // An unfinished run is left out unless asked for.
+    write_run(
+        &root.join("Hopper-v5/sac/seed9"),
+        "sac",
+        "Hopper-v5",
+        9,
+        300,
+        &[(3, 0, 0.0), (103, 100, 1.0)],
+        true,
+    );
+    let (runs, dropped) = load_runs(std::slice::from_ref(&root), false).unwrap();
+    assert_eq!(runs.len(), 12);
+    assert_eq!(dropped.len(), 1);
+    assert_eq!(dropped[0].seed, 9);
+    let (all, _) = load_runs(std::slice::from_ref(&root), true).unwrap();
+    assert_eq!(all.len(), 13);
+
+    let envs = build_curves(&runs, Band::Std).unwrap();
+    assert_eq!(envs.len(), 2);
+    assert_eq!(envs[0].env, "Hopper-v5"); // paper order before others
+    assert_eq!(envs[0].grid, vec![0.0, 100.0, 200.0, 300.0]);
+    let sac = envs[0].curve("sac").unwrap();
+    assert_eq!(sac.mean, vec![1.0, 101.0, 201.0, 301.0]);
+    assert_relative_eq!(sac.hi[0] - sac.mean[0], 1.0); // std of {0, 1, 2}
+
+    let rows = report::rows(&envs);
+    let r = rows
+        .iter()
+        .find(|r| r.env == "Hopper-v5" && r.algo == "rpsa-rl")
+        .unwrap();
+    assert_relative_eq!(r.final_return.mean, 601.0);
+    assert_relative_eq!(r.final_return.std, 1.0);
+    // AUC: a line 2g + off over [0, 300] has mean value 300 + off.
+    assert_relative_eq!(r.auc.mean, 301.0);
+    let w = r.final_return.vs_sac.unwrap();
+    // Equal variances (1) and n = 3: t = 300 / sqrt(2/3), df = 4.
+    assert_relative_eq!(w.t, 300.0 / (2.0f64 / 3.0).sqrt(), epsilon = 1e-9);
+    assert_relative_eq!(w.df, 4.0, epsilon = 1e-9);
+    assert!(w.p < 1e-6);
+    assert_eq!(r.final_return.mark(), " *↑");
+    let s = rows.iter().find(|r| r.algo == "sac").unwrap();
+    assert!(s.final_return.vs_sac.is_none());
+
+    let out = tmp.path().join("out");
+    let files = report::write(&rows, std::slice::from_ref(&root), &out).unwrap();
+    let md = std::fs::read_to_string(&files[0]).unwrap();
+    assert!(
+        md.contains("| Hopper-v5 | 300 |")
+            && md.contains("601 ± 1.00 (n=3) *↑")
+            && md.contains("Welch"),
+        "{md}"
+    );
+    let csv = std::fs::read_to_string(&files[1]).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 2 * 2);
+    assert!(
+        csv.contains("Hopper-v5,rpsa-rl,final,3,0;1;2,300,601,1,"),
+        "{csv}"
+    );
+
+    for band in [
+        Band::Std,
+        Band::Ci95 {
+            resamples: 200,
+            seed: 1,
+        },
+    ] {
+        let envs = build_curves(&runs, band).unwrap();
+        let written = plot::figure2(&envs, band, &out).unwrap();
+        let names: Vec<String> = written
+            .iter()
+            .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+            .collect();
+        for n in [
+            "figure2.png",
+            "figure2.svg",
+            "Hopper-v5.png",
+            "Hopper-v5.svg",
+            "Pendulum-v1.png",
+            "Pendulum-v1.svg",
+        ] {
+            assert!(names.contains(&n.to_string()), "{names:?}");
+        }
+        for p in &written {
+            assert!(
+                std::fs::metadata(p).unwrap().len() > 1000,
+                "{} is too small",
+                p.display()
+            );
+        }
+        let svg = std::fs::read_to_string(out.join("figure2.svg")).unwrap();
+        assert!(
+            svg.contains("environment steps")
+                && svg.contains("evaluation return")
+                && svg.contains("rpsa-rl (n=3)")
+        );
+        assert!(svg.contains(&band.label(3)[..4]));
+    }
+}
+
+#[test]
+fn bad_files_name_the_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let d = tmp.path().join("r");
+    write_run(
+        &d,
+        "sac",
+        "Hopper-v5",
+        0,
+        100,
+        &[(0, 0, 1.0), (100, 100, 2.0)],
+        true,
+    );
+    std::fs::write(
+        d.join("eval.jsonl"),
+        "{\"step\": 0, \"eval/return\": 1}\n{\"step\": 1}\n",
+    )
+    .unwrap();
+    let e = RunData::load(&d).unwrap_err().to_string();
+    assert!(
+        e.contains("eval.jsonl") && e.contains("line 2") && e.contains("eval/return"),
+        "{e}"
+    );
+    std::fs::write(d.join("config.toml"), "algo = 3\n").unwrap();
+    let e = RunData::load(&d).unwrap_err().to_string();
+    assert!(e.contains("config.toml") && e.contains("algo"), "{e}");
+    std::fs::write(d.join("config.toml"), "algo = [\n").unwrap();
+    assert!(
+        RunData::load(&d)
+            .unwrap_err()
+            .to_string()
+            .contains("config.toml")
+    );
+    let e = load_runs(&[tmp.path().join("nope")], false)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("nope"), "{e}");
+    let e = load_runs(
+        &[tmp.path().join("r").join("..").join("r").join("missing")],
+        false,
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("missing"), "{e}");
+    let empty = tmp.path().join("empty");
+    std::fs::create_dir_all(&empty).unwrap();
+    assert!(
+        load_runs(&[empty], false)
+            .unwrap_err()
+            .to_string()
+            .contains("no run directories")
+    );
+    let e = ExperimentSpec::load(Path::new("/nonexistent/x.toml"))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("/nonexistent/x.toml"), "{e}");
+}
+
+#[test]
+fn experiment_status_classifies_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("grid");
+    let spec = ExperimentSpec::parse(&format!(
+        "name = \"s\"\nout = {:?}\nalgos = [\"sac\"]\nenvs = [\"Pendulum-v1\"]\nseeds = [0, 1, 2, 3, 4]\nsteps = 300\n",
+        out.display().to_string()
+    ))
+    .unwrap();
+    let plan = spec.plan();
+    let full: Vec<(u64, u64, f64)> = vec![(0, 0, 0.0), (150, 100, 1.0), (303, 300, 2.0)];
+    // seed0: done. seed1: partial (checkpoint, not at the end). seed2: running (live lock: this process).
+    // seed3: stale lock of a dead pid and no checkpoint: left. seed4: nothing: left.
+    write_run(&plan[0].dir, "sac", "Pendulum-v1", 0, 300, &full, true);
+    write_run(&plan[1].dir, "sac", "Pendulum-v1", 1, 300, &full[..2], true);
+    write_run(&plan[2].dir, "sac", "Pendulum-v1", 2, 300, &full[..2], true);
+    std::fs::write(
+        plan[2].dir.join(LOCK_FILE),
+        format!("{}\n", std::process::id()),
+    )
+    .unwrap();
+    write_run(
+        &plan[3].dir,
+        "sac",
+        "Pendulum-v1",
+        3,
+        300,
+        &full[..1],
+        false,
+    );
+    std::fs::write(plan[3].dir.join(LOCK_FILE), "4294967\n").unwrap();
+    let st = experiment::status(&spec).unwrap();
+    let states: Vec<RunState> = st.iter().map(|s| s.state).collect();
+    assert_eq!(
+        states,
+        [
+            RunState::Done,
+            RunState::Partial,
+            RunState::Running,
+            RunState::Left,
+            RunState::Left
+        ]
+    );
+    assert_eq!(st[1].steps_done, 150);
+    assert_relative_eq!(st[1].steps_per_s.unwrap(), 50.0);
+    let table = experiment::status_table(&spec, &st, 2);
+    assert!(
+        table.contains("1 done, 1 running, 1 partial, 2 left") && table.contains("estimated"),
+        "{table}"
+    );
+    // A run directory made with another budget is an error that names its config.
+    write_run(&plan[4].dir, "sac", "Pendulum-v1", 4, 999, &full, true);
+    let e = experiment::status(&spec).unwrap_err().to_string();
+    assert!(e.contains("config.toml") && e.contains("999"), "{e}");
+}
