@@ -7,6 +7,9 @@ mod bench_env;
 mod demo;
 mod env_cmd;
 mod es;
+mod experiment;
+mod plot;
+mod report;
 mod train_cmd;
 
 #[derive(Parser)]
@@ -32,6 +35,12 @@ enum Command {
     Resume(train_cmd::ResumeArgs),
     /// Evaluate a run's saved policy: mean ± std return of deterministic episodes.
     Eval(train_cmd::EvalArgs),
+    /// Run a grid of training runs (algorithms × environments × seeds) resumably; --status shows progress.
+    Experiment(experiment::ExperimentArgs),
+    /// Draw Figure 2: evaluation return against environment steps, mean and band over seeds (PNG and SVG).
+    Plot(plot::PlotArgs),
+    /// Final and area-under-curve return per algorithm and task, with Welch's t-test against SAC (Markdown and CSV).
+    Report(report::ReportArgs),
 }
 
 fn main() -> Result<()> {
@@ -44,5 +53,8 @@ fn main() -> Result<()> {
         Command::Train(args) => train_cmd::train(&args),
         Command::Resume(args) => train_cmd::resume(&args),
         Command::Eval(args) => train_cmd::eval(&args),
+        Command::Experiment(args) => experiment::run(&args),
+        Command::Plot(args) => plot::run(&args),
+        Command::Report(args) => report::run(&args),
     }
 }

@@ -1,0 +1,64 @@
+//! `rpsa experiment FILE.toml [--status]`: run a grid of training runs
+//! (algorithms × environments × seeds) resumably, as child processes.
+
+use std::path::PathBuf;
+
+use anyhow::{bail, Context, Result};
+use clap::Args;
+use rpsa_results::experiment::{self, ExperimentSpec};
+
+#[derive(Args)]
+pub struct ExperimentArgs {
+    /// Experiment file (TOML: name, out, algos, envs, seeds, steps, parallel, [overrides], ...)
+    pub file: PathBuf,
+    /// Show what is done, running, partial and left, with an estimated time; start nothing
+    #[arg(long)]
+    pub status: bool,
+    /// Runs at once (overrides the file's `parallel`; default: the cores)
+    #[arg(long)]
+    pub parallel: Option<usize>,
+    /// Root of the run directories (overrides the file's `out`)
+    #[arg(long)]
+    pub out: Option<PathBuf>,
+    /// Print the `rpsa train` command of every run; start nothing
+    #[arg(long)]
+    pub dry_run: bool,
+}
+
+pub fn run(args: &ExperimentArgs) -> Result<()> {
+    let mut spec = ExperimentSpec::load(&args.file)?;
+    if let Some(out) = &args.out {
+        spec.out = out.clone();
+    }
+    let parallel = args.parallel.unwrap_or_else(|| spec.parallel());
+    if parallel == 0 {
+        bail!("--parallel 0; allowed: >= 1");
+    }
+    if args.status {
+        let statuses = experiment::status(&spec)?;
+        print!("{}", experiment::status_table(&spec, &statuses, parallel));
+        return Ok(());
+    }
+    if args.dry_run {
+        for p in spec.plan() {
+            println!("rpsa {}", p.train_args().join(" "));
+        }
+        return Ok(());
+    }
+    let exe = std::env::current_exe().context("locating the rpsa executable")?;
+    let outcome = experiment::run_grid(&spec, &exe, parallel, |line| println!("{line}"))?;
+    println!(
+        "{}: {} already done, {} started, {} resumed, {} finished now, {} failed",
+        spec.name,
+        outcome.skipped_done,
+        outcome.started,
+        outcome.resumed,
+        outcome.finished,
+        outcome.failed.len()
+    );
+    if !outcome.failed.is_empty() {
+        let list: Vec<String> = outcome.failed.iter().map(|(r, log)| format!("  {r}: see {}", log.display())).collect();
+        bail!("{} run(s) failed:\n{}", outcome.failed.len(), list.join("\n"));
+    }
+    Ok(())
+}

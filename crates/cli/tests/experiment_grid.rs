@@ -1,0 +1,92 @@
+//! End to end: a tiny experiment grid on Pendulum-v1 (r1es and sac, 2 seeds,
+//! 600 steps) through `rpsa experiment`, again (everything skipped),
+//! `--status`, `rpsa plot` and `rpsa report`.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_rpsa");
+
+fn rpsa(args: &[&str]) -> Output {
+    let out = Command::new(BIN).args(args).output().expect("run rpsa");
+    assert!(
+        out.status.success(),
+        "rpsa {args:?} failed:\n{}\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+fn last_step(path: &Path) -> f64 {
+    let text = std::fs::read_to_string(path).unwrap();
+    let last = text.lines().last().unwrap();
+    serde_json::from_str::<serde_json::Value>(last).unwrap()["step"].as_f64().unwrap()
+}
+
+#[test]
+fn tiny_grid_runs_skips_reports_and_plots() {
+    let tmp = tempfile::tempdir().unwrap();
+    let grid = tmp.path().join("grid");
+    let file = tmp.path().join("tiny.toml");
+    std::fs::write(
+        &file,
+        format!(
+            r#"name = "tiny"
+out = {:?}
+algos = ["r1es", "sac"]
+envs = ["Pendulum-v1"]
+seeds = [0, 1]
+steps = 600
+parallel = 2
+
+[overrides]
+"sac.hidden" = [16, 16]
+"sac.batch_size" = 32
+"sac.learning_starts" = 200
+"sac.buffer_size" = 5000
+"eval.every_steps" = 200
+"eval.episodes" = 2
+"es.r1es.lambda" = 4
+"#,
+            grid.display().to_string()
+        ),
+    )
+    .unwrap();
+    let f = file.to_str().unwrap();
+
+    let first = stdout(&rpsa(&["experiment", f]));
+    assert!(first.contains("0 already done, 4 started"), "{first}");
+    for algo in ["r1es", "sac"] {
+        for seed in [0, 1] {
+            let dir = grid.join("Pendulum-v1").join(algo).join(format!("seed{seed}"));
+            assert!(last_step(&dir.join("eval.jsonl")) >= 600.0, "{}", dir.display());
+            assert!(dir.join("checkpoint.bin").exists());
+            assert!(!dir.join("experiment.lock").exists());
+            let cfg = std::fs::read_to_string(dir.join("config.toml")).unwrap();
+            assert!(cfg.contains("threads = 1") && cfg.contains("batch_size = 32"), "{cfg}");
+        }
+    }
+
+    let again = stdout(&rpsa(&["experiment", f]));
+    assert!(again.contains("4 already done, 0 started, 0 resumed"), "{again}");
+
+    let status = stdout(&rpsa(&["experiment", f, "--status"]));
+    assert!(status.contains("4 done, 0 running, 0 partial, 0 left") && status.contains("finished"), "{status}");
+
+    let figs = tmp.path().join("figs");
+    rpsa(&["plot", grid.to_str().unwrap(), "--out", figs.to_str().unwrap()]);
+    for name in ["figure2.png", "figure2.svg", "Pendulum-v1.png", "Pendulum-v1.svg"] {
+        assert!(std::fs::metadata(figs.join(name)).unwrap().len() > 1000, "{name}");
+    }
+
+    let rep = stdout(&rpsa(&["report", grid.to_str().unwrap()]));
+    assert!(rep.contains("| Pendulum-v1 |") && rep.contains("(n=2)"), "{rep}");
+    let csv = std::fs::read_to_string(grid.join("report.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + 2 * 2, "{csv}");
+    assert!(grid.join("report.md").exists());
+}
