@@ -50,13 +50,16 @@ impl Episode {
     }
 }
 
+/// A policy: writes the action for an observation.
+pub type PolicyFn<'a> = dyn FnMut(&[f64], &mut [f64]) -> Result<(), ErlError> + 'a;
+
 /// Runs one episode from `reset(seed)`, choosing actions with `policy`.
 /// `record` keeps the transitions. A non-finite reward is an error.
 pub fn run_episode(
     env: &mut dyn Env,
     seed: u64,
     record: bool,
-    policy: &mut dyn FnMut(&[f64], &mut [f64]) -> Result<(), ErlError>,
+    policy: &mut PolicyFn<'_>,
 ) -> Result<Episode, ErlError> {
     let act_dim = env.action_space().dim();
     let mut obs = env.reset(seed);

@@ -321,7 +321,7 @@ impl Trainer {
         let mut m = Metrics::new();
         let (mut rollout_s, mut es_s, mut sac_ep_s, mut grad_s) = (0.0, 0.0, 0.0, 0.0);
         let mut es_steps = 0u64;
-        let sync = t % self.cfg.hybrid.omega == 0;
+        let sync = t.is_multiple_of(self.cfg.hybrid.omega);
 
         // 1-4: the ES generation.
         if let Some(es) = self.es.as_mut() {
@@ -415,7 +415,7 @@ impl Trainer {
                 ret += step.reward;
                 len += 1;
                 self.c.total_steps += 1;
-                if self.c.total_steps % cfg.train_freq.max(1) as u64 == 0 && ready(buffer, cfg) {
+                if self.c.total_steps.is_multiple_of(cfg.train_freq.max(1) as u64) && ready(buffer, cfg) {
                     let g0 = Instant::now();
                     for _ in 0..cfg.gradient_steps {
                         let um = sac.update(buffer, &mut self.rng)?;
