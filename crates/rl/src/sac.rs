@@ -694,6 +694,7 @@ mod tests {
     /// The stable log-density against the textbook formula
     /// `log N(u; μ, σ) − log(1 − tanh² u)`, in f64.
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn squash_log_prob_matches_naive() {
         let dev = Device::flex();
         let mean = [0.3f32, -1.2, 2.5, 0.0];
@@ -708,7 +709,8 @@ mod tests {
                 let k = 2 * r + j;
                 let (m, s, e) = (mean[k] as f64, (log_std[k] as f64).exp(), eps[k] as f64);
                 let u = m + s * e;
-                want += -0.5 * ((u - m) / s).powi(2) - s.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln();
+                want +=
+                    -0.5 * ((u - m) / s).powi(2) - s.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln();
                 want -= (1.0 - u.tanh().powi(2)).ln();
                 approx::assert_relative_eq!(a[k] as f64, u.tanh(), epsilon = 1e-6);
             }
@@ -725,11 +727,24 @@ mod tests {
         let w1: Vec<f32> = (0..2 * 4).map(|i| (i as f32 * 0.73).sin()).collect();
         let b1 = vec![0.5f32, -0.5];
         let x = [0.2f32, -0.7, 1.3, 0.9, 0.1, -0.4];
-        let ws = vec![upload::<3>(&w0, &[2, 3, 4], &dev), upload::<3>(&b0, &[2, 1, 4], &dev), upload::<3>(&w1, &[2, 4, 1], &dev), upload::<3>(&b1, &[2, 1, 1], &dev)];
+        let ws = vec![
+            upload::<3>(&w0, &[2, 3, 4], &dev),
+            upload::<3>(&b0, &[2, 1, 4], &dev),
+            upload::<3>(&w1, &[2, 4, 1], &dev),
+            upload::<3>(&b1, &[2, 1, 1], &dev),
+        ];
         let q = download(critic_forward(&ws, upload::<2>(&x, &[2, 3], &dev))).unwrap();
         for k in 0..2 {
             for r in 0..2 {
-                let h: Vec<f32> = (0..4).map(|j| (b0[k * 4 + j] + (0..3).map(|i| x[r * 3 + i] * w0[k * 12 + i * 4 + j]).sum::<f32>()).max(0.0)).collect();
+                let h: Vec<f32> = (0..4)
+                    .map(|j| {
+                        (b0[k * 4 + j]
+                            + (0..3)
+                                .map(|i| x[r * 3 + i] * w0[k * 12 + i * 4 + j])
+                                .sum::<f32>())
+                        .max(0.0)
+                    })
+                    .collect();
                 let want = b1[k] + (0..4).map(|j| h[j] * w1[k * 4 + j]).sum::<f32>();
                 approx::assert_relative_eq!(q[k * 2 + r], want, epsilon = 1e-5);
             }
