@@ -1,1 +1,3 @@
-fn main() { rpsa_build_support::emit_mujoco_rpath(); }
+fn main() {
+    rpsa_build_support::emit_mujoco_rpath();
+}

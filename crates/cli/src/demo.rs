@@ -20,7 +20,8 @@ pub struct DemoArgs {
 }
 
 pub fn run(args: &DemoArgs) -> Result<()> {
-    let model = rpsa_envs::assets::load_model(&args.model).with_context(|| format!("loading {}", args.model))?;
+    let model = rpsa_envs::assets::load_model(&args.model)
+        .with_context(|| format!("loading {}", args.model))?;
     let mut data = model.make_data();
     let ffi = model.ffi();
     let (nq, nv, nu) = (ffi.nq as usize, ffi.nv as usize, ffi.nu as usize);

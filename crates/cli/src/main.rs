@@ -13,7 +13,11 @@ mod report;
 mod train_cmd;
 
 #[derive(Parser)]
-#[command(name = "rpsa", version, about = "Evolutionary reinforcement learning: RPSA-RL, R1-ES, SAC")]
+#[command(
+    name = "rpsa",
+    version,
+    about = "Evolutionary reinforcement learning: RPSA-RL, R1-ES, SAC"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
-use rpsa_erl::{Algo, GenerationReport, Trainer, TrainConfig};
+use rpsa_erl::{Algo, GenerationReport, TrainConfig, Trainer};
 
 #[derive(Args)]
 pub struct TrainArgs {
@@ -65,9 +65,11 @@ fn progress(quiet: bool, target: u64, done: u64) -> ProgressBar {
     }
     let pb = ProgressBar::new(target);
     pb.set_style(
-        ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}  ETA {eta}")
-            .expect("valid template")
-            .progress_chars("=> "),
+        ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}  ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
     );
     pb.set_position(done);
     pb
@@ -81,17 +83,40 @@ fn drive(mut trainer: Trainer, quiet: bool) -> Result<()> {
         if let Some(e) = &r.eval {
             last_eval = e.get("eval/return").unwrap_or(f64::NAN);
             if quiet {
-                println!("step {:>9}  eval/return {:>10.2}  {:>7.0} steps/s", r.total_steps, last_eval, r.steps_per_s);
+                println!(
+                    "step {:>9}  eval/return {:>10.2}  {:>7.0} steps/s",
+                    r.total_steps, last_eval, r.steps_per_s
+                );
             }
         }
-        let train = r.metrics.get("charts/best_return").or_else(|| r.metrics.get("charts/sac_return")).unwrap_or(f64::NAN);
-        let lambda = r.metrics.get("es/lambda").map(|l| format!("  λ {l:.0}")).unwrap_or_default();
+        let train = r
+            .metrics
+            .get("charts/best_return")
+            .or_else(|| r.metrics.get("charts/sac_return"))
+            .unwrap_or(f64::NAN);
+        let lambda = r
+            .metrics
+            .get("es/lambda")
+            .map(|l| format!("  λ {l:.0}"))
+            .unwrap_or_default();
         pb.set_position(r.total_steps.min(r.target_steps));
-        pb.set_message(format!("gen {}  train {train:.1}  eval {last_eval:.1}{lambda}  {:.0} steps/s", r.generation, r.steps_per_s));
+        pb.set_message(format!(
+            "gen {}  train {train:.1}  eval {last_eval:.1}{lambda}  {:.0} steps/s",
+            r.generation, r.steps_per_s
+        ));
     });
     pb.finish_and_clear();
-    result.with_context(|| format!("training in {} stopped; the last checkpoint there is intact", dir.display()))?;
-    println!("done: {} steps; final eval/return {last_eval:.2}; run directory {}", trainer.total_steps(), dir.display());
+    result.with_context(|| {
+        format!(
+            "training in {} stopped; the last checkpoint there is intact",
+            dir.display()
+        )
+    })?;
+    println!(
+        "done: {} steps; final eval/return {last_eval:.2}; run directory {}",
+        trainer.total_steps(),
+        dir.display()
+    );
     Ok(())
 }
 
@@ -99,7 +124,9 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     let algo = Algo::parse(&args.algo)?;
     let base = TrainConfig::preset(algo, &args.env, args.steps, args.seed);
     let file = match &args.config {
-        Some(p) => Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?),
+        Some(p) => {
+            Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
+        }
         None => None,
     };
     let mut sets = args.sets.clone();
@@ -108,19 +135,24 @@ pub fn train(args: &TrainArgs) -> Result<()> {
     }
     let cfg = TrainConfig::resolve(base, file.as_deref(), &sets)?;
     let out = args.out.clone().unwrap_or_else(|| {
-        Path::new("runs").join(cfg.algo.name()).join(&cfg.env).join(format!("seed{}", cfg.seed))
+        Path::new("runs")
+            .join(cfg.algo.name())
+            .join(&cfg.env)
+            .join(format!("seed{}", cfg.seed))
     });
     let trainer = Trainer::create(cfg, &out)?;
     drive(trainer, args.quiet)
 }
 
 pub fn resume(args: &ResumeArgs) -> Result<()> {
-    let trainer = Trainer::resume(&args.dir).with_context(|| format!("resuming {}", args.dir.display()))?;
+    let trainer =
+        Trainer::resume(&args.dir).with_context(|| format!("resuming {}", args.dir.display()))?;
     drive(trainer, args.quiet)
 }
 
 pub fn eval(args: &EvalArgs) -> Result<()> {
-    let mut trainer = Trainer::resume(&args.dir).with_context(|| format!("loading {}", args.dir.display()))?;
+    let mut trainer =
+        Trainer::resume(&args.dir).with_context(|| format!("loading {}", args.dir.display()))?;
     let (name, returns) = trainer.evaluate_deployed(args.episodes, args.seed)?;
     let n = returns.len() as f64;
     let mean = returns.iter().sum::<f64>() / n;
@@ -132,6 +164,9 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         trainer.total_steps(),
         returns.len()
     );
-    println!("{}", serde_json::json!({"mean": mean, "std": std, "episodes": returns.len(), "policy": name, "returns": returns}));
+    println!(
+        "{}",
+        serde_json::json!({"mean": mean, "std": std, "episodes": returns.len(), "policy": name, "returns": returns})
+    );
     Ok(())
 }

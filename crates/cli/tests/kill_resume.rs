@@ -9,7 +9,18 @@ const BIN: &str = env!("CARGO_BIN_EXE_rpsa");
 
 fn train_cmd(out: &Path) -> Command {
     let mut c = Command::new(BIN);
-    c.args(["train", "--algo", "rpsa-rl", "--env", "Pendulum-v1", "--steps", "8000", "--seed", "3", "--quiet"]);
+    c.args([
+        "train",
+        "--algo",
+        "rpsa-rl",
+        "--env",
+        "Pendulum-v1",
+        "--steps",
+        "8000",
+        "--seed",
+        "3",
+        "--quiet",
+    ]);
     for s in [
         "sac.hidden=[16, 16]",
         "sac.batch_size=32",
@@ -28,7 +39,8 @@ fn train_cmd(out: &Path) -> Command {
 }
 
 fn read(dir: &Path, f: &str) -> String {
-    std::fs::read_to_string(dir.join(f)).unwrap_or_else(|e| panic!("{}: {e}", dir.join(f).display()))
+    std::fs::read_to_string(dir.join(f))
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.join(f).display()))
 }
 
 #[test]
@@ -37,7 +49,11 @@ fn sigkill_then_resume_matches_uninterrupted_run() {
     let full = tmp.path().join("full");
     let cut = tmp.path().join("cut");
     let st = train_cmd(&full).output().unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
 
     let mut child = train_cmd(&cut).spawn().unwrap();
     let ck = cut.join("checkpoint.bin");
@@ -49,34 +65,77 @@ fn sigkill_then_resume_matches_uninterrupted_run() {
     let still_running = child.try_wait().unwrap().is_none();
     child.kill().unwrap(); // SIGKILL on Unix
     child.wait().unwrap();
-    assert!(still_running, "the run finished before it could be killed; make it longer");
+    assert!(
+        still_running,
+        "the run finished before it could be killed; make it longer"
+    );
 
-    let st = Command::new(BIN).arg("resume").arg(&cut).arg("--quiet").output().unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let st = Command::new(BIN)
+        .arg("resume")
+        .arg(&cut)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     for f in ["metrics.jsonl", "eval.jsonl", "metrics.csv", "eval.csv"] {
         assert_eq!(read(&full, f), read(&cut, f), "{f} differs");
     }
 
     // rpsa eval on the finished run prints mean ± std.
-    let st = Command::new(BIN).arg("eval").arg(&cut).args(["--episodes", "3"]).output().unwrap();
-    assert!(st.status.success(), "{}", String::from_utf8_lossy(&st.stderr));
+    let st = Command::new(BIN)
+        .arg("eval")
+        .arg(&cut)
+        .args(["--episodes", "3"])
+        .output()
+        .unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
     let out = String::from_utf8_lossy(&st.stdout);
-    assert!(out.contains("±") && out.contains("over 3 episodes"), "{out}");
+    assert!(
+        out.contains("±") && out.contains("over 3 episodes"),
+        "{out}"
+    );
 }
 
 #[test]
 fn config_errors_name_the_key() {
     let tmp = tempfile::tempdir().unwrap();
     let st = Command::new(BIN)
-        .args(["train", "--env", "Pendulum-v1", "--steps", "100", "--set", "sac.batchsize=3", "--out"])
+        .args([
+            "train",
+            "--env",
+            "Pendulum-v1",
+            "--steps",
+            "100",
+            "--set",
+            "sac.batchsize=3",
+            "--out",
+        ])
         .arg(tmp.path().join("x"))
         .output()
         .unwrap();
     assert!(!st.status.success());
     let err = String::from_utf8_lossy(&st.stderr);
-    assert!(err.contains("batchsize") && err.contains("batch_size"), "{err}");
-    let st = Command::new(BIN).args(["train", "--env", "Nope-v9", "--steps", "100", "--out"]).arg(tmp.path().join("y")).output().unwrap();
+    assert!(
+        err.contains("batchsize") && err.contains("batch_size"),
+        "{err}"
+    );
+    let st = Command::new(BIN)
+        .args(["train", "--env", "Nope-v9", "--steps", "100", "--out"])
+        .arg(tmp.path().join("y"))
+        .output()
+        .unwrap();
     assert!(!st.status.success());
     let err = String::from_utf8_lossy(&st.stderr);
-    assert!(err.contains("Nope-v9") && err.contains("Hopper-v5"), "{err}");
+    assert!(
+        err.contains("Nope-v9") && err.contains("Hopper-v5"),
+        "{err}"
+    );
 }

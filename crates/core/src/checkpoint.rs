@@ -27,11 +27,19 @@ pub enum CheckpointError {
     #[error("{path}: not an rpsa-rl checkpoint (bad magic bytes)")]
     Foreign { path: String },
     #[error("{path}: checkpoint format version {found}, this build reads version {expected}")]
-    Version { path: String, found: u32, expected: u32 },
+    Version {
+        path: String,
+        found: u32,
+        expected: u32,
+    },
     #[error("{path}: checkpoint is truncated or corrupt (checksum mismatch)")]
     Corrupt { path: String },
     #[error("{path}: checkpoint holds a {found:?}, expected a {expected:?}")]
-    Kind { path: String, found: String, expected: String },
+    Kind {
+        path: String,
+        found: String,
+        expected: String,
+    },
     #[error("{path}: checkpoint has no section {name:?}")]
     MissingSection { path: String, name: String },
 }
@@ -45,7 +53,10 @@ pub struct Checkpoint {
 
 impl Checkpoint {
     pub fn new(kind: impl Into<String>) -> Self {
-        Self { kind: kind.into(), sections: Vec::new() }
+        Self {
+            kind: kind.into(),
+            sections: Vec::new(),
+        }
     }
 
     pub fn add(&mut self, name: impl Into<String>, bytes: Vec<u8>) -> &mut Self {
@@ -54,16 +65,29 @@ impl Checkpoint {
     }
 
     pub fn get(&self, name: &str) -> Option<&[u8]> {
-        self.sections.iter().find(|(n, _)| n == name).map(|(_, b)| b.as_slice())
+        self.sections
+            .iter()
+            .find(|(n, _)| n == name)
+            .map(|(_, b)| b.as_slice())
     }
 
     /// The section `name`, or an error naming the file and the section.
     pub fn require(&self, path: &Path, name: &str) -> Result<&[u8], CheckpointError> {
-        self.get(name).ok_or_else(|| CheckpointError::MissingSection { path: path.display().to_string(), name: name.into() })
+        self.get(name)
+            .ok_or_else(|| CheckpointError::MissingSection {
+                path: path.display().to_string(),
+                name: name.into(),
+            })
     }
 
     pub fn to_bytes(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(64 + self.sections.iter().map(|(n, b)| n.len() + b.len() + 12).sum::<usize>());
+        let mut out = Vec::with_capacity(
+            64 + self
+                .sections
+                .iter()
+                .map(|(n, b)| n.len() + b.len() + 12)
+                .sum::<usize>(),
+        );
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         out.extend_from_slice(&(self.kind.len() as u32).to_le_bytes());
@@ -90,21 +114,30 @@ impl Checkpoint {
         }
         let version = u32::from_le_bytes(data[8..12].try_into().expect("4 bytes"));
         if version != FORMAT_VERSION {
-            return Err(CheckpointError::Version { path: p(), found: version, expected: FORMAT_VERSION });
+            return Err(CheckpointError::Version {
+                path: p(),
+                found: version,
+                expected: FORMAT_VERSION,
+            });
         }
         let (body, digest) = data.split_at(data.len() - 32);
         if Sha256::digest(body).as_slice() != digest {
             return Err(CheckpointError::Corrupt { path: p() });
         }
-        let mut r = Reader { data: body, pos: 12 };
+        let mut r = Reader {
+            data: body,
+            pos: 12,
+        };
         let corrupt = || CheckpointError::Corrupt { path: p() };
         let kind_len = r.u32().ok_or_else(corrupt)? as usize;
-        let kind = String::from_utf8(r.take(kind_len).ok_or_else(corrupt)?.to_vec()).map_err(|_| corrupt())?;
+        let kind = String::from_utf8(r.take(kind_len).ok_or_else(corrupt)?.to_vec())
+            .map_err(|_| corrupt())?;
         let n = r.u32().ok_or_else(corrupt)? as usize;
         let mut sections = Vec::with_capacity(n.min(1024));
         for _ in 0..n {
             let name_len = r.u32().ok_or_else(corrupt)? as usize;
-            let name = String::from_utf8(r.take(name_len).ok_or_else(corrupt)?.to_vec()).map_err(|_| corrupt())?;
+            let name = String::from_utf8(r.take(name_len).ok_or_else(corrupt)?.to_vec())
+                .map_err(|_| corrupt())?;
             let len = r.u64().ok_or_else(corrupt)? as usize;
             let bytes = r.take(len).ok_or_else(corrupt)?.to_vec();
             sections.push((name, bytes));
@@ -148,10 +181,12 @@ impl<'a> Reader<'a> {
         Some(s)
     }
     fn u32(&mut self) -> Option<u32> {
-        self.take(4).map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))
+        self.take(4)
+            .map(|b| u32::from_le_bytes(b.try_into().expect("4 bytes")))
     }
     fn u64(&mut self) -> Option<u64> {
-        self.take(8).map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
+        self.take(8)
+            .map(|b| u64::from_le_bytes(b.try_into().expect("8 bytes")))
     }
 }
 
@@ -161,7 +196,9 @@ mod tests {
 
     fn sample() -> Checkpoint {
         let mut c = Checkpoint::new("test-v1");
-        c.add("a", vec![1, 2, 3]).add("empty", vec![]).add("big", vec![7; 10_000]);
+        c.add("a", vec![1, 2, 3])
+            .add("empty", vec![])
+            .add("big", vec![7; 10_000]);
         c
     }
 
@@ -183,12 +220,20 @@ mod tests {
         for i in (8..bytes.len()).step_by(997) {
             let mut b = bytes.clone();
             b[i] ^= 0x40;
-            assert!(Checkpoint::from_bytes(p, &b).is_err(), "flip at {i} not detected");
+            assert!(
+                Checkpoint::from_bytes(p, &b).is_err(),
+                "flip at {i} not detected"
+            );
         }
         for cut in [0, 5, 12, 40, bytes.len() - 1] {
-            assert!(Checkpoint::from_bytes(p, &bytes[..cut]).is_err(), "cut at {cut} not detected");
+            assert!(
+                Checkpoint::from_bytes(p, &bytes[..cut]).is_err(),
+                "cut at {cut} not detected"
+            );
         }
-        let e = Checkpoint::from_bytes(p, b"{\"json\": true}").unwrap_err().to_string();
+        let e = Checkpoint::from_bytes(p, b"{\"json\": true}")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("not an rpsa-rl checkpoint"), "{e}");
         let dir = tempfile::tempdir().unwrap();
         let f = dir.path().join("ck.bin");

@@ -12,6 +12,6 @@ pub mod observers;
 pub mod rng;
 
 pub use checkpoint::{Checkpoint, CheckpointError};
-pub use fsio::{atomic_write, FsError};
+pub use fsio::{FsError, atomic_write};
 pub use metrics::Metrics;
-pub use rng::{derive_rng, Rng};
+pub use rng::{Rng, derive_rng};

@@ -17,7 +17,10 @@ pub struct JsonlWriter {
 }
 
 fn werr(path: &Path) -> impl Fn(std::io::Error) -> FsError + '_ {
-    move |source| FsError::Write { path: path.to_path_buf(), source }
+    move |source| FsError::Write {
+        path: path.to_path_buf(),
+        source,
+    }
 }
 
 /// Opens `path` for appending after cutting it to `keep_bytes` (0: start afresh).
@@ -25,7 +28,13 @@ fn open_at(path: &Path, keep_bytes: u64) -> Result<File, FsError> {
     if let Some(dir) = path.parent() {
         std::fs::create_dir_all(dir).map_err(werr(path))?;
     }
-    let f = OpenOptions::new().create(true).truncate(false).write(true).read(true).open(path).map_err(werr(path))?;
+    let f = OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .read(true)
+        .open(path)
+        .map_err(werr(path))?;
     f.set_len(keep_bytes).map_err(werr(path))?;
     let mut f = f;
     use std::io::Seek;
@@ -37,13 +46,19 @@ impl JsonlWriter {
     /// Opens `path`, keeping its first `keep_bytes` bytes.
     pub fn open(path: &Path, keep_bytes: u64) -> Result<Self, FsError> {
         let f = open_at(path, keep_bytes)?;
-        Ok(Self { path: path.to_path_buf(), out: BufWriter::new(f), bytes: keep_bytes })
+        Ok(Self {
+            path: path.to_path_buf(),
+            out: BufWriter::new(f),
+            bytes: keep_bytes,
+        })
     }
 
     pub fn write_value(&mut self, v: &serde_json::Value) -> Result<(), FsError> {
         let mut line = v.to_string();
         line.push('\n');
-        self.out.write_all(line.as_bytes()).map_err(werr(&self.path))?;
+        self.out
+            .write_all(line.as_bytes())
+            .map_err(werr(&self.path))?;
         self.bytes += line.len() as u64;
         Ok(())
     }
@@ -77,7 +92,12 @@ impl CsvWriter {
     /// Opens `path` keeping `keep_bytes`; `header` is the column list.
     pub fn open(path: &Path, header: Vec<String>, keep_bytes: u64) -> Result<Self, FsError> {
         let f = open_at(path, keep_bytes)?;
-        let mut w = Self { path: path.to_path_buf(), out: BufWriter::new(f), header, bytes: keep_bytes };
+        let mut w = Self {
+            path: path.to_path_buf(),
+            out: BufWriter::new(f),
+            header,
+            bytes: keep_bytes,
+        };
         if keep_bytes == 0 {
             let line = format!("{}\n", w.header.join(","));
             w.out.write_all(line.as_bytes()).map_err(werr(&w.path))?;
@@ -87,9 +107,15 @@ impl CsvWriter {
     }
 
     pub fn write(&mut self, m: &Metrics) -> Result<(), FsError> {
-        let cells: Vec<String> = self.header.iter().map(|k| m.get(k).map(|v| format!("{v}")).unwrap_or_default()).collect();
+        let cells: Vec<String> = self
+            .header
+            .iter()
+            .map(|k| m.get(k).map(|v| format!("{v}")).unwrap_or_default())
+            .collect();
         let line = format!("{}\n", cells.join(","));
-        self.out.write_all(line.as_bytes()).map_err(werr(&self.path))?;
+        self.out
+            .write_all(line.as_bytes())
+            .map_err(werr(&self.path))?;
         self.bytes += line.len() as u64;
         Ok(())
     }
@@ -123,7 +149,10 @@ mod tests {
         m.set("a", 3.0);
         w.write(&m).unwrap();
         w.sync().unwrap();
-        assert_eq!(std::fs::read_to_string(&p).unwrap(), "{\"a\":1.0}\n{\"a\":3.0}\n");
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            "{\"a\":1.0}\n{\"a\":3.0}\n"
+        );
     }
 
     #[test]

@@ -38,9 +38,14 @@ impl Algo {
     }
 
     pub fn parse(s: &str) -> Result<Self, ErlError> {
-        Self::ALL.into_iter().find(|a| a.name() == s).ok_or_else(|| {
-            ErlError::Config(format!("unknown algorithm {s:?}; allowed: rpsa-rl, r1es-rl, r1es, sac"))
-        })
+        Self::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| {
+                ErlError::Config(format!(
+                    "unknown algorithm {s:?}; allowed: rpsa-rl, r1es-rl, r1es, sac"
+                ))
+            })
     }
 
     pub fn uses_es(self) -> bool {
@@ -147,20 +152,37 @@ impl TrainConfig {
             es: EsSection {
                 sigma0: 0.05,
                 // The paper: λ0 = 10.
-                r1es: R1esConfig { lambda: Some(10), rpsa, ..R1esConfig::default() },
+                r1es: R1esConfig {
+                    lambda: Some(10),
+                    rpsa,
+                    ..R1esConfig::default()
+                },
             },
             sac: SacConfig::paper(),
-            hybrid: HybridSection { omega: 1, injection: InjectionMode::RlToEs, updates_per_env_step: 1.0 },
-            eval: EvalSection { every_steps: 10_000, episodes: 10 },
+            hybrid: HybridSection {
+                omega: 1,
+                injection: InjectionMode::RlToEs,
+                updates_per_env_step: 1.0,
+            },
+            eval: EvalSection {
+                every_steps: 10_000,
+                episodes: 10,
+            },
         }
     }
 
     /// Builds a config: the preset, then `file` (TOML text), then each
     /// `key=value` of `sets` (dotted keys, TOML values; bare words are strings).
-    pub fn resolve(base: TrainConfig, file: Option<&str>, sets: &[String]) -> Result<Self, ErlError> {
-        let mut value = toml::Value::try_from(&base).map_err(|e| ErlError::Config(e.to_string()))?;
+    pub fn resolve(
+        base: TrainConfig,
+        file: Option<&str>,
+        sets: &[String],
+    ) -> Result<Self, ErlError> {
+        let mut value =
+            toml::Value::try_from(&base).map_err(|e| ErlError::Config(e.to_string()))?;
         if let Some(text) = file {
-            let overlay: toml::Table = toml::from_str(text).map_err(|e| ErlError::Config(format!("config file: {e}")))?;
+            let overlay: toml::Table =
+                toml::from_str(text).map_err(|e| ErlError::Config(format!("config file: {e}")))?;
             // A file may switch the algorithm: start from that preset then.
             if let Some(algo) = overlay.get("algo").and_then(|v| v.as_str()) {
                 let algo = Algo::parse(algo)?;
@@ -168,40 +190,62 @@ impl TrainConfig {
                     let mut b = base.clone();
                     b.algo = algo;
                     b.es.r1es.rpsa = matches!(algo, Algo::RpsaRl).then(RpsaConfig::default);
-                    value = toml::Value::try_from(&b).map_err(|e| ErlError::Config(e.to_string()))?;
+                    value =
+                        toml::Value::try_from(&b).map_err(|e| ErlError::Config(e.to_string()))?;
                 }
             }
             merge(&mut value, toml::Value::Table(overlay));
         }
         for set in sets {
-            let (key, raw) = set
-                .split_once('=')
-                .ok_or_else(|| ErlError::Config(format!("--set {set:?}: expected key=value, e.g. sac.batch_size=256")))?;
+            let (key, raw) = set.split_once('=').ok_or_else(|| {
+                ErlError::Config(format!(
+                    "--set {set:?}: expected key=value, e.g. sac.batch_size=256"
+                ))
+            })?;
             set_path(&mut value, key.trim(), parse_value(raw.trim()))?;
         }
         let text = toml::to_string(&value).map_err(|e| ErlError::Config(e.to_string()))?;
-        let cfg: TrainConfig = toml::from_str(&text).map_err(|e| ErlError::Config(e.to_string()))?;
+        let cfg: TrainConfig =
+            toml::from_str(&text).map_err(|e| ErlError::Config(e.to_string()))?;
         cfg.validate()?;
         Ok(cfg)
     }
 
     /// Range checks, each naming the key and its allowed values.
     pub fn validate(&self) -> Result<(), ErlError> {
-        let bad = |key: &str, value: String, allowed: &str| Err(ErlError::Config(format!("{key} = {value}; allowed: {allowed}")));
+        let bad = |key: &str, value: String, allowed: &str| {
+            Err(ErlError::Config(format!(
+                "{key} = {value}; allowed: {allowed}"
+            )))
+        };
         if self.steps == 0 {
             return bad("steps", self.steps.to_string(), ">= 1");
         }
         if !(self.es.sigma0.is_finite() && self.es.sigma0 > 0.0) {
-            return bad("es.sigma0", self.es.sigma0.to_string(), "a finite number > 0");
+            return bad(
+                "es.sigma0",
+                self.es.sigma0.to_string(),
+                "a finite number > 0",
+            );
         }
         if self.es.r1es.lambda.is_some_and(|l| l < 2) {
-            return bad("es.r1es.lambda", format!("{:?}", self.es.r1es.lambda), ">= 2");
+            return bad(
+                "es.r1es.lambda",
+                format!("{:?}", self.es.r1es.lambda),
+                ">= 2",
+            );
         }
         if self.hybrid.omega == 0 {
             return bad("hybrid.omega", "0".into(), ">= 1");
         }
-        if !(self.hybrid.updates_per_env_step.is_finite() && self.hybrid.updates_per_env_step >= 0.0) {
-            return bad("hybrid.updates_per_env_step", self.hybrid.updates_per_env_step.to_string(), "a finite number >= 0");
+        if !(self.hybrid.updates_per_env_step.is_finite()
+            && self.hybrid.updates_per_env_step >= 0.0)
+        {
+            return bad(
+                "hybrid.updates_per_env_step",
+                self.hybrid.updates_per_env_step.to_string(),
+                "a finite number >= 0",
+            );
         }
         if self.eval.episodes == 0 {
             return bad("eval.episodes", "0".into(), ">= 1");
@@ -214,14 +258,24 @@ impl TrainConfig {
         }
         match self.algo {
             Algo::RpsaRl if self.es.r1es.rpsa.is_none() => {
-                return bad("es.r1es.rpsa", "absent".into(), "an [es.r1es.rpsa] table for algo rpsa-rl");
+                return bad(
+                    "es.r1es.rpsa",
+                    "absent".into(),
+                    "an [es.r1es.rpsa] table for algo rpsa-rl",
+                );
             }
             Algo::R1esRl | Algo::R1es if self.es.r1es.rpsa.is_some() => {
-                return bad("es.r1es.rpsa", "present".into(), "absent for a fixed-λ algorithm (use algo = \"rpsa-rl\")");
+                return bad(
+                    "es.r1es.rpsa",
+                    "present".into(),
+                    "absent for a fixed-λ algorithm (use algo = \"rpsa-rl\")",
+                );
             }
             _ => {}
         }
-        self.sac.validate().map_err(|e| ErlError::Config(format!("sac: {e}")))?;
+        self.sac
+            .validate()
+            .map_err(|e| ErlError::Config(format!("sac: {e}")))?;
         Ok(())
     }
 
@@ -257,7 +311,9 @@ fn parse_value(raw: &str) -> toml::Value {
     // strings, inline tables), else the bare text as a string.
     let doc = format!("v = {raw}");
     match toml::from_str::<toml::Table>(&doc) {
-        Ok(mut t) => t.remove("v").unwrap_or_else(|| toml::Value::String(raw.to_string())),
+        Ok(mut t) => t
+            .remove("v")
+            .unwrap_or_else(|| toml::Value::String(raw.to_string())),
         Err(_) => toml::Value::String(raw.to_string()),
     }
 }
@@ -271,7 +327,10 @@ fn set_path(root: &mut toml::Value, key: &str, value: toml::Value) -> Result<(),
     for (depth, part) in parts.iter().enumerate() {
         let last = depth + 1 == parts.len();
         let table = cur.as_table_mut().ok_or_else(|| {
-            ErlError::Config(format!("--set {key}: {} is not a table", parts[..depth].join(".")))
+            ErlError::Config(format!(
+                "--set {key}: {} is not a table",
+                parts[..depth].join(".")
+            ))
         })?;
         if last {
             // Unknown leaf names are caught (with the allowed names) when the
@@ -280,11 +339,19 @@ fn set_path(root: &mut toml::Value, key: &str, value: toml::Value) -> Result<(),
             return Ok(());
         }
         if !table.contains_key(*part) {
-            let here = if depth == 0 { "the top level".to_string() } else { parts[..depth].join(".") };
+            let here = if depth == 0 {
+                "the top level".to_string()
+            } else {
+                parts[..depth].join(".")
+            };
             let known: Vec<&String> = table.keys().collect();
             return Err(ErlError::Config(format!(
                 "--set {key}: unknown key {part:?} at {here}; known: {}",
-                known.iter().map(|s| s.as_str()).collect::<Vec<_>>().join(", ")
+                known
+                    .iter()
+                    .map(|s| s.as_str())
+                    .collect::<Vec<_>>()
+                    .join(", ")
             )));
         }
         cur = table.get_mut(*part).expect("checked above");
@@ -315,7 +382,11 @@ mod tests {
         let c = TrainConfig::resolve(
             base(),
             None,
-            &["sac.batch_size=256".into(), "es.sigma0=0.1".into(), "hybrid.injection=es-to-rl".into()],
+            &[
+                "sac.batch_size=256".into(),
+                "es.sigma0=0.1".into(),
+                "hybrid.injection=es-to-rl".into(),
+            ],
         )
         .unwrap();
         assert_eq!(c.sac.batch_size, 256);
@@ -325,21 +396,33 @@ mod tests {
 
     #[test]
     fn unknown_keys_are_named() {
-        let e = TrainConfig::resolve(base(), None, &["sac.batchsize=256".into()]).unwrap_err().to_string();
+        let e = TrainConfig::resolve(base(), None, &["sac.batchsize=256".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("batchsize") && e.contains("batch_size"), "{e}");
-        let e = TrainConfig::resolve(base(), None, &["nope.x=1".into()]).unwrap_err().to_string();
+        let e = TrainConfig::resolve(base(), None, &["nope.x=1".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("nope") && e.contains("known"), "{e}");
-        let e = TrainConfig::resolve(base(), Some("[eval]\nepisodez = 3\n"), &[]).unwrap_err().to_string();
+        let e = TrainConfig::resolve(base(), Some("[eval]\nepisodez = 3\n"), &[])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("episodez") && e.contains("episodes"), "{e}");
     }
 
     #[test]
     fn out_of_range_values_are_named() {
-        let e = TrainConfig::resolve(base(), None, &["es.sigma0=-1".into()]).unwrap_err().to_string();
+        let e = TrainConfig::resolve(base(), None, &["es.sigma0=-1".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("es.sigma0") && e.contains("> 0"), "{e}");
-        let e = TrainConfig::resolve(base(), None, &["eval.episodes=0".into()]).unwrap_err().to_string();
+        let e = TrainConfig::resolve(base(), None, &["eval.episodes=0".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("eval.episodes"), "{e}");
-        let e = TrainConfig::resolve(base(), None, &["algo=\"ppo\"".into()]).unwrap_err().to_string();
+        let e = TrainConfig::resolve(base(), None, &["algo=\"ppo\"".into()])
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("ppo") || e.contains("algo"), "{e}");
     }
 

@@ -5,8 +5,8 @@
 //! only on its policy and its reset seed, and results come back in job order,
 //! so the outcome is the same for any number of threads.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
 use rpsa_agents::{FlatPolicy, Scratch};
 use rpsa_envs::Env;
@@ -69,7 +69,12 @@ pub fn run_episode(
         policy(&obs, &mut action)?;
         let step = env.step(&action)?;
         if !step.reward.is_finite() {
-            return Err(ErlError::Data(format!("{}: non-finite reward {} at step {}", env.id(), step.reward, ep.len)));
+            return Err(ErlError::Data(format!(
+                "{}: non-finite reward {} at step {}",
+                env.id(),
+                step.reward,
+                ep.len
+            )));
         }
         ep.ret += step.reward;
         ep.len += 1;
@@ -96,14 +101,23 @@ pub struct Job<'a> {
 
 /// Runs `jobs` on the environments in `envs` (one worker thread each),
 /// returning the episodes in job order.
-pub fn run_parallel(envs: &mut [Box<dyn Env>], jobs: &[Job<'_>], record: bool) -> Result<Vec<Episode>, ErlError> {
+pub fn run_parallel(
+    envs: &mut [Box<dyn Env>],
+    jobs: &[Job<'_>],
+    record: bool,
+) -> Result<Vec<Episode>, ErlError> {
     if envs.is_empty() {
         return Err(ErlError::Data("run_parallel: no environments".into()));
     }
-    let results: Vec<Mutex<Option<Result<Episode, ErlError>>>> = (0..jobs.len()).map(|_| Mutex::new(None)).collect();
+    let results: Vec<Mutex<Option<Result<Episode, ErlError>>>> =
+        (0..jobs.len()).map(|_| Mutex::new(None)).collect();
     let next = AtomicUsize::new(0);
     let work = |env: &mut Box<dyn Env>| {
-        let mut scratch = Scratch::new(jobs.first().map(|j| j.policy.layout()).expect("non-empty jobs"));
+        let mut scratch = Scratch::new(
+            jobs.first()
+                .map(|j| j.policy.layout())
+                .expect("non-empty jobs"),
+        );
         loop {
             let i = next.fetch_add(1, Ordering::Relaxed);
             if i >= jobs.len() {
@@ -133,7 +147,11 @@ pub fn run_parallel(envs: &mut [Box<dyn Env>], jobs: &[Job<'_>], record: bool) -
     }
     results
         .into_iter()
-        .map(|m| m.into_inner().expect("no poisoned result slot").expect("every job ran"))
+        .map(|m| {
+            m.into_inner()
+                .expect("no poisoned result slot")
+                .expect("every job ran")
+        })
         .collect()
 }
 
@@ -141,10 +159,12 @@ pub fn run_parallel(envs: &mut [Box<dyn Env>], jobs: &[Job<'_>], record: bool) -
 mod tests {
     use super::*;
     use rpsa_agents::ActorLayout;
-    use rpsa_envs::{make, Kwargs};
+    use rpsa_envs::{Kwargs, make};
 
     fn envs(n: usize) -> Vec<Box<dyn Env>> {
-        (0..n).map(|_| make("Pendulum-v1", &Kwargs::default(), None).unwrap()).collect()
+        (0..n)
+            .map(|_| make("Pendulum-v1", &Kwargs::default(), None).unwrap())
+            .collect()
     }
 
     #[test]
@@ -152,11 +172,20 @@ mod tests {
         let layout = ActorLayout::new(3, vec![8], vec![-2.0], vec![2.0]).unwrap();
         let policies: Vec<FlatPolicy> = (0..5)
             .map(|k| {
-                let p: Vec<f64> = (0..layout.dim()).map(|i| ((i * 7 + k * 13) % 17) as f64 / 17.0 - 0.5).collect();
+                let p: Vec<f64> = (0..layout.dim())
+                    .map(|i| ((i * 7 + k * 13) % 17) as f64 / 17.0 - 0.5)
+                    .collect();
                 FlatPolicy::from_f64(layout.clone(), &p).unwrap()
             })
             .collect();
-        let jobs: Vec<Job> = policies.iter().enumerate().map(|(i, p)| Job { policy: p, seed: 100 + i as u64 }).collect();
+        let jobs: Vec<Job> = policies
+            .iter()
+            .enumerate()
+            .map(|(i, p)| Job {
+                policy: p,
+                seed: 100 + i as u64,
+            })
+            .collect();
         let one = run_parallel(&mut envs(1), &jobs, true).unwrap();
         let two = run_parallel(&mut envs(2), &jobs, true).unwrap();
         let three = run_parallel(&mut envs(3), &jobs, true).unwrap();

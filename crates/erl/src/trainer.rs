@@ -36,13 +36,13 @@ use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer, Sac};
 use rpsa_core::observers::{CsvWriter, JsonlWriter};
 use rpsa_core::rng::{derive_rng, mix64, streams};
 use rpsa_core::{Checkpoint, Metrics, Rng};
-use rpsa_envs::{make, Env, Kwargs};
+use rpsa_envs::{Env, Kwargs, make};
 use rpsa_es::{Injection, R1es, Strategy};
 use serde::{Deserialize, Serialize};
 
-use crate::config::{InjectionMode, TrainConfig};
-use crate::rollout::{run_episode, run_parallel, Episode, Job};
 use crate::ErlError;
+use crate::config::{InjectionMode, TrainConfig};
+use crate::rollout::{Episode, Job, run_episode, run_parallel};
 
 /// Kind tag of the trainer's checkpoints.
 pub const CHECKPOINT_KIND: &str = "rpsa-train-v1";
@@ -73,7 +73,14 @@ pub const METRICS_COLUMNS: &[&str] = &[
     "charts/alpha",
 ];
 /// Columns of `eval.csv`.
-pub const EVAL_COLUMNS: &[&str] = &["step", "grid_step", "eval/return", "eval/return_std", "eval/es_mean", "eval/sac"];
+pub const EVAL_COLUMNS: &[&str] = &[
+    "step",
+    "grid_step",
+    "eval/return",
+    "eval/return_std",
+    "eval/es_mean",
+    "eval/sac",
+];
 
 /// Reset-seed slot of the SAC actor's stochastic episode in a generation.
 const SAC_EPISODE_SLOT: u64 = u64::MAX;
@@ -170,7 +177,10 @@ impl Trainer {
                 dir.display()
             )));
         }
-        std::fs::create_dir_all(dir).map_err(|source| rpsa_core::FsError::Write { path: dir.to_path_buf(), source })?;
+        std::fs::create_dir_all(dir).map_err(|source| rpsa_core::FsError::Write {
+            path: dir.to_path_buf(),
+            source,
+        })?;
         rpsa_core::atomic_write(&dir.join(CONFIG_FILE), cfg.to_toml()?.as_bytes())?;
         let meta = serde_json::json!({
             "program": "rpsa-rl",
@@ -179,14 +189,21 @@ impl Trainer {
             "env": cfg.env,
             "seed": cfg.seed,
         });
-        rpsa_core::atomic_write(&dir.join(META_FILE), serde_json::to_string_pretty(&meta).expect("json").as_bytes())?;
+        rpsa_core::atomic_write(
+            &dir.join(META_FILE),
+            serde_json::to_string_pretty(&meta)
+                .expect("json")
+                .as_bytes(),
+        )?;
         Self::build(cfg, dir, Counters::default())
     }
 
     /// Continues the run in `dir` from its checkpoint.
     pub fn resume(dir: &Path) -> Result<Self, ErlError> {
         let text = rpsa_core::fsio::read(&dir.join(CONFIG_FILE))?;
-        let text = String::from_utf8(text).map_err(|_| ErlError::Config(format!("{}: not UTF-8", dir.join(CONFIG_FILE).display())))?;
+        let text = String::from_utf8(text).map_err(|_| {
+            ErlError::Config(format!("{}: not UTF-8", dir.join(CONFIG_FILE).display()))
+        })?;
         let cfg = TrainConfig::from_toml(&text)?;
         let path = dir.join(CHECKPOINT_FILE);
         if !path.exists() {
@@ -197,12 +214,17 @@ impl Trainer {
             )));
         }
         let ck = Checkpoint::read(&path, CHECKPOINT_KIND)?;
-        let bad = |what: &str, e: String| ErlError::Data(format!("{}: section {what}: {e}", path.display()));
-        let c: Counters = serde_json::from_slice(ck.require(&path, "counters")?).map_err(|e| bad("counters", e.to_string()))?;
+        let bad = |what: &str, e: String| {
+            ErlError::Data(format!("{}: section {what}: {e}", path.display()))
+        };
+        let c: Counters = serde_json::from_slice(ck.require(&path, "counters")?)
+            .map_err(|e| bad("counters", e.to_string()))?;
         let mut t = Self::build(cfg, dir, c)?;
-        t.rng = serde_json::from_slice(ck.require(&path, "rng")?).map_err(|e| bad("rng", e.to_string()))?;
+        t.rng = serde_json::from_slice(ck.require(&path, "rng")?)
+            .map_err(|e| bad("rng", e.to_string()))?;
         if let Some(es) = t.es.as_mut() {
-            let state = serde_json::from_slice(ck.require(&path, "es")?).map_err(|e| bad("es", e.to_string()))?;
+            let state = serde_json::from_slice(ck.require(&path, "es")?)
+                .map_err(|e| bad("es", e.to_string()))?;
             es.set_state(state)?;
         }
         if t.sac.is_some() {
@@ -216,16 +238,26 @@ impl Trainer {
         let kwargs = Kwargs(cfg.env_kwargs.clone());
         let limit = (cfg.max_episode_steps > 0).then_some(cfg.max_episode_steps);
         let threads = if cfg.threads == 0 {
-            std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1)
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
         } else {
             cfg.threads
         };
-        let envs = (0..threads).map(|_| make(&cfg.env, &kwargs, limit)).collect::<Result<Vec<_>, _>>()?;
+        let envs = (0..threads)
+            .map(|_| make(&cfg.env, &kwargs, limit))
+            .collect::<Result<Vec<_>, _>>()?;
         let obs_dim = envs[0].observation_space().dim();
         let space = envs[0].action_space().clone();
         // The SAC agent exists for every algorithm at construction: its actor's
         // initial parameters are the ES's m0, so all four start from the same network.
-        let sac = Sac::new(cfg.sac.clone(), obs_dim, &space.low, &space.high, sub_seed(cfg.seed, streams::NET_INIT))?;
+        let sac = Sac::new(
+            cfg.sac.clone(),
+            obs_dim,
+            &space.low,
+            &space.high,
+            sub_seed(cfg.seed, streams::NET_INIT),
+        )?;
         let layout = sac.actor_layout().clone();
         let det_dim = layout.deterministic_dim();
         let es = if cfg.algo.uses_es() {
@@ -244,7 +276,11 @@ impl Trainer {
         };
         let cols = |c: &[&str]| c.iter().map(|s| s.to_string()).collect::<Vec<_>>();
         let metrics = JsonlWriter::open(&dir.join(METRICS_FILE), c.metrics_bytes)?;
-        let metrics_csv = CsvWriter::open(&dir.join(METRICS_CSV), cols(METRICS_COLUMNS), c.metrics_csv_bytes)?;
+        let metrics_csv = CsvWriter::open(
+            &dir.join(METRICS_CSV),
+            cols(METRICS_COLUMNS),
+            c.metrics_csv_bytes,
+        )?;
         let eval = JsonlWriter::open(&dir.join(EVAL_FILE), c.eval_bytes)?;
         let eval_csv = CsvWriter::open(&dir.join(EVAL_CSV), cols(EVAL_COLUMNS), c.eval_csv_bytes)?;
         let timing = JsonlWriter::open(&dir.join(TIMING_FILE), c.timing_bytes)?;
@@ -302,7 +338,10 @@ impl Trainer {
             if every > 0 && self.c.total_steps >= self.c.next_checkpoint.max(1) * every {
                 self.c.next_checkpoint = self.c.total_steps / every + 1;
                 self.checkpoint()?;
-                if self.stop_after_checkpoint_at.is_some_and(|s| self.c.total_steps >= s) {
+                if self
+                    .stop_after_checkpoint_at
+                    .is_some_and(|s| self.c.total_steps >= s)
+                {
                     return Ok(());
                 }
             }
@@ -332,12 +371,21 @@ impl Trainer {
             for x in pop.iter() {
                 policies.push(FlatPolicy::from_f64(self.layout.clone(), x)?);
             }
-            let es_to_rl = sync && self.cfg.hybrid.injection == InjectionMode::EsToRl && self.sac.is_some();
-            let candidates: Vec<Vec<f64>> = if es_to_rl { pop.iter().map(|x| x.to_vec()).collect() } else { Vec::new() };
-            let inject = sync && self.cfg.hybrid.injection == InjectionMode::RlToEs && self.sac.is_some();
+            let es_to_rl =
+                sync && self.cfg.hybrid.injection == InjectionMode::EsToRl && self.sac.is_some();
+            let candidates: Vec<Vec<f64>> = if es_to_rl {
+                pop.iter().map(|x| x.to_vec()).collect()
+            } else {
+                Vec::new()
+            };
+            let inject =
+                sync && self.cfg.hybrid.injection == InjectionMode::RlToEs && self.sac.is_some();
             let sac_det: Option<Vec<f64>> = if inject {
                 let flat = self.sac.as_ref().expect("sac present").actor_flat_f64();
-                policies.push(FlatPolicy::from_f64(self.layout.clone(), &flat[..self.det_dim])?);
+                policies.push(FlatPolicy::from_f64(
+                    self.layout.clone(),
+                    &flat[..self.det_dim],
+                )?);
                 Some(flat[..self.det_dim].to_vec())
             } else {
                 None
@@ -347,7 +395,10 @@ impl Trainer {
                 .enumerate()
                 .map(|(i, p)| {
                     let slot = if i < lambda { i as u64 } else { INJECT_SLOT };
-                    Job { policy: p, seed: episode_seed(seed, &[streams::ENV_RESET, t, slot]) }
+                    Job {
+                        policy: p,
+                        seed: episode_seed(seed, &[streams::ENV_RESET, t, slot]),
+                    }
                 })
                 .collect();
             let episodes = run_parallel(&mut self.envs, &jobs, self.buffer.is_some())?;
@@ -367,7 +418,10 @@ impl Trainer {
             let t1 = Instant::now();
             let es_metrics = match &sac_det {
                 Some(x) => {
-                    let inj = Injection { x, fitness: -episodes[lambda].ret };
+                    let inj = Injection {
+                        x,
+                        fitness: -episodes[lambda].ret,
+                    };
                     m.set("charts/injected_return", episodes[lambda].ret);
                     es.tell_with_injection(&fitness, &[inj])?
                 }
@@ -376,12 +430,19 @@ impl Trainer {
             es_s += t1.elapsed().as_secs_f64();
             let (mean_ret, _) = mean_std(&returns);
             let best = returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            m.set("charts/best_return", best).set("charts/mean_return", mean_ret);
-            m.set("es/lambda", lambda as f64).set("es/sigma", es.sigma());
+            m.set("charts/best_return", best)
+                .set("charts/mean_return", mean_ret);
+            m.set("es/lambda", lambda as f64)
+                .set("es/sigma", es.sigma());
             m.extend(&es_metrics);
             m.set("es/next_lambda", es.lambda() as f64);
             if let (true, Some(sac)) = (es_to_rl, self.sac.as_mut()) {
-                let bi = returns.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|(i, _)| i).unwrap_or(0);
+                let bi = returns
+                    .iter()
+                    .enumerate()
+                    .max_by(|a, b| a.1.total_cmp(b.1))
+                    .map(|(i, _)| i)
+                    .unwrap_or(0);
                 let mut flat = sac.actor_flat_f64();
                 flat[..self.det_dim].copy_from_slice(&candidates[bi]);
                 sac.set_actor_flat_f64(&flat)?;
@@ -397,25 +458,39 @@ impl Trainer {
             let t0 = Instant::now();
             let env = self.envs[0].as_mut();
             let cfg = &self.cfg.sac;
-            let mut obs = env.reset(episode_seed(seed, &[streams::ENV_RESET, t, SAC_EPISODE_SLOT]));
+            let mut obs = env.reset(episode_seed(
+                seed,
+                &[streams::ENV_RESET, t, SAC_EPISODE_SLOT],
+            ));
             let (mut ret, mut len) = (0.0, 0u64);
             let space = env.action_space().clone();
             let mut grad_time = 0.0;
             loop {
                 let action: Vec<f64> = if self.c.total_steps < cfg.learning_starts as u64 {
-                    (0..space.dim()).map(|j| self.rng.random_range(space.low[j]..=space.high[j])).collect()
+                    (0..space.dim())
+                        .map(|j| self.rng.random_range(space.low[j]..=space.high[j]))
+                        .collect()
                 } else {
                     sac.act(&obs, &mut self.rng)?
                 };
                 let step = env.step(&action)?;
                 if !step.reward.is_finite() {
-                    return Err(ErlError::Data(format!("{}: non-finite reward {}", env.id(), step.reward)));
+                    return Err(ErlError::Data(format!(
+                        "{}: non-finite reward {}",
+                        env.id(),
+                        step.reward
+                    )));
                 }
                 buffer.push(&obs, &action, step.reward, &step.obs, step.terminated)?;
                 ret += step.reward;
                 len += 1;
                 self.c.total_steps += 1;
-                if self.c.total_steps.is_multiple_of(cfg.train_freq.max(1) as u64) && ready(buffer, cfg) {
+                if self
+                    .c
+                    .total_steps
+                    .is_multiple_of(cfg.train_freq.max(1) as u64)
+                    && ready(buffer, cfg)
+                {
                     let g0 = Instant::now();
                     for _ in 0..cfg.gradient_steps {
                         let um = sac.update(buffer, &mut self.rng)?;
@@ -430,7 +505,8 @@ impl Trainer {
                 obs = step.obs;
             }
             self.c.episodes += 1;
-            m.set("charts/sac_return", ret).set("charts/sac_length", len as f64);
+            m.set("charts/sac_return", ret)
+                .set("charts/sac_length", len as f64);
             sac_ep_s += t0.elapsed().as_secs_f64() - grad_time;
             grad_s += grad_time;
 
@@ -491,23 +567,30 @@ impl Trainer {
     fn evaluate(&mut self, grid_step: u64) -> Result<Metrics, ErlError> {
         let k = self.c.next_eval;
         let n = self.cfg.eval.episodes;
-        let seeds: Vec<u64> = (0..n as u64).map(|e| episode_seed(self.cfg.seed, &[streams::EVAL, k, e])).collect();
+        let seeds: Vec<u64> = (0..n as u64)
+            .map(|e| episode_seed(self.cfg.seed, &[streams::EVAL, k, e]))
+            .collect();
         let mut candidates: Vec<(&str, FlatPolicy)> = Vec::new();
         if let Some(es) = &self.es {
-            candidates.push(("es_mean", FlatPolicy::from_f64(self.layout.clone(), es.mean())?));
+            candidates.push((
+                "es_mean",
+                FlatPolicy::from_f64(self.layout.clone(), es.mean())?,
+            ));
         }
         if let Some(sac) = &self.sac {
             candidates.push(("sac", sac.flat_policy()?));
         }
         let mut rec = Metrics::new();
-        rec.set("step", self.c.total_steps as f64).set("grid_step", grid_step as f64);
+        rec.set("step", self.c.total_steps as f64)
+            .set("grid_step", grid_step as f64);
         let mut best: Option<(&str, f64, f64)> = None;
         for (name, policy) in &candidates {
             let jobs: Vec<Job> = seeds.iter().map(|&s| Job { policy, seed: s }).collect();
             let eps = run_parallel(&mut self.envs, &jobs, false)?;
             let rets: Vec<f64> = eps.iter().map(|e| e.ret).collect();
             let (mean, std) = mean_std(&rets);
-            rec.set(format!("eval/{name}"), mean).set(format!("eval/{name}_std"), std);
+            rec.set(format!("eval/{name}"), mean)
+                .set(format!("eval/{name}_std"), std);
             if best.is_none_or(|b| mean > b.1) {
                 best = Some((name, mean, std));
             }
@@ -542,10 +625,18 @@ impl Trainer {
 
     /// Runs `episodes` deterministic episodes of the deployed policy from
     /// seeds derived from `seed`; returns their returns.
-    pub fn evaluate_deployed(&mut self, episodes: usize, seed: u64) -> Result<(String, Vec<f64>), ErlError> {
+    pub fn evaluate_deployed(
+        &mut self,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<(String, Vec<f64>), ErlError> {
         let (name, policy) = self.deployed_policy()?;
-        let jobs: Vec<Job> =
-            (0..episodes as u64).map(|e| Job { policy: &policy, seed: episode_seed(seed, &[streams::EVAL, u64::MAX, e]) }).collect();
+        let jobs: Vec<Job> = (0..episodes as u64)
+            .map(|e| Job {
+                policy: &policy,
+                seed: episode_seed(seed, &[streams::EVAL, u64::MAX, e]),
+            })
+            .collect();
         let eps = run_parallel(&mut self.envs, &jobs, false)?;
         Ok((name, eps.iter().map(|e| e.ret).collect()))
     }
@@ -560,10 +651,19 @@ impl Trainer {
         let mut c = self.c.clone();
         c.wall_before += self.started.elapsed().as_secs_f64();
         let mut ck = Checkpoint::new(CHECKPOINT_KIND);
-        ck.add("counters", serde_json::to_vec(&c).map_err(|e| ErlError::Data(e.to_string()))?);
-        ck.add("rng", serde_json::to_vec(&self.rng).map_err(|e| ErlError::Data(e.to_string()))?);
+        ck.add(
+            "counters",
+            serde_json::to_vec(&c).map_err(|e| ErlError::Data(e.to_string()))?,
+        );
+        ck.add(
+            "rng",
+            serde_json::to_vec(&self.rng).map_err(|e| ErlError::Data(e.to_string()))?,
+        );
         if let Some(es) = &self.es {
-            ck.add("es", serde_json::to_vec(es.state()).map_err(|e| ErlError::Data(e.to_string()))?);
+            ck.add(
+                "es",
+                serde_json::to_vec(es.state()).map_err(|e| ErlError::Data(e.to_string()))?,
+            );
         }
         if let (Some(sac), Some(buffer)) = (&self.sac, &self.buffer) {
             ck.add("sac", sac.save_state()?);
@@ -577,7 +677,9 @@ impl Trainer {
     pub fn demo_episode(&mut self, seed: u64) -> Result<Episode, ErlError> {
         let (_, policy) = self.deployed_policy()?;
         let mut scratch = rpsa_agents::Scratch::new(policy.layout());
-        let mut act = |obs: &[f64], out: &mut [f64]| -> Result<(), ErlError> { Ok(policy.act_with(obs, out, &mut scratch)?) };
+        let mut act = |obs: &[f64], out: &mut [f64]| -> Result<(), ErlError> {
+            Ok(policy.act_with(obs, out, &mut scratch)?)
+        };
         run_episode(self.envs[0].as_mut(), seed, false, &mut act)
     }
 }

@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use rpsa_erl::{Algo, Trainer, TrainConfig};
+use rpsa_erl::{Algo, TrainConfig, Trainer};
 
 fn small(algo: Algo, steps: u64, threads: usize) -> TrainConfig {
     let sets: Vec<String> = [
@@ -21,7 +21,12 @@ fn small(algo: Algo, steps: u64, threads: usize) -> TrainConfig {
     .map(|s| s.to_string())
     .chain([format!("threads={threads}")])
     .collect();
-    TrainConfig::resolve(TrainConfig::preset(algo, "Pendulum-v1", steps, 7), None, &sets).unwrap()
+    TrainConfig::resolve(
+        TrainConfig::preset(algo, "Pendulum-v1", steps, 7),
+        None,
+        &sets,
+    )
+    .unwrap()
 }
 
 fn read(dir: &Path, name: &str) -> String {
@@ -45,7 +50,10 @@ fn every_preset_runs_and_logs() {
             assert!(v["eval/return"].as_f64().unwrap().is_finite());
         }
         if algo.uses_sac() {
-            assert!(metrics.contains("losses/critic"), "{algo:?} did no gradient step");
+            assert!(
+                metrics.contains("losses/critic"),
+                "{algo:?} did no gradient step"
+            );
         } else {
             assert!(!metrics.contains("losses/critic"));
         }
@@ -65,7 +73,10 @@ fn thread_count_does_not_change_results() {
     t1.run(|_| {}).unwrap();
     let mut t2 = Trainer::create(small(Algo::RpsaRl, 1500, 2), b.path()).unwrap();
     t2.run(|_| {}).unwrap();
-    assert_eq!(read(a.path(), "metrics.jsonl"), read(b.path(), "metrics.jsonl"));
+    assert_eq!(
+        read(a.path(), "metrics.jsonl"),
+        read(b.path(), "metrics.jsonl")
+    );
     assert_eq!(read(a.path(), "eval.jsonl"), read(b.path(), "eval.jsonl"));
 }
 
@@ -86,7 +97,11 @@ fn resume_after_interruption_is_bit_exact() {
         let mut t = Trainer::resume(cut.path()).unwrap();
         t.run(|_| {}).unwrap();
         for f in ["metrics.jsonl", "eval.jsonl", "metrics.csv", "eval.csv"] {
-            assert_eq!(read(full.path(), f), read(cut.path(), f), "{algo:?}: {f} differs after resume");
+            assert_eq!(
+                read(full.path(), f),
+                read(cut.path(), f),
+                "{algo:?}: {f} differs after resume"
+            );
         }
     }
 }
@@ -114,6 +129,9 @@ fn refuses_to_overwrite_a_run() {
     let tmp = tempfile::tempdir().unwrap();
     let mut t = Trainer::create(small(Algo::R1es, 300, 1), tmp.path()).unwrap();
     t.run(|_| {}).unwrap();
-    let e = Trainer::create(small(Algo::R1es, 300, 1), tmp.path()).err().unwrap().to_string();
+    let e = Trainer::create(small(Algo::R1es, 300, 1), tmp.path())
+        .err()
+        .unwrap()
+        .to_string();
     assert!(e.contains("already holds a run"), "{e}");
 }
