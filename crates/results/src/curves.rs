@@ -1,10 +1,20 @@
-//! Learning curves over seeds on a common step grid.
+//! Learning curves over seeds on common step grids.
 //!
-//! Per environment, the grid is the union of every run's `grid_step` values
-//! (all algorithms of that environment) restricted to the range every run
-//! covers: from the largest first evaluation to the smallest last one. Each
-//! run's `eval/return` is interpolated linearly onto it; a band is mean ± std
-//! (sample std, n − 1) or a percentile-bootstrap 95% CI of the mean.
+//! Algorithms take environment steps in chunks of different sizes (a whole
+//! ES generation of λ episodes, or one SAC episode), so their evaluations fall
+//! on different points of the `eval.every_steps` grid. Two grids follow:
+//!
+//! - *Plot grid*, per (environment, algorithm): the union of its seeds'
+//!   `grid_step` values within the range all its seeds cover (largest first
+//!   evaluation to smallest last one). Each seed's `eval/return` is
+//!   interpolated linearly onto it; the band is mean ± std (sample std,
+//!   n − 1) or a percentile-bootstrap 95% CI of the mean.
+//! - *Report range*, per environment: from the latest first evaluation of any
+//!   run to the budget (`steps`; for an unfinished run its last evaluation),
+//!   the same for every algorithm. AUC integrates each seed's curve over the
+//!   union of all grid steps in that range (a curve is held at its end values
+//!   outside its evaluations). The final return is each seed's last
+//!   evaluation, made once it reached the budget.
 
 use std::collections::BTreeMap;
 
@@ -49,18 +59,25 @@ impl Band {
 pub struct Curve {
     pub algo: String,
     pub seeds: Vec<u64>,
+    /// The plot grid of this algorithm (environment steps).
+    pub grid: Vec<f64>,
     /// `per_seed[k][i]`: seed k's return at grid point i.
     pub per_seed: Vec<Vec<f64>>,
     pub mean: Vec<f64>,
     pub lo: Vec<f64>,
     pub hi: Vec<f64>,
+    /// Each seed's last evaluation return.
+    pub final_per_seed: Vec<f64>,
+    /// Each seed's mean return over the environment's report range (trapezoid AUC / length).
+    pub auc_per_seed: Vec<f64>,
 }
 
-/// All algorithms' curves on one environment, on one grid.
+/// All algorithms' curves on one environment.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EnvCurves {
     pub env: String,
-    pub grid: Vec<f64>,
+    /// The report range (first, last) in environment steps (see the module docs).
+    pub range: (f64, f64),
     /// In the paper's legend order.
     pub curves: Vec<Curve>,
 }
@@ -74,7 +91,15 @@ impl EnvCurves {
 /// (position in the paper's order, name).
 type SortKey = (usize, String);
 
-/// The common grid of a set of runs (see the module docs).
+fn xs_ys(r: &RunData) -> (Vec<f64>, Vec<f64>) {
+    (
+        r.evals.iter().map(|e| e.grid_step as f64).collect(),
+        r.evals.iter().map(|e| e.ret).collect(),
+    )
+}
+
+/// The plot grid of one algorithm's runs (see the module docs). When the
+/// seeds' ranges do not overlap, every grid step of every seed is used.
 pub fn common_grid(runs: &[&RunData]) -> Result<Vec<f64>> {
     let mut lo = 0u64;
     let mut hi = u64::MAX;
@@ -88,10 +113,11 @@ pub fn common_grid(runs: &[&RunData]) -> Result<Vec<f64>> {
         lo = lo.max(first.grid_step);
         hi = hi.min(last.grid_step);
     }
-    if runs.is_empty() || lo > hi {
-        return Err(ResultsError::Empty(format!(
-            "the runs' evaluation ranges do not overlap (latest first evaluation {lo}, earliest last {hi})"
-        )));
+    if runs.is_empty() {
+        return Err(ResultsError::Empty("no runs".into()));
+    }
+    if lo > hi {
+        (lo, hi) = (0, u64::MAX);
     }
     let mut grid: Vec<u64> = runs
         .iter()
@@ -103,12 +129,49 @@ pub fn common_grid(runs: &[&RunData]) -> Result<Vec<f64>> {
     Ok(grid.into_iter().map(|g| g as f64).collect())
 }
 
-/// Groups runs by environment then algorithm, builds the common grid per
-/// environment and the curves on it. Two runs with the same (env, algo,
-/// seed) are an error (naming both directories).
+/// The report range of an environment's runs and the integration points in it.
+fn report_grid(runs: &[&RunData]) -> ((f64, f64), Vec<f64>) {
+    let reach = |r: &RunData| {
+        let last = r.evals.last().map(|e| e.grid_step).unwrap_or(0);
+        if r.finished() {
+            r.steps
+        } else {
+            last.min(r.steps)
+        }
+    };
+    let hi = runs.iter().map(|r| reach(r)).min().unwrap_or(0);
+    let lo = runs
+        .iter()
+        .filter_map(|r| r.evals.first().map(|e| e.grid_step))
+        .max()
+        .unwrap_or(0)
+        .min(hi);
+    let mut pts: Vec<u64> = runs
+        .iter()
+        .flat_map(|r| r.evals.iter().map(|e| e.grid_step))
+        .filter(|&g| g > lo && g < hi)
+        .chain([lo, hi])
+        .collect();
+    pts.sort_unstable();
+    pts.dedup();
+    (
+        (lo as f64, hi as f64),
+        pts.into_iter().map(|g| g as f64).collect(),
+    )
+}
+
+/// Groups runs by environment then algorithm and builds the curves and the
+/// per-seed final and AUC values. Two runs with the same (env, algo, seed)
+/// are an error naming both directories.
 pub fn build_curves(runs: &[RunData], band: Band) -> Result<Vec<EnvCurves>> {
     let mut by_env: BTreeMap<SortKey, BTreeMap<SortKey, Vec<&RunData>>> = BTreeMap::new();
     for r in runs {
+        if r.evals.is_empty() {
+            return Err(ResultsError::Empty(format!(
+                "{}: no evaluations",
+                r.dir.display()
+            )));
+        }
         by_env
             .entry(crate::order_key(crate::ENV_ORDER, &r.env))
             .or_default()
@@ -119,7 +182,7 @@ pub fn build_curves(runs: &[RunData], band: Band) -> Result<Vec<EnvCurves>> {
     let mut out = Vec::new();
     for ((_, env), algos) in by_env {
         let all: Vec<&RunData> = algos.values().flatten().copied().collect();
-        let grid = common_grid(&all)?;
+        let (range, pts) = report_grid(&all);
         let mut curves = Vec::new();
         for ((_, algo), mut group) in algos {
             group.sort_by_key(|r| r.seed);
@@ -131,11 +194,11 @@ pub fn build_curves(runs: &[RunData], band: Band) -> Result<Vec<EnvCurves>> {
                     w[1].dir.display()
                 )));
             }
+            let grid = common_grid(&group)?;
             let per_seed: Vec<Vec<f64>> = group
                 .iter()
                 .map(|r| {
-                    let xs: Vec<f64> = r.evals.iter().map(|e| e.grid_step as f64).collect();
-                    let ys: Vec<f64> = r.evals.iter().map(|e| e.ret).collect();
+                    let (xs, ys) = xs_ys(r);
                     grid.iter().map(|&g| stats::interp(&xs, &ys, g)).collect()
                 })
                 .collect();
@@ -156,16 +219,31 @@ pub fn build_curves(runs: &[RunData], band: Band) -> Result<Vec<EnvCurves>> {
                 lo.push(l);
                 hi.push(h);
             }
+            let final_per_seed = group
+                .iter()
+                .map(|r| r.evals.last().map(|e| e.ret).unwrap_or(f64::NAN))
+                .collect();
+            let auc_per_seed = group
+                .iter()
+                .map(|r| {
+                    let (xs, ys) = xs_ys(r);
+                    let vals: Vec<f64> = pts.iter().map(|&g| stats::interp(&xs, &ys, g)).collect();
+                    stats::trapezoid_mean(&pts, &vals)
+                })
+                .collect();
             curves.push(Curve {
                 algo,
                 seeds: group.iter().map(|r| r.seed).collect(),
+                grid,
                 per_seed,
                 mean,
                 lo,
                 hi,
+                final_per_seed,
+                auc_per_seed,
             });
         }
-        out.push(EnvCurves { env, grid, curves });
+        out.push(EnvCurves { env, range, curves });
     }
     Ok(out)
 }
@@ -197,7 +275,7 @@ mod tests {
     }
 
     #[test]
-    fn grid_is_union_within_common_range_and_curves_interpolate() {
+    fn grids_interpolate_and_report_range_is_shared() {
         let runs = vec![
             run(
                 "Hopper-v5",
@@ -215,31 +293,41 @@ mod tests {
             run("Ant-v5", "sac", 0, &[(0, 1.0), (50, 2.0)]),
         ];
         let envs = build_curves(&runs, Band::Std).unwrap();
-        // Paper order: Hopper before Ant.
+        // Paper order: Hopper before Ant; rpsa-rl before sac.
         assert_eq!(
             envs.iter().map(|e| e.env.as_str()).collect::<Vec<_>>(),
             ["Hopper-v5", "Ant-v5"]
         );
         let h = &envs[0];
-        assert_eq!(h.grid, vec![0.0, 100.0, 200.0, 205.0]);
         assert_eq!(
             h.curves.iter().map(|c| c.algo.as_str()).collect::<Vec<_>>(),
             ["rpsa-rl", "sac"]
         );
+        assert_eq!(h.range, (0.0, 205.0));
         let sac = h.curve("sac").unwrap();
         assert_eq!(sac.seeds, vec![0, 1]);
-        // Seed 1 at 200: 30 + 10·100/110; at 205: 30 + 10·105/110.
+        assert_eq!(sac.grid, vec![0.0, 100.0, 200.0, 210.0]);
+        assert_eq!(
+            h.curve("rpsa-rl").unwrap().grid,
+            vec![0.0, 100.0, 200.0, 205.0]
+        );
+        // Seed 1 at 200: 30 + 10·100/110; seed 0 at 210: 20 + 3·10/30.
         assert_relative_eq!(sac.per_seed[1][2], 30.0 + 1000.0 / 110.0);
-        assert_relative_eq!(sac.per_seed[0][3], 20.5);
-        let m = (20.5 + 30.0 + 1050.0 / 110.0) / 2.0;
-        assert_relative_eq!(sac.mean[3], m);
-        let s = stats::sample_std(&[20.5, 30.0 + 1050.0 / 110.0]);
+        assert_relative_eq!(sac.per_seed[0][3], 21.0);
+        assert_relative_eq!(sac.mean[3], 30.5);
+        let s = stats::sample_std(&[21.0, 40.0]);
         assert_relative_eq!(sac.hi[3] - sac.mean[3], s, epsilon = 1e-12);
         assert_relative_eq!(sac.mean[3] - sac.lo[3], s, epsilon = 1e-12);
+        assert_eq!(sac.final_per_seed, vec![23.0, 40.0]);
+        // AUC over [0, 205] on the points 0, 100, 200, 205 of every run.
+        let pts = [0.0, 100.0, 200.0, 205.0];
+        let v1 = [0.0, 30.0, 30.0 + 1000.0 / 110.0, 30.0 + 1050.0 / 110.0];
+        assert_relative_eq!(sac.auc_per_seed[1], stats::trapezoid_mean(&pts, &v1));
+        assert_relative_eq!(h.curve("rpsa-rl").unwrap().auc_per_seed[0], 5.0);
     }
 
     #[test]
-    fn duplicate_seeds_and_disjoint_ranges_are_errors() {
+    fn duplicate_seeds_are_errors_and_disjoint_seeds_use_all_points() {
         let runs = vec![
             run("E", "sac", 0, &[(0, 0.0), (10, 1.0)]),
             run("E", "sac", 0, &[(0, 0.0), (10, 1.0)]),
@@ -254,11 +342,17 @@ mod tests {
             run("E", "sac", 0, &[(0, 0.0), (10, 1.0)]),
             run("E", "sac", 1, &[(20, 0.0), (30, 1.0)]),
         ];
-        assert!(
-            build_curves(&runs, Band::Std)
-                .unwrap_err()
-                .to_string()
-                .contains("overlap")
-        );
+        let e = build_curves(&runs, Band::Std).unwrap();
+        assert_eq!(e[0].curves[0].grid, vec![0.0, 10.0, 20.0, 30.0]);
+        // Different chunk sizes: an ES run whose only evaluation is past the
+        // budget, SAC evaluated along the way (the case of a tiny grid).
+        let runs = vec![
+            run("E", "r1es", 0, &[(800, -5.0)]),
+            run("E", "sac", 0, &[(200, 1.0), (400, 2.0), (600, 3.0)]),
+        ];
+        let e = build_curves(&runs, Band::Std).unwrap();
+        assert_eq!(e[0].range, (600.0, 600.0));
+        assert_eq!(e[0].curve("r1es").unwrap().auc_per_seed, vec![-5.0]);
+        assert_eq!(e[0].curve("sac").unwrap().auc_per_seed, vec![3.0]);
     }
 }

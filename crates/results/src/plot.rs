@@ -88,8 +88,19 @@ where
     DB::ErrorType: 'static,
 {
     let px = |p: f64| (p * font_scale).round() as u32;
-    let x0 = e.grid.first().copied().unwrap_or(0.0);
-    let mut x1 = e.grid.last().copied().unwrap_or(1.0);
+    let x0 = e
+        .curves
+        .iter()
+        .filter_map(|c| c.grid.first())
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    let x1 = e
+        .curves
+        .iter()
+        .filter_map(|c| c.grid.last())
+        .copied()
+        .fold(f64::NEG_INFINITY, f64::max);
+    let (x0, mut x1) = if x0.is_finite() { (x0, x1) } else { (0.0, 1.0) };
     if x1 <= x0 {
         x1 = x0 + 1.0;
     }
@@ -133,16 +144,16 @@ where
         .draw()?;
     for (k, c) in e.curves.iter().enumerate() {
         let col = color(&c.algo, k);
-        let mut poly: Vec<(f64, f64)> = e.grid.iter().copied().zip(c.hi.iter().copied()).collect();
-        poly.extend(e.grid.iter().copied().zip(c.lo.iter().copied()).rev());
-        if e.grid.len() > 1 {
+        let mut poly: Vec<(f64, f64)> = c.grid.iter().copied().zip(c.hi.iter().copied()).collect();
+        poly.extend(c.grid.iter().copied().zip(c.lo.iter().copied()).rev());
+        if c.grid.len() > 1 {
             chart.draw_series(std::iter::once(Polygon::new(poly, col.mix(0.18).filled())))?;
         }
     }
     for (k, c) in e.curves.iter().enumerate() {
         let col = color(&c.algo, k);
         let style = col.stroke_width(2);
-        let line: Vec<(f64, f64)> = e.grid.iter().copied().zip(c.mean.iter().copied()).collect();
+        let line: Vec<(f64, f64)> = c.grid.iter().copied().zip(c.mean.iter().copied()).collect();
         chart
             .draw_series(LineSeries::new(line.clone(), style))?
             .label(format!("{} (n={})", c.algo, c.seeds.len()))

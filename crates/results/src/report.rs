@@ -1,10 +1,10 @@
 //! The results table: final and area-under-curve return per algorithm and
 //! task, mean ± std over seeds, and Welch's t-test against SAC.
 //!
-//! *Final return*: each seed's return at the last point of its environment's
-//! common grid (see `curves`). *AUC*: the trapezoid integral of each seed's
-//! curve over the common grid divided by the grid's length, i.e. the mean
-//! evaluation return over training. Significance: Welch's unequal-variance
+//! *Final return*: each seed's last evaluation, made once it reached the
+//! budget. *AUC*: the trapezoid integral of each seed's curve over the
+//! environment's report range (see `curves`) divided by its length, i.e. the
+//! mean evaluation return over training. Significance: Welch's unequal-variance
 //! t-test (two-sided) of the algorithm's seeds against SAC's on the same
 //! task; `*` marks p < 0.05, with ↑ (better than SAC) or ↓ (worse).
 
@@ -56,8 +56,8 @@ pub struct Row {
     pub env: String,
     pub algo: String,
     pub seeds: Vec<u64>,
-    /// The last point of the common grid (environment steps).
-    pub final_step: f64,
+    /// The environment's report range (environment steps): AUC's interval; its end is the budget.
+    pub range: (f64, f64),
     pub final_return: Stat,
     pub auc: Stat,
 }
@@ -66,7 +66,6 @@ pub struct Row {
 pub fn rows(envs: &[EnvCurves]) -> Vec<Row> {
     let mut out = Vec::new();
     for e in envs {
-        let last = e.grid.len().saturating_sub(1);
         let mut rows: Vec<Row> = e
             .curves
             .iter()
@@ -74,14 +73,9 @@ pub fn rows(envs: &[EnvCurves]) -> Vec<Row> {
                 env: e.env.clone(),
                 algo: c.algo.clone(),
                 seeds: c.seeds.clone(),
-                final_step: e.grid.get(last).copied().unwrap_or(f64::NAN),
-                final_return: Stat::new(c.per_seed.iter().map(|s| s[last]).collect()),
-                auc: Stat::new(
-                    c.per_seed
-                        .iter()
-                        .map(|s| stats::trapezoid_mean(&e.grid, s))
-                        .collect(),
-                ),
+                range: e.range,
+                final_return: Stat::new(c.final_per_seed.clone()),
+                auc: Stat::new(c.auc_per_seed.clone()),
             })
             .collect();
         if let Some(base) = rows.iter().find(|r| r.algo == BASELINE).cloned() {
@@ -130,13 +124,15 @@ pub fn markdown(rows: &[Row], sources: &[PathBuf]) -> String {
         .map(|p| format!("`{}`", p.display()))
         .collect();
     let _ = writeln!(s, "# Results\n\nRuns under {}.\n", src.join(", "));
-    for (title, pick) in [
+    for (title, auc, pick) in [
         (
             "Final evaluation return",
+            false,
             (|r: &Row| &r.final_return) as fn(&Row) -> &Stat,
         ),
         (
             "Mean evaluation return over training (area under the curve / steps)",
+            true,
             |r: &Row| &r.auc,
         ),
     ] {
@@ -144,12 +140,17 @@ pub fn markdown(rows: &[Row], sources: &[PathBuf]) -> String {
         let _ = writeln!(s, "| task | steps | {} |", algos.join(" | "));
         let _ = writeln!(s, "|---|---:|{}", "---:|".repeat(algos.len()));
         for env in &envs {
-            let step = rows
+            let range = rows
                 .iter()
                 .find(|r| r.env == *env)
-                .map(|r| r.final_step)
-                .unwrap_or(f64::NAN);
-            let mut line = format!("| {env} | {step:.0} |");
+                .map(|r| r.range)
+                .unwrap_or((f64::NAN, f64::NAN));
+            let cell = if auc {
+                format!("{:.0}–{:.0}", range.0, range.1)
+            } else {
+                format!("{:.0}", range.1)
+            };
+            let mut line = format!("| {env} | {cell} |");
             for a in &algos {
                 match rows.iter().find(|r| r.env == *env && r.algo == *a) {
                     Some(r) => {
@@ -172,10 +173,11 @@ pub fn markdown(rows: &[Row], sources: &[PathBuf]) -> String {
     }
     let _ = writeln!(
         s,
-        "Mean ± sample standard deviation over seeds (n − 1). *Final*: each seed's evaluation return \
-         at the last step of the task's common evaluation grid (linear interpolation between a seed's \
-         evaluations). *AUC*: the trapezoid integral of each seed's curve over that grid divided by its \
-         length. `*↑` / `*↓`: better / worse than SAC on the same task by Welch's two-sided t-test \
+        "Mean ± sample standard deviation over seeds (n − 1). *Final*: each seed's last evaluation \
+         return, made once the run reached its budget (`steps` column). *AUC*: the trapezoid integral of \
+         each seed's evaluation curve (linear between its evaluations, held at its ends) over the steps \
+         range shown, the same for every algorithm of the task, divided by the range's length. \
+         `*↑` / `*↓`: better / worse than SAC on the same task by Welch's two-sided t-test \
          (unequal variances, Welch–Satterthwaite df), p < {ALPHA}; no mark: not significant, or SAC \
          itself. With 3 seeds the test has little power: an unmarked difference is not evidence of equality. \
          t, df and p of every test are in `report.csv`."
@@ -186,7 +188,7 @@ pub fn markdown(rows: &[Row], sources: &[PathBuf]) -> String {
 /// The CSV report: one line per (task, algorithm, statistic).
 pub fn csv(rows: &[Row]) -> String {
     let mut s = String::from(
-        "env,algo,metric,n,seeds,final_step,mean,std,t_vs_sac,df_vs_sac,p_vs_sac,significant,per_seed\n",
+        "env,algo,metric,n,seeds,range_start,range_end,mean,std,t_vs_sac,df_vs_sac,p_vs_sac,significant,per_seed\n",
     );
     for r in rows {
         for (metric, st) in [("final", &r.final_return), ("auc", &r.auc)] {
@@ -203,12 +205,13 @@ pub fn csv(rows: &[Row]) -> String {
             let vals: Vec<String> = st.per_seed.iter().map(|x| x.to_string()).collect();
             let _ = writeln!(
                 s,
-                "{},{},{metric},{},{},{},{},{},{t},{df},{p},{sig},{}",
+                "{},{},{metric},{},{},{},{},{},{},{t},{df},{p},{sig},{}",
                 r.env,
                 r.algo,
                 st.per_seed.len(),
                 seeds.join(";"),
-                r.final_step,
+                r.range.0,
+                r.range.1,
                 st.mean,
                 st.std,
                 vals.join(";")

@@ -95,7 +95,8 @@ fn load_group_report_and_plot() {
     let envs = build_curves(&runs, Band::Std).unwrap();
     assert_eq!(envs.len(), 2);
     assert_eq!(envs[0].env, "Hopper-v5"); // paper order before others
-    assert_eq!(envs[0].grid, vec![0.0, 100.0, 200.0, 300.0]);
+    assert_eq!(envs[0].range, (0.0, 300.0));
+    assert_eq!(envs[0].curves[0].grid, vec![0.0, 100.0, 200.0, 300.0]);
     let sac = envs[0].curve("sac").unwrap();
     assert_eq!(sac.mean, vec![1.0, 101.0, 201.0, 301.0]);
     assert_relative_eq!(sac.hi[0] - sac.mean[0], 1.0); // std of {0, 1, 2}
@@ -130,7 +131,7 @@ fn load_group_report_and_plot() {
     let csv = std::fs::read_to_string(&files[1]).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 2 * 2);
     assert!(
-        csv.contains("Hopper-v5,rpsa-rl,final,3,0;1;2,300,601,1,"),
+        csv.contains("Hopper-v5,rpsa-rl,final,3,0;1;2,0,300,601,1,"),
         "{csv}"
     );
 
