@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use anyhow::{bail, Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use rpsa_results::experiment::{self, ExperimentSpec};
 
@@ -57,8 +57,16 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         outcome.failed.len()
     );
     if !outcome.failed.is_empty() {
-        let list: Vec<String> = outcome.failed.iter().map(|(r, log)| format!("  {r}: see {}", log.display())).collect();
-        bail!("{} run(s) failed:\n{}", outcome.failed.len(), list.join("\n"));
+        let list: Vec<String> = outcome
+            .failed
+            .iter()
+            .map(|(r, log)| format!("  {r}: see {}", log.display()))
+            .collect();
+        bail!(
+            "{} run(s) failed:\n{}",
+            outcome.failed.len(),
+            list.join("\n")
+        );
     }
     Ok(())
 }

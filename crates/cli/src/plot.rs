@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use rpsa_results::{build_curves, load_runs, plot, Band};
+use rpsa_results::{Band, build_curves, load_runs, plot};
 
 #[derive(Args)]
 pub struct PlotArgs {
@@ -27,7 +27,10 @@ pub fn run(args: &PlotArgs) -> Result<()> {
     let band = Band::parse(&args.band)?;
     let (runs, dropped) = load_runs(&args.dirs, args.include_partial)?;
     for d in &dropped {
-        eprintln!("skipping unfinished run {} (use --include-partial to plot it)", d.dir.display());
+        eprintln!(
+            "skipping unfinished run {} (use --include-partial to plot it)",
+            d.dir.display()
+        );
     }
     let envs = build_curves(&runs, band)?;
     let out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use rpsa_results::{build_curves, load_runs, report, Band};
+use rpsa_results::{Band, build_curves, load_runs, report};
 
 #[derive(Args)]
 pub struct ReportArgs {
@@ -23,7 +23,10 @@ pub struct ReportArgs {
 pub fn run(args: &ReportArgs) -> Result<()> {
     let (runs, dropped) = load_runs(&args.dirs, args.include_partial)?;
     for d in &dropped {
-        eprintln!("skipping unfinished run {} (use --include-partial to include it)", d.dir.display());
+        eprintln!(
+            "skipping unfinished run {} (use --include-partial to include it)",
+            d.dir.display()
+        );
     }
     let envs = build_curves(&runs, Band::Std)?;
     let rows = report::rows(&envs);

@@ -25,7 +25,9 @@ fn stdout(o: &Output) -> String {
 fn last_step(path: &Path) -> f64 {
     let text = std::fs::read_to_string(path).unwrap();
     let last = text.lines().last().unwrap();
-    serde_json::from_str::<serde_json::Value>(last).unwrap()["step"].as_f64().unwrap()
+    serde_json::from_str::<serde_json::Value>(last).unwrap()["step"]
+        .as_f64()
+        .unwrap()
 }
 
 #[test]
@@ -63,29 +65,61 @@ parallel = 2
     assert!(first.contains("0 already done, 4 started"), "{first}");
     for algo in ["r1es", "sac"] {
         for seed in [0, 1] {
-            let dir = grid.join("Pendulum-v1").join(algo).join(format!("seed{seed}"));
-            assert!(last_step(&dir.join("eval.jsonl")) >= 600.0, "{}", dir.display());
+            let dir = grid
+                .join("Pendulum-v1")
+                .join(algo)
+                .join(format!("seed{seed}"));
+            assert!(
+                last_step(&dir.join("eval.jsonl")) >= 600.0,
+                "{}",
+                dir.display()
+            );
             assert!(dir.join("checkpoint.bin").exists());
             assert!(!dir.join("experiment.lock").exists());
             let cfg = std::fs::read_to_string(dir.join("config.toml")).unwrap();
-            assert!(cfg.contains("threads = 1") && cfg.contains("batch_size = 32"), "{cfg}");
+            assert!(
+                cfg.contains("threads = 1") && cfg.contains("batch_size = 32"),
+                "{cfg}"
+            );
         }
     }
 
     let again = stdout(&rpsa(&["experiment", f]));
-    assert!(again.contains("4 already done, 0 started, 0 resumed"), "{again}");
+    assert!(
+        again.contains("4 already done, 0 started, 0 resumed"),
+        "{again}"
+    );
 
     let status = stdout(&rpsa(&["experiment", f, "--status"]));
-    assert!(status.contains("4 done, 0 running, 0 partial, 0 left") && status.contains("finished"), "{status}");
+    assert!(
+        status.contains("4 done, 0 running, 0 partial, 0 left") && status.contains("finished"),
+        "{status}"
+    );
 
     let figs = tmp.path().join("figs");
-    rpsa(&["plot", grid.to_str().unwrap(), "--out", figs.to_str().unwrap()]);
-    for name in ["figure2.png", "figure2.svg", "Pendulum-v1.png", "Pendulum-v1.svg"] {
-        assert!(std::fs::metadata(figs.join(name)).unwrap().len() > 1000, "{name}");
+    rpsa(&[
+        "plot",
+        grid.to_str().unwrap(),
+        "--out",
+        figs.to_str().unwrap(),
+    ]);
+    for name in [
+        "figure2.png",
+        "figure2.svg",
+        "Pendulum-v1.png",
+        "Pendulum-v1.svg",
+    ] {
+        assert!(
+            std::fs::metadata(figs.join(name)).unwrap().len() > 1000,
+            "{name}"
+        );
     }
 
     let rep = stdout(&rpsa(&["report", grid.to_str().unwrap()]));
-    assert!(rep.contains("| Pendulum-v1 |") && rep.contains("(n=2)"), "{rep}");
+    assert!(
+        rep.contains("| Pendulum-v1 |") && rep.contains("(n=2)"),
+        "{rep}"
+    );
     let csv = std::fs::read_to_string(grid.join("report.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 2, "{csv}");
     assert!(grid.join("report.md").exists());
