@@ -1,0 +1,96 @@
+//! `run_grid` with a stand-in for the `rpsa` binary (a shell script that logs
+//! its arguments): which runs are started, resumed, skipped, cleaned, failed.
+
+#![cfg(unix)]
+
+use std::os::unix::fs::PermissionsExt;
+use std::path::Path;
+
+use rpsa_results::experiment::{self, ExperimentSpec, LOCK_FILE, LOG_FILE, RunState};
+
+fn write(p: &Path, text: &str) {
+    std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+    std::fs::write(p, text).unwrap();
+}
+
+fn run_files(dir: &Path, seed: u64, last_step: u64, checkpoint: bool) {
+    write(
+        &dir.join("config.toml"),
+        &format!("algo = \"sac\"\nenv = \"Pendulum-v1\"\nsteps = 300\nseed = {seed}\n"),
+    );
+    write(
+        &dir.join("metrics.jsonl"),
+        &format!("{{\"step\": {last_step}}}\n"),
+    );
+    write(
+        &dir.join("eval.jsonl"),
+        &format!("{{\"step\": {last_step}, \"grid_step\": {last_step}, \"eval/return\": 1.0}}\n"),
+    );
+    if checkpoint {
+        write(&dir.join("checkpoint.bin"), "x");
+    }
+}
+
+#[test]
+fn starts_resumes_skips_and_reports_failures() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("grid");
+    let calls = tmp.path().join("calls.txt");
+    // The stand-in: logs its arguments; `train` with seed 3 fails.
+    let exe = tmp.path().join("fake-rpsa");
+    write(
+        &exe,
+        &format!(
+            "#!/bin/sh\necho \"$@\" >> {}\ncase \"$*\" in *\"--seed 3\"*) exit 7;; esac\nexit 0\n",
+            calls.display()
+        ),
+    );
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let spec = ExperimentSpec::parse(&format!(
+        "name = \"g\"\nout = {:?}\nalgos = [\"sac\"]\nenvs = [\"Pendulum-v1\"]\nseeds = [0, 1, 2, 3]\nsteps = 300\nparallel = 2\n\
+         [overrides]\n\"eval.episodes\" = 2\n",
+        out.display().to_string()
+    ))
+    .unwrap();
+    let plan = spec.plan();
+    run_files(&plan[0].dir, 0, 303, true); // done
+    run_files(&plan[1].dir, 1, 150, true); // partial: resume
+    run_files(&plan[2].dir, 2, 100, false); // killed before its first checkpoint: files removed, started again
+    let mut lines = Vec::new();
+    let o = experiment::run_grid(&spec, &exe, 2, |l| lines.push(l.to_string())).unwrap();
+    assert_eq!(
+        (o.skipped_done, o.resumed, o.started, o.finished),
+        (1, 1, 2, 2),
+        "{lines:?}"
+    );
+    assert_eq!(o.failed.len(), 1);
+    assert!(o.failed[0].0.contains("seed3") && o.failed[0].1.ends_with(LOG_FILE));
+    let calls = std::fs::read_to_string(&calls).unwrap();
+    assert!(
+        calls
+            .lines()
+            .any(|l| l == format!("resume {} --quiet", plan[1].dir.display())),
+        "{calls}"
+    );
+    let start2 = calls.lines().find(|l| l.contains("--seed 2")).unwrap();
+    assert!(
+        start2.starts_with("train --algo sac --env Pendulum-v1 --steps 300 --seed 2"),
+        "{start2}"
+    );
+    assert!(
+        start2.contains("--threads 1") && start2.contains("--set eval.episodes=2"),
+        "{start2}"
+    );
+    assert!(!calls.contains("--seed 0"), "{calls}");
+    // Stale files of seed 2 were removed before it started; no lock file is left behind.
+    assert!(!plan[2].dir.join("metrics.jsonl").exists());
+    for p in &plan {
+        assert!(!p.dir.join(LOCK_FILE).exists());
+    }
+    // The log of each child starts with its command line.
+    let log = std::fs::read_to_string(plan[1].dir.join(LOG_FILE)).unwrap();
+    assert!(log.starts_with("$ rpsa resume"), "{log}");
+    let st = experiment::status(&spec).unwrap();
+    assert_eq!(st[0].state, RunState::Done);
+    assert_eq!(st[1].state, RunState::Partial); // the stand-in trained nothing
+}
