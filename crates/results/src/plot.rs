@@ -79,6 +79,50 @@ fn band_text(band: Band, n: &str) -> String {
     }
 }
 
+/// The place of the panel (a corner or the middle of a side; 40% of the
+/// width, about a third of the height)
+/// holds the fewest points of the lines and bands, for the legend.
+fn legend_corner(e: &EnvCurves, (x0, x1): (f64, f64), (y0, y1): (f64, f64)) -> SeriesLabelPosition {
+    let (w, h) = ((x1 - x0).max(1e-12), (y1 - y0).max(1e-12));
+    let pts: Vec<(f64, f64)> = e
+        .curves
+        .iter()
+        .flat_map(|c| {
+            c.grid
+                .iter()
+                .enumerate()
+                .flat_map(move |(i, &x)| [(x, c.mean[i]), (x, c.lo[i]), (x, c.hi[i])])
+        })
+        .map(|(x, y)| ((x - x0) / w, (y - y0) / h))
+        .collect();
+    // Horizontal side: 0 left, 1 right; vertical band: 0 bottom, 1 middle, 2 top.
+    let count = |side: u8, band: u8| {
+        pts.iter()
+            .filter(|(u, v)| {
+                let in_side = if side == 1 { *u > 0.6 } else { *u < 0.4 };
+                let in_band = match band {
+                    0 => *v < 0.35,
+                    1 => *v > 0.3 && *v < 0.7,
+                    _ => *v > 0.65,
+                };
+                in_side && in_band
+            })
+            .count()
+    };
+    [
+        (SeriesLabelPosition::LowerRight, count(1, 0)),
+        (SeriesLabelPosition::UpperRight, count(1, 2)),
+        (SeriesLabelPosition::MiddleRight, count(1, 1)),
+        (SeriesLabelPosition::LowerLeft, count(0, 0)),
+        (SeriesLabelPosition::UpperLeft, count(0, 2)),
+        (SeriesLabelPosition::MiddleLeft, count(0, 1)),
+    ]
+    .into_iter()
+    .min_by_key(|(_, n)| *n)
+    .map(|(p, _)| p)
+    .unwrap_or(SeriesLabelPosition::LowerRight)
+}
+
 fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     e: &EnvCurves,
@@ -164,7 +208,7 @@ where
     }
     chart
         .configure_series_labels()
-        .position(SeriesLabelPosition::LowerRight)
+        .position(legend_corner(e, (x0, x1), (y0, y1)))
         .background_style(WHITE.mix(0.85))
         .border_style(RGBColor(160, 160, 160))
         .label_font((FONT, px(13.0)))
@@ -188,7 +232,11 @@ where
     } else {
         format!("Learning curves ({})", band_text(band, &n))
     };
-    let body = root.titled(&title, (FONT, if single { 18 } else { 24 }))?;
+    // A title that fits the width (DejaVu Sans averages ~0.55 em a character).
+    let width = root.dim_in_pixel().0 as f64;
+    let size = (width / (title.chars().count() as f64 * 0.56))
+        .clamp(10.0, if single { 18.0 } else { 24.0 });
+    let body = root.titled(&title, (FONT, size))?;
     if single {
         draw_panel(&body, &envs[0], 1.15)?;
     } else {
