@@ -35,3 +35,18 @@ pub fn emit_mujoco_rpath() {
     }
     println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
 }
+
+/// Like [`emit_mujoco_rpath`], for packages that link MuJoCo only when
+/// Cargo's feature unification enables it (e.g. through a dev-dependency on
+/// `rpsa-envs` in a workspace-wide test build): emits the rpath when the
+/// library is there and stays silent otherwise.
+pub fn emit_mujoco_rpath_if_present() {
+    println!("cargo::rerun-if-env-changed={MUJOCO_DIR_VAR}");
+    if let Ok(dir) = std::env::var(MUJOCO_DIR_VAR) {
+        let lib = Path::new(&dir).join("libmujoco.so");
+        println!("cargo::rerun-if-changed={}", lib.display());
+        if lib.is_file() {
+            println!("cargo::rustc-link-arg=-Wl,-rpath,{dir}");
+        }
+    }
+}
