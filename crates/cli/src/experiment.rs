@@ -41,7 +41,8 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     }
     if args.dry_run {
         for p in spec.plan() {
-            println!("rpsa {}", p.train_args().join(" "));
+            let words: Vec<String> = p.train_args().iter().map(|a| shell_quote(a)).collect();
+            println!("rpsa {}", words.join(" "));
         }
         return Ok(());
     }
@@ -69,4 +70,18 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// A word as a POSIX shell would need it (single quotes when it holds
+/// anything but letters, digits and `-_./=:,+@%`).
+fn shell_quote(word: &str) -> String {
+    let plain = !word.is_empty()
+        && word
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || "-_./=:,+@%".contains(c));
+    if plain {
+        word.to_string()
+    } else {
+        format!("'{}'", word.replace('\'', "'\\''"))
+    }
 }
