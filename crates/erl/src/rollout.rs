@@ -13,84 +13,59 @@ use rpsa_envs::Env;
 
 use crate::ErlError;
 
-/// One finished episode, with its transitions when recorded.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct Episode {
-    /// Undiscounted return (the ES fitness, maximised).
-    pub ret: f64,
-    pub len: usize,
-    /// Ended by `terminated` (not by the time limit).
-    pub terminated: bool,
-    /// Row-major `[len, obs_dim]` observations s_t.
-    pub obs: Vec<f64>,
-    /// Row-major `[len, act_dim]` actions a_t (environment scale).
-    pub actions: Vec<f64>,
-    pub rewards: Vec<f64>,
-    /// Row-major `[len, obs_dim]` next observations s_{t+1}.
-    pub next_obs: Vec<f64>,
-    /// Per step: s_{t+1} is terminal (truncation is not).
-    pub dones: Vec<bool>,
-}
+pub use rpsa_envs::rollout::{Episode, Transitions};
 
-impl Episode {
-    /// Pushes every transition into `buffer`.
-    pub fn push_into(&self, buffer: &mut rpsa_agents::ReplayBuffer) -> Result<(), ErlError> {
-        let od = buffer.obs_dim();
-        let ad = buffer.act_dim();
-        for t in 0..self.len {
-            buffer.push(
-                &self.obs[t * od..(t + 1) * od],
-                &self.actions[t * ad..(t + 1) * ad],
-                self.rewards[t],
-                &self.next_obs[t * od..(t + 1) * od],
-                self.dones[t],
-            )?;
-        }
-        Ok(())
+/// Pushes every transition of an episode into `buffer`.
+pub fn push_transitions(
+    tr: &Transitions,
+    buffer: &mut rpsa_agents::ReplayBuffer,
+) -> Result<(), ErlError> {
+    let (od, ad) = (tr.obs_dim, tr.act_dim);
+    for t in 0..tr.len() {
+        buffer.push(
+            &tr.obs[t * od..(t + 1) * od],
+            &tr.actions[t * ad..(t + 1) * ad],
+            tr.rewards[t],
+            &tr.next_obs[t * od..(t + 1) * od],
+            tr.terminated[t],
+        )?;
     }
+    Ok(())
 }
 
 /// A policy: writes the action for an observation.
 pub type PolicyFn<'a> = dyn FnMut(&[f64], &mut [f64]) -> Result<(), ErlError> + 'a;
 
-/// Runs one episode from `reset(seed)`, choosing actions with `policy`.
-/// `record` keeps the transitions. A non-finite reward is an error.
+/// Runs one episode from `reset(seed)` (the environments crate's
+/// [`rpsa_envs::rollout::run_episode`]), choosing actions with a fallible
+/// `policy`: its first error, or a non-finite return, is this call's error.
 pub fn run_episode(
     env: &mut dyn Env,
     seed: u64,
     record: bool,
     policy: &mut PolicyFn<'_>,
 ) -> Result<Episode, ErlError> {
-    let act_dim = env.action_space().dim();
-    let mut obs = env.reset(seed);
-    let mut action = vec![0.0; act_dim];
-    let mut ep = Episode::default();
-    loop {
-        policy(&obs, &mut action)?;
-        let step = env.step(&action)?;
-        if !step.reward.is_finite() {
-            return Err(ErlError::Data(format!(
-                "{}: non-finite reward {} at step {}",
-                env.id(),
-                step.reward,
-                ep.len
-            )));
+    let mut err: Option<ErlError> = None;
+    let mut act = |obs: &[f64], out: &mut [f64]| {
+        if err.is_none()
+            && let Err(e) = policy(obs, out)
+        {
+            err = Some(e);
         }
-        ep.ret += step.reward;
-        ep.len += 1;
-        if record {
-            ep.obs.extend_from_slice(&obs);
-            ep.actions.extend_from_slice(&action);
-            ep.rewards.push(step.reward);
-            ep.next_obs.extend_from_slice(&step.obs);
-            ep.dones.push(step.terminated);
-        }
-        if step.terminated || step.truncated {
-            ep.terminated = step.terminated;
-            return Ok(ep);
-        }
-        obs = step.obs;
+    };
+    let ep = rpsa_envs::rollout::run_episode(env, seed, None, record, &mut act)?;
+    if let Some(e) = err {
+        return Err(e);
     }
+    if !ep.ret.is_finite() {
+        return Err(ErlError::Data(format!(
+            "{}: non-finite episode return {} after {} steps",
+            env.id(),
+            ep.ret,
+            ep.len
+        )));
+    }
+    Ok(ep)
 }
 
 /// One deterministic-policy episode to run.
@@ -191,7 +166,9 @@ mod tests {
         let three = run_parallel(&mut envs(3), &jobs, true).unwrap();
         assert_eq!(one, two);
         assert_eq!(one, three);
-        assert!(one.iter().all(|e| e.len == 200 && !e.terminated));
+        assert!(one.iter().all(|e| e.len == 200
+            && !e.terminated
+            && e.transitions.as_ref().is_some_and(|t| t.len() == 200)));
         assert_ne!(one[0].ret, one[1].ret);
     }
 }

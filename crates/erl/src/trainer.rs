@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::ErlError;
 use crate::config::{InjectionMode, TrainConfig};
-use crate::rollout::{Episode, Job, run_episode, run_parallel};
+use crate::rollout::{Episode, Job, push_transitions, run_episode, run_parallel};
 
 /// Kind tag of the trainer's checkpoints.
 pub const CHECKPOINT_KIND: &str = "rpsa-train-v1";
@@ -404,8 +404,8 @@ impl Trainer {
             let episodes = run_parallel(&mut self.envs, &jobs, self.buffer.is_some())?;
             rollout_s += t0.elapsed().as_secs_f64();
             if let Some(buffer) = self.buffer.as_mut() {
-                for ep in &episodes {
-                    ep.push_into(buffer)?;
+                for tr in episodes.iter().filter_map(|e| e.transitions.as_ref()) {
+                    push_transitions(tr, buffer)?;
                 }
             }
             for ep in &episodes {
