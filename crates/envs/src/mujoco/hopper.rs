@@ -2,22 +2,18 @@
 
 use rpsa_core::Rng;
 
-use super::{Sim, Task, add_uniform, sum_sq};
+use super::planar::PlanarWalker;
+use super::{Sim, Task};
 use crate::EnvError;
 use crate::env::Info;
 use crate::kwargs::Kwargs;
 
 /// Hop forward on one leg.
 pub struct Hopper {
-    forward_reward_weight: f64,
-    ctrl_cost_weight: f64,
-    healthy_reward: f64,
-    terminate_when_unhealthy: bool,
+    walker: PlanarWalker,
     healthy_state_range: (f64, f64),
     healthy_z_range: (f64, f64),
     healthy_angle_range: (f64, f64),
-    reset_noise_scale: f64,
-    exclude_current_positions_from_observation: bool,
 }
 
 impl Hopper {
@@ -54,62 +50,30 @@ impl Task for Hopper {
     fn new(k: &Kwargs, _sim: &Sim) -> Result<Self, EnvError> {
         let id = Self::ID;
         Ok(Self {
-            forward_reward_weight: k.f64_or(id, "forward_reward_weight", 1.0)?,
-            ctrl_cost_weight: k.f64_or(id, "ctrl_cost_weight", 1e-3)?,
-            healthy_reward: k.f64_or(id, "healthy_reward", 1.0)?,
-            terminate_when_unhealthy: k.bool_or(id, "terminate_when_unhealthy", true)?,
+            walker: PlanarWalker::new(id, k)?,
             healthy_state_range: k.range_or(id, "healthy_state_range", (-100.0, 100.0))?,
             healthy_z_range: k.range_or(id, "healthy_z_range", (0.7, f64::INFINITY))?,
             healthy_angle_range: k.range_or(id, "healthy_angle_range", (-0.2, 0.2))?,
-            reset_noise_scale: k.f64_or(id, "reset_noise_scale", 5e-3)?,
-            exclude_current_positions_from_observation: k.bool_or(
-                id,
-                "exclude_current_positions_from_observation",
-                true,
-            )?,
         })
     }
 
     fn obs_dim(&self, sim: &Sim) -> usize {
-        sim.nq() + sim.nv() - usize::from(self.exclude_current_positions_from_observation)
+        self.walker.obs_dim(sim)
     }
 
     fn write_obs(&self, sim: &Sim, out: &mut Vec<f64>) {
-        let skip = usize::from(self.exclude_current_positions_from_observation);
-        out.extend_from_slice(&sim.qpos()[skip..]);
-        out.extend(sim.qvel().iter().map(|v| v.clamp(-10.0, 10.0)));
+        self.walker.write_obs(sim, out)
     }
 
     fn reset_noise(&mut self, _sim: &Sim, rng: &mut Rng, qpos: &mut [f64], qvel: &mut [f64]) {
-        add_uniform(rng, qpos, self.reset_noise_scale);
-        add_uniform(rng, qvel, self.reset_noise_scale);
+        self.walker.reset_noise(rng, qpos, qvel)
     }
 
     fn step(&mut self, sim: &mut Sim, action: &[f64]) -> (f64, bool, Info) {
-        let x_before = sim.qpos()[0];
-        sim.do_simulation(action);
-        let x_after = sim.qpos()[0];
-        let x_velocity = (x_after - x_before) / sim.dt;
-        let healthy = self.is_healthy(sim);
-        let forward_reward = self.forward_reward_weight * x_velocity;
-        let healthy_reward = if healthy { self.healthy_reward } else { 0.0 };
-        let ctrl_cost = self.ctrl_cost_weight * sum_sq(action);
-        let reward = (forward_reward + healthy_reward) - ctrl_cost;
-        let terminated = !healthy && self.terminate_when_unhealthy;
-        let mut info = Info::with_capacity(12);
-        info.push("x_position", x_after);
-        info.push("z_distance_from_origin", sim.qpos()[1] - sim.init_qpos[1]);
-        info.push("x_velocity", x_velocity);
-        info.push("reward_forward", forward_reward);
-        info.push("reward_ctrl", -ctrl_cost);
-        info.push("reward_survive", healthy_reward);
-        (reward, terminated, info)
+        self.walker.step(sim, action, |s| self.is_healthy(s))
     }
 
     fn reset_info(&self, sim: &Sim) -> Info {
-        let mut info = Info::with_capacity(12);
-        info.push("x_position", sim.qpos()[0]);
-        info.push("z_distance_from_origin", sim.qpos()[1] - sim.init_qpos[1]);
-        info
+        self.walker.reset_info(sim)
     }
 }

@@ -16,6 +16,7 @@ mod hopper;
 mod humanoid;
 mod inverted_double_pendulum;
 mod inverted_pendulum;
+mod planar;
 mod reacher;
 mod swimmer;
 mod walker2d;
