@@ -42,7 +42,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::ErlError;
 use crate::config::{InjectionMode, TrainConfig};
-use crate::rollout::{Episode, Job, push_transitions, run_episode, run_parallel};
+use crate::rollout::{Job, push_transitions, run_parallel};
 
 /// Kind tag of the trainer's checkpoints.
 pub const CHECKPOINT_KIND: &str = "rpsa-train-v1";
@@ -136,7 +136,7 @@ pub struct Trainer {
     es: Option<R1es>,
     sac: Option<Sac>,
     buffer: Option<ReplayBuffer>,
-    /// Initial actor parameters (the ES mean m0, and r1es's policy before any generation).
+    /// SAC's action noise, warm-up actions and replay sampling (one serialised stream).
     rng: Rng,
     c: Counters,
     metrics: JsonlWriter,
@@ -671,16 +671,6 @@ impl Trainer {
         }
         ck.write(&self.dir.join(CHECKPOINT_FILE))?;
         Ok(())
-    }
-
-    /// Runs one episode of the deployed policy (for demos and smoke tests).
-    pub fn demo_episode(&mut self, seed: u64) -> Result<Episode, ErlError> {
-        let (_, policy) = self.deployed_policy()?;
-        let mut scratch = rpsa_agents::Scratch::new(policy.layout());
-        let mut act = |obs: &[f64], out: &mut [f64]| -> Result<(), ErlError> {
-            Ok(policy.act_with(obs, out, &mut scratch)?)
-        };
-        run_episode(self.envs[0].as_mut(), seed, false, &mut act)
     }
 }
 
