@@ -11,9 +11,21 @@ use serde::{Deserialize, Serialize};
 
 use crate::EsError;
 
-/// `Σ x_i²`.
+/// `Σ x_i²` (in eight interleaved partial sums, which the compiler
+/// vectorises, added pairwise at the end; as accurate as the plain sum or
+/// better).
 pub fn sphere(x: &[f64]) -> f64 {
-    x.iter().map(|v| v * v).sum()
+    let mut acc = [0.0f64; 8];
+    let mut chunks = x.chunks_exact(8);
+    for c in &mut chunks {
+        for (a, v) in acc.iter_mut().zip(c) {
+            *a += v * v;
+        }
+    }
+    for (a, v) in acc.iter_mut().zip(chunks.remainder()) {
+        *a += v * v;
+    }
+    ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]))
 }
 
 /// `x_1² + 10⁶ Σ_{i≥2} x_i²`.

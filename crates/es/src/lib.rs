@@ -17,6 +17,7 @@ pub mod init;
 pub mod r1es;
 pub mod ranking;
 pub mod rpsa;
+pub mod sampler;
 pub mod strategy;
 
 pub use driver::{Checkpoint, Driver, StopReason, Stopping, Summary};

@@ -18,10 +18,8 @@
 //!   it in with [`Strategy::tell_initial_fitness`] (PyPop7 evaluates the initial
 //!   mean first); without it, the first `tell` leaves σ, s and λ unchanged.
 
-use rand::Rng as _;
-use rand_distr::StandardNormal;
 use rpsa_core::Metrics;
-use rpsa_core::rng::{derive_rng, streams};
+use rpsa_core::rng::streams;
 use serde::{Deserialize, Serialize};
 
 use crate::EsError;
@@ -30,6 +28,7 @@ use crate::ranking::{
     WeightScheme, argsort, parents, recombination_weights, success_rank_difference,
 };
 use crate::rpsa::{self, LambdaBounds, RpsaConfig, RpsaState};
+use crate::sampler::NormalStream;
 use crate::strategy::{Population, Strategy};
 
 /// Parameters of R1-ES; `Default` holds Li & Zhang's values. Unknown keys are
@@ -74,6 +73,13 @@ impl Default for R1esConfig {
         }
     }
 }
+
+/// With automatic threading (see [`R1es::set_threads`]), populations of at
+/// least this many coordinates (λ n) are sampled on several threads.
+pub const PARALLEL_MIN_COORDS: usize = 1 << 18;
+
+/// Coordinates per block when sampling (m and p of a block stay in L1/L2).
+const SAMPLE_BLOCK: usize = 2048;
 
 /// Default population size 4 + ⌊3 ln n⌋.
 pub fn default_lambda(dim: usize) -> usize {
@@ -121,6 +127,7 @@ pub struct R1es {
     idx: Vec<usize>,
     sorted: Vec<f64>,
     new_mean: Vec<f64>,
+    threads: Option<usize>,
 }
 
 impl R1es {
@@ -194,6 +201,7 @@ impl R1es {
             idx: Vec::new(),
             sorted: Vec::new(),
             new_mean: vec![0.0; dim],
+            threads: None,
         })
     }
 
@@ -226,17 +234,60 @@ impl R1es {
         self.bounds
     }
 
-    /// Samples candidate `i` of generation `t` into `out` (Algorithm 1 lines
-    /// 7-8): `x = m + σ (√(1−c_cov) z + √c_cov r p)`, z ~ N(0, I), r ~ N(0, 1),
-    /// all from the stream `(seed, ES, t, i)`: r first, then z_1..z_n.
-    fn sample_into(&self, t: u64, i: usize, out: &mut [f64]) {
-        let mut rng = derive_rng(self.cfg.seed, &[streams::ES, t, i as u64]);
-        let r: f64 = rng.sample(StandardNormal);
-        let a = self.state.sigma * (1.0 - self.c_cov).sqrt();
-        let b = self.state.sigma * self.c_cov.sqrt() * r;
-        for ((o, &m), &p) in out.iter_mut().zip(&self.state.mean).zip(&self.state.path) {
-            let z: f64 = rng.sample(StandardNormal);
-            *o = m + a * z + b * p;
+    /// Threads `ask` may use to sample the population; `None` (the default):
+    /// as many as the machine has, for populations of at least
+    /// [`PARALLEL_MIN_COORDS`] coordinates. The population is the same
+    /// whatever the number (each candidate has its own stream).
+    pub fn set_threads(&mut self, threads: Option<usize>) {
+        self.threads = threads.map(|t| t.max(1));
+    }
+
+    /// Threads `ask` uses for a population of `lambda` candidates.
+    fn sampling_threads(&self, lambda: usize) -> usize {
+        let t = match self.threads {
+            Some(t) => t,
+            None if lambda * self.dim >= PARALLEL_MIN_COORDS => {
+                std::thread::available_parallelism().map_or(1, |t| t.get())
+            }
+            None => 1,
+        };
+        t.clamp(1, lambda.max(1))
+    }
+
+    /// Samples candidates `first..first + rows.len()/n` of generation `t` into
+    /// `rows` (Algorithm 1 lines 7-8): `x = m + σ (√(1−c_cov) z + √c_cov r p)`,
+    /// z ~ N(0, I), r ~ N(0, 1), all from the normal stream `(seed, ES, t, i)`
+    /// of candidate i: r first, then z_1..z_n. Coordinates are visited in
+    /// blocks across the candidates, so m and p are read from cache once per
+    /// block rather than once per candidate.
+    #[allow(clippy::too_many_arguments)]
+    fn sample_rows(
+        seed: u64,
+        t: u64,
+        first: usize,
+        mean: &[f64],
+        path: &[f64],
+        a: f64,
+        b0: f64,
+        rows: &mut [f64],
+    ) {
+        let n = mean.len();
+        let mut cands: Vec<(NormalStream, f64, &mut [f64])> = rows
+            .chunks_exact_mut(n)
+            .enumerate()
+            .map(|(k, row)| {
+                let mut st = NormalStream::new(seed, &[streams::ES, t, (first + k) as u64]);
+                let r = st.next_normal();
+                (st, b0 * r, row)
+            })
+            .collect();
+        let mut lo = 0;
+        while lo < n {
+            let hi = (lo + SAMPLE_BLOCK).min(n);
+            for (st, b, row) in cands.iter_mut() {
+                st.fill_affine(&mut row[lo..hi], &mean[lo..hi], &path[lo..hi], a, *b);
+            }
+            lo = hi;
         }
     }
 
@@ -282,12 +333,37 @@ impl Strategy for R1es {
         if !self.asked {
             let lambda = self.state.lambda;
             let t = self.state.generation;
-            let mut pop = std::mem::take(&mut self.pop);
-            pop.resize(lambda);
-            for i in 0..lambda {
-                self.sample_into(t, i, pop.get_mut(i));
+            let n = self.dim;
+            let seed = self.cfg.seed;
+            let a = self.state.sigma * (1.0 - self.c_cov).sqrt();
+            let b0 = self.state.sigma * self.c_cov.sqrt();
+            let (mean, path) = (&self.state.mean[..], &self.state.path[..]);
+            let threads = self.sampling_threads(lambda);
+            self.pop.resize(lambda);
+            let rows = self.pop.as_flat_mut();
+            if threads == 1 {
+                Self::sample_rows(seed, t, 0, mean, path, a, b0, rows);
+            } else {
+                // Contiguous groups of candidates, one per thread.
+                std::thread::scope(|scope| {
+                    let mut rest = rows;
+                    let mut first = 0;
+                    for k in 0..threads {
+                        let count = (lambda - first) / (threads - k);
+                        let (mine, tail) = rest.split_at_mut(count * n);
+                        rest = tail;
+                        let start = first;
+                        first += count;
+                        if k + 1 == threads {
+                            Self::sample_rows(seed, t, start, mean, path, a, b0, mine);
+                        } else {
+                            scope.spawn(move || {
+                                Self::sample_rows(seed, t, start, mean, path, a, b0, mine)
+                            });
+                        }
+                    }
+                });
             }
-            self.pop = pop;
             self.asked = true;
         }
         &self.pop
@@ -359,28 +435,33 @@ impl Strategy for R1es {
         self.sorted.clear();
         self.sorted.extend(self.idx.iter().map(|&i| fitness[i]));
 
-        // Eq. (11) / line 14: m_{t+1} = Σ_{i≤μ} w_i x_{i:λ}.
-        self.new_mean.iter_mut().for_each(|v| *v = 0.0);
-        for (k, &w) in self.weights.iter().enumerate() {
-            let x = self.pop.get(self.idx[k]);
-            for (v, xi) in self.new_mean.iter_mut().zip(x) {
-                *v += w * xi;
-            }
-        }
-
-        // Eq. (12) / line 15 (with √(c(2−c)μ_w), see the module docs).
+        // Eq. (11) / line 14: m_{t+1} = Σ_{i≤μ} w_i x_{i:λ}, and eq. (12) /
+        // line 15 (with √(c(2−c)μ_w), see the module docs), in blocks of
+        // coordinates so that the new mean and the path stay in cache.
         let p1 = 1.0 - self.c;
         let p2 = (self.c * (2.0 - self.c) * self.mu_eff).sqrt();
         let mut path_sq = 0.0;
-        for ((p, nm), m) in self
-            .state
-            .path
-            .iter_mut()
-            .zip(&self.new_mean)
-            .zip(&self.state.mean)
-        {
-            *p = p1 * *p + p2 * (nm - m) / sigma;
-            path_sq += *p * *p;
+        let n = self.dim;
+        let mut lo = 0;
+        while lo < n {
+            let hi = (lo + SAMPLE_BLOCK).min(n);
+            let nm = &mut self.new_mean[lo..hi];
+            nm.iter_mut().for_each(|v| *v = 0.0);
+            for (k, &w) in self.weights.iter().enumerate() {
+                let x = &self.pop.get(self.idx[k])[lo..hi];
+                for (v, xi) in nm.iter_mut().zip(x) {
+                    *v += w * xi;
+                }
+            }
+            for ((p, nm), m) in self.state.path[lo..hi]
+                .iter_mut()
+                .zip(&*nm)
+                .zip(&self.state.mean[lo..hi])
+            {
+                *p = p1 * *p + p2 * (nm - m) / sigma;
+                path_sq += *p * *p;
+            }
+            lo = hi;
         }
         std::mem::swap(&mut self.state.mean, &mut self.new_mean);
 
