@@ -484,8 +484,13 @@ impl Strategy for R1es {
                 (1.0 - self.cfg.c_s) * self.state.s + self.cfg.c_s * (q - self.cfg.q_star); // eq. (14)
             self.state.sigma = sigma * (self.state.s / self.cfg.d_sigma).exp(); // eq. (15)
 
-            // Eqs. (16)-(20) / line 21.
-            if let (Some(cfg), Some(bounds), Some(st)) = (
+            // Eqs. (16)-(20) / line 21, from the second generation on: the
+            // copies of f(m0) that stand in for the generation before the
+            // first (for the success rule, as PyPop7 does) are no sampled
+            // population, and ranking one against them gives r ≈ +1, a
+            // spurious jump of λ.
+            if let (true, Some(cfg), Some(bounds), Some(st)) = (
+                t > 0,
                 self.cfg.rpsa.as_ref(),
                 self.bounds,
                 self.state.rpsa.as_mut(),

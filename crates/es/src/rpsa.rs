@@ -50,10 +50,12 @@ pub enum SignConvention {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RpsaConfig {
-    /// Smoothing rate c_λ ∈ (0, 1] of eq. (19). Default 0.3 (the paper gives
-    /// no value; see the crate README for the sweep behind it).
+    /// Smoothing rate c_λ ∈ (0, 1] of eq. (19). Default 1: ψ follows the
+    /// latest rank difference, so λ grows before σ has collapsed under the
+    /// noise (the paper gives no value; see the crate README for the sweep,
+    /// `cargo run --release -p rpsa-es --example noise -- sweep`).
     pub c_lambda: f64,
-    /// Tolerated rank difference r* ∈ (0, 0.5) of eq. (19). Default 0.15 (the
+    /// Tolerated rank difference r* ∈ (0, 0.5) of eq. (19). Default 0.1 (the
     /// paper gives no value). Noiseless R1-ES on the sphere shows an average
     /// r ≈ −0.2 (n = 10 and 100), so r* below 0.2 keeps λ near λ_min there.
     pub r_star: f64,
@@ -61,7 +63,8 @@ pub struct RpsaConfig {
     pub d_lambda: f64,
     /// Smallest population size; `None`: the initial λ.
     pub lambda_min: Option<usize>,
-    /// Largest population size; `None`: 50 × the initial λ.
+    /// Largest population size; `None`: 10 × the initial λ (a larger cap
+    /// changed no final f in the sweep, only spent more evaluations).
     pub lambda_max: Option<usize>,
     /// Sign convention of eq. (19).
     pub sign: SignConvention,
@@ -70,8 +73,8 @@ pub struct RpsaConfig {
 impl Default for RpsaConfig {
     fn default() -> Self {
         Self {
-            c_lambda: 0.3,
-            r_star: 0.15,
+            c_lambda: 1.0,
+            r_star: 0.1,
             d_lambda: 1.0,
             lambda_min: None,
             lambda_max: None,
@@ -119,7 +122,7 @@ impl RpsaConfig {
             );
         }
         let min = self.lambda_min.unwrap_or(lambda0);
-        let max = self.lambda_max.unwrap_or(lambda0.saturating_mul(50));
+        let max = self.lambda_max.unwrap_or(lambda0.saturating_mul(10));
         if min < 2 {
             return bad(
                 "rpsa.lambda_min",

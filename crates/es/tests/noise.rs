@@ -12,7 +12,8 @@ use rpsa_es::{
 const DIM: usize = 10;
 const BUDGET: u64 = 20_000;
 
-/// (median true f of the final mean, median of the largest λ) over seeds 0..5.
+/// (median true f of the final mean, median over seeds of the mean λ over
+/// generations) over seeds 0..5.
 fn run(noise: Noise, rpsa: Option<RpsaConfig>) -> (f64, f64) {
     let (mut fs, mut ls) = (Vec::new(), Vec::new());
     for seed in 0..5 {
@@ -39,17 +40,18 @@ fn run(noise: Noise, rpsa: Option<RpsaConfig>) -> (f64, f64) {
                 ..Stopping::default()
             },
         );
-        let mut lmax = 0.0f64;
+        let (mut lsum, mut gens) = (0.0, 0.0);
         d.run(
             |x| p.eval(x),
             |m| {
-                lmax = lmax.max(m.get("es/lambda").unwrap_or(0.0));
+                lsum += m.get("es/lambda").unwrap_or(0.0);
+                gens += 1.0;
                 ControlFlow::Continue(())
             },
         )
         .unwrap();
         fs.push(p.true_value(d.strategy.mean()));
-        ls.push(lmax);
+        ls.push(lsum / gens);
     }
     fs.sort_by(f64::total_cmp);
     ls.sort_by(f64::total_cmp);
@@ -57,29 +59,42 @@ fn run(noise: Noise, rpsa: Option<RpsaConfig>) -> (f64, f64) {
 }
 
 #[test]
-fn lambda_grows_with_additive_noise() {
+fn lambda_grows_with_noise() {
     let rpsa = Some(RpsaConfig::default());
-    let lambdas: Vec<f64> = [0.0, 0.01, 0.1]
-        .iter()
-        .map(|&s| run(Noise::Additive(s), rpsa.clone()).1)
-        .collect();
+    let mean_lambda = |n| run(n, rpsa.clone()).1;
+    let clean = mean_lambda(Noise::None);
     assert!(
-        lambdas[0] < 2.0 * 10.0,
-        "noiseless λ should stay near λ0 = 10: {lambdas:?}"
+        clean < 1.5 * 10.0,
+        "noiseless mean λ should stay near λ0 = 10: {clean}"
     );
-    assert!(lambdas[1] > 3.0 * lambdas[0], "{lambdas:?}");
-    assert!(lambdas[2] >= lambdas[1], "{lambdas:?}");
+    for s in [0.01, 0.1, 1.0] {
+        let l = mean_lambda(Noise::Additive(s));
+        assert!(
+            l > 3.0 * clean,
+            "additive {s}: mean λ {l} vs {clean} noiseless"
+        );
+    }
+    // Multiplicative noise grows with f: negligible near the optimum at 0.1,
+    // dominating at 0.5.
+    let weak = mean_lambda(Noise::Multiplicative(0.1));
+    let strong = mean_lambda(Noise::Multiplicative(0.5));
+    assert!(strong > 3.0 * weak, "multiplicative: {strong} vs {weak}");
 }
 
 #[test]
-fn rpsa_beats_fixed_lambda_under_additive_noise() {
-    let noise = Noise::Additive(0.1);
-    let (fixed, _) = run(noise, None);
-    let (rpsa, _) = run(noise, Some(RpsaConfig::default()));
-    assert!(
-        rpsa < fixed,
-        "true f of the mean: RPSA {rpsa:.3e} vs R1-ES {fixed:.3e}"
-    );
+fn rpsa_beats_fixed_lambda_under_noise() {
+    for noise in [
+        Noise::Additive(0.1),
+        Noise::Additive(1.0),
+        Noise::Multiplicative(0.3),
+    ] {
+        let (fixed, _) = run(noise, None);
+        let (rpsa, _) = run(noise, Some(RpsaConfig::default()));
+        assert!(
+            rpsa < fixed,
+            "{noise}: true f of the mean: RPSA {rpsa:.3e} vs R1-ES {fixed:.3e}"
+        );
+    }
 }
 
 #[test]
