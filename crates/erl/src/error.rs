@@ -15,4 +15,6 @@ pub enum ErlError {
     Checkpoint(#[from] rpsa_core::CheckpointError),
     #[error("{0}")]
     Data(String),
+    #[error("threads: {0}")]
+    Threads(String),
 }

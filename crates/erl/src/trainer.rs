@@ -146,6 +146,10 @@ pub struct Trainer {
     timing: JsonlWriter,
     started: Instant,
     steps_at_start: u64,
+    /// The `threads` workers SAC's gradient steps may use: burn-flex splits its
+    /// large matmuls over the current rayon pool (results do not depend on
+    /// its size; tested in rpsa-agents).
+    pool: std::sync::Arc<rayon::ThreadPool>,
     /// Stop (without error) once a checkpoint has been written at or after
     /// this many steps: lets tests interrupt a run at a known point.
     pub stop_after_checkpoint_at: Option<u64>,
@@ -244,6 +248,11 @@ impl Trainer {
         } else {
             cfg.threads
         };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .thread_name(|i| format!("rpsa-grad-{i}"))
+            .build()
+            .map_err(|e| ErlError::Threads(format!("cannot start {threads} worker threads: {e}")))?;
         let envs = (0..threads)
             .map(|_| make(&cfg.env, &kwargs, limit))
             .collect::<Result<Vec<_>, _>>()?;
@@ -304,6 +313,7 @@ impl Trainer {
             timing,
             started: Instant::now(),
             steps_at_start,
+            pool: std::sync::Arc::new(pool),
             stop_after_checkpoint_at: None,
         })
     }
@@ -322,8 +332,9 @@ impl Trainer {
 
     /// Runs until `steps` environment steps, calling `observe` after every generation.
     pub fn run(&mut self, mut observe: impl FnMut(&GenerationReport)) -> Result<(), ErlError> {
+        let pool = self.pool.clone();
         while self.c.total_steps < self.cfg.steps {
-            let (metrics, eval) = self.generation()?;
+            let (metrics, eval) = pool.install(|| self.generation())?;
             let elapsed = self.started.elapsed().as_secs_f64();
             let report = GenerationReport {
                 total_steps: self.c.total_steps,

@@ -87,6 +87,35 @@ fn same_seed_same_losses_bitwise() {
     assert_ne!(a[..3], c[..]);
 }
 
+/// burn-flex splits the large matmuls (256-256 layers at batch 256) over
+/// rayon's threads: the losses must not depend on how many there are.
+#[test]
+fn losses_do_not_depend_on_rayon_threads() {
+    let buf = filled_buffer(600, 1);
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let cfg = SacConfig {
+                hidden: vec![256, 256],
+                batch_size: 256,
+                ..SacConfig::sb3()
+            };
+            let mut sac = Sac::new(cfg, 3, &[-2.0], &[2.0], 3).unwrap();
+            let mut rng = derive_rng(3, &[4]);
+            losses(&mut sac, &buf, &mut rng, 20)
+        })
+    };
+    let (one, two) = (run(1), run(2));
+    assert!(
+        one == two,
+        "1 vs 2 threads: first differing update: {:?}",
+        one.iter().zip(&two).position(|(x, y)| x != y)
+    );
+}
+
 #[test]
 fn checkpoint_resume_is_bit_exact() {
     let buf = filled_buffer(400, 1);
