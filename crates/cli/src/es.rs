@@ -87,7 +87,7 @@ pub struct EsArgs {
     /// RPSA: smallest λ (default: the initial λ)
     #[arg(long)]
     pub lambda_min: Option<usize>,
-    /// RPSA: largest λ (default: 50 × the initial λ)
+    /// RPSA: largest λ (default: 10 × the initial λ)
     #[arg(long)]
     pub lambda_max: Option<usize>,
     /// RPSA: sign convention of eq. (19)

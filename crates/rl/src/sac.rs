@@ -452,9 +452,8 @@ impl Sac {
         let actor_ad: Vec<Tensor<2>> = (0..self.actor.len())
             .map(|k| upload::<2>(self.actor.tensor(k), &self.actor.shapes[k], &ad).require_grad())
             .collect();
-        let actor_in: Vec<Tensor<2>> = (0..self.actor.len())
-            .map(|k| upload::<2>(self.actor.tensor(k), &self.actor.shapes[k], &dev))
-            .collect();
+        // The same buffers without autodiff tracking (no copy).
+        let actor_in: Vec<Tensor<2>> = actor_ad.iter().map(|t| t.clone().inner()).collect();
         let target_in: Vec<Tensor<3>> = (0..self.target.len())
             .map(|k| upload::<3>(self.target.tensor(k), &self.target.shapes[k], &dev))
             .collect();
