@@ -9,11 +9,14 @@
 #     2 cores, one at a time: ours --threads 2, SB3 2 threads, sbx.
 #   r1es on HalfCheetah-v5, 2 threads, against the raw env pool (rpsa bench env).
 #   R1-ES generation time (λ = 10) against PyPop7, 1 and 2 sampling threads.
-# Usage (repository root): results/throughput/peers.sh [RPSA_BINARY] [ES_SPEED_BINARY]
+# Usage (repository root): [PARTS="sac r1es es"] results/throughput/peers.sh [RPSA_BINARY] [ES_SPEED_BINARY]
+# PARTS picks the measurements (default: all three); OUT the output folder.
 set -euo pipefail
+PARTS=${PARTS:-sac r1es es}
+part() { [[ " $PARTS " == *" $1 "* ]]; }
 BIN=${1:-target/release/rpsa}
 ES=${2:-target/release/examples/speed}
-OUT=results/throughput/peers
+OUT=${OUT:-results/throughput/peers}
 mkdir -p "$OUT"
 SB3=.deps/venv-sb3/bin/python
 SBX=.deps/venv-sbx/bin/python
@@ -37,6 +40,7 @@ PY
 }
 
 echo "{\"loadavg_1min_before\": $(load)}"
+if part sac; then
 # 1 core each, side by side.
 taskset -c 1 $SB3 scripts/reference/sb3/bench_sb3.py --lib sb3 --threads 1 > "$OUT/sb3_1.json" 2> "$OUT/sb3_1.stderr" &
 p=$!; ours ours_1_vs_sb3 1 0; wait $p; cat "$OUT/sb3_1.json"
@@ -46,11 +50,12 @@ p=$!; ours ours_1_vs_sbx 1 0; wait $p; cat "$OUT/sbx_1.json"
 ours ours_2 2
 $SB3 scripts/reference/sb3/bench_sb3.py --lib sb3 --threads 2 > "$OUT/sb3_2.json" 2> "$OUT/sb3_2.stderr"; cat "$OUT/sb3_2.json"
 $SBX scripts/reference/sb3/bench_sb3.py --lib sbx > "$OUT/sbx_2.json" 2> "$OUT/sbx_2.stderr"; cat "$OUT/sbx_2.json"
+fi
 
 # r1es on HalfCheetah-v5 with 2 threads against the raw 2-thread env pool, twice, alternating.
-for rep in 1 2; do
+part r1es && for rep in 1 2; do
   "$BIN" bench env --env HalfCheetah-v5 --threads 2 --json > "$OUT/bench_env_hc_$rep.json"
-  cat "$OUT/bench_env_hc_$rep.json"
+  cat "$OUT/bench_env_hc_$rep.json"; echo
   rm -rf "$OUT/r1es_hc"
   "$BIN" train --algo r1es --env HalfCheetah-v5 --steps 60000 --seed 0 --threads 2 --quiet \
     --set eval.every_steps=1000000 --set eval.episodes=1 --out "$OUT/r1es_hc" > "$OUT/r1es_hc.log" 2>&1
@@ -65,7 +70,7 @@ PY
 done
 
 # R1-ES against PyPop7, twice, alternating.
-for rep in 1 2; do
+part es && for rep in 1 2; do
   "$ES" 10000,100000,1000000 1,2 5 | tee "$OUT/es_speed_$rep.txt"
   .deps/venv-pypop7/bin/python scripts/reference/pypop7/run_r1es.py --timing-only --out "$OUT/pypop7_timing_$rep.json" > /dev/null
   python3 -c "import json,sys; d=json.load(open(sys.argv[1])); print(json.dumps(d.get('timing', d)))" "$OUT/pypop7_timing_$rep.json"

@@ -107,6 +107,10 @@ pub struct EvalSection {
     pub episodes: usize,
 }
 
+fn one() -> usize {
+    1
+}
+
 /// Everything a training run depends on. Written to the run directory as
 /// `config.toml`, from which `rpsa resume` rebuilds the run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -127,6 +131,12 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Worker threads for the ES rollouts (0: all cores). Results do not depend on it.
     pub threads: usize,
+    /// Threads burn-flex may split one gradient step's large matmuls over
+    /// (0: `threads`). Results do not depend on it. Default 1: on a 2-vCPU
+    /// machine, SAC at 256-256 and batch 256 ran at 85 steps/s with 2 against
+    /// 102 with 1 (`results/throughput/peers.sh`); larger networks may gain.
+    #[serde(default = "one")]
+    pub grad_threads: usize,
     /// Write a checkpoint after the first generation that reaches each
     /// multiple of this many environment steps (0: only at the end).
     pub checkpoint_every_steps: u64,
@@ -148,6 +158,7 @@ impl TrainConfig {
             steps,
             seed,
             threads: 0,
+            grad_threads: 1,
             checkpoint_every_steps: 50_000,
             es: EsSection {
                 sigma0: 0.05,
@@ -255,6 +266,13 @@ impl TrainConfig {
         }
         if self.threads > 1024 {
             return bad("threads", self.threads.to_string(), "0 (all cores) to 1024");
+        }
+        if self.grad_threads > 1024 {
+            return bad(
+                "grad_threads",
+                self.grad_threads.to_string(),
+                "0 (as many as `threads`) to 1024",
+            );
         }
         match self.algo {
             Algo::RpsaRl if self.es.r1es.rpsa.is_none() => {

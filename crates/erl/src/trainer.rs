@@ -146,9 +146,9 @@ pub struct Trainer {
     timing: JsonlWriter,
     started: Instant,
     steps_at_start: u64,
-    /// The `threads` workers SAC's gradient steps may use: burn-flex splits its
-    /// large matmuls over the current rayon pool (results do not depend on
-    /// its size; tested in rpsa-agents).
+    /// The `grad_threads` workers SAC's gradient steps may use: burn-flex
+    /// splits its large matmuls over the current rayon pool (results do not
+    /// depend on its size; tested in rpsa-agents).
     pool: std::sync::Arc<rayon::ThreadPool>,
     /// Stop (without error) once a checkpoint has been written at or after
     /// this many steps: lets tests interrupt a run at a known point.
@@ -248,11 +248,18 @@ impl Trainer {
         } else {
             cfg.threads
         };
+        let grad_threads = if cfg.grad_threads == 0 {
+            threads
+        } else {
+            cfg.grad_threads
+        };
         let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
+            .num_threads(grad_threads)
             .thread_name(|i| format!("rpsa-grad-{i}"))
             .build()
-            .map_err(|e| ErlError::Threads(format!("cannot start {threads} worker threads: {e}")))?;
+            .map_err(|e| {
+                ErlError::Threads(format!("cannot start {grad_threads} gradient threads: {e}"))
+            })?;
         let envs = (0..threads)
             .map(|_| make(&cfg.env, &kwargs, limit))
             .collect::<Result<Vec<_>, _>>()?;

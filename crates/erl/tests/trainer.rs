@@ -19,7 +19,10 @@ fn small(algo: Algo, steps: u64, threads: usize) -> TrainConfig {
     ]
     .iter()
     .map(|s| s.to_string())
-    .chain([format!("threads={threads}")])
+    .chain([
+        format!("threads={threads}"),
+        format!("grad_threads={threads}"),
+    ])
     .collect();
     TrainConfig::resolve(
         TrainConfig::preset(algo, "Pendulum-v1", steps, 7),

@@ -157,19 +157,61 @@ impl ActorLayout {
     }
 }
 
+/// Output columns per register block of [`dense`]: 64 `f32` (four 512-bit or
+/// eight 256-bit registers of accumulators).
+const BLOCK: usize = 64;
+
 /// `y = x W + b` (optionally ReLU), `W` row-major `[x.len(), y.len()]`.
-/// Rows of zero inputs (half of them after a ReLU) are skipped.
+/// Rows of zero inputs (half of them after a ReLU) are skipped. Columns go in
+/// blocks of [`BLOCK`] accumulators held in registers over all rows, so `y` is
+/// not reloaded per row. Each `y_j` is `b_j + Σ_i x_i W_ij` summed in row
+/// order with separate multiply and add, whatever the vector width, so every
+/// code path gives the same bits.
 #[inline(always)]
 fn dense(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32], relu: bool) {
     let n = y.len();
-    y.copy_from_slice(b);
+    // Non-zero inputs (at most max_width of them, on the stack for typical widths).
+    let mut idx_buf = [0u32; 1024];
+    let mut idx_vec = Vec::new();
+    let idx: &mut [u32] = if x.len() <= idx_buf.len() {
+        &mut idx_buf[..]
+    } else {
+        idx_vec.resize(x.len(), 0);
+        &mut idx_vec[..]
+    };
+    let mut nz = 0;
     for (i, &xi) in x.iter().enumerate() {
-        if xi == 0.0 {
-            continue;
+        if xi != 0.0 {
+            idx[nz] = i as u32;
+            nz += 1;
         }
-        let row = &w[i * n..(i + 1) * n];
-        for (yj, &wj) in y.iter_mut().zip(row) {
-            *yj += xi * wj;
+    }
+    let idx = &idx[..nz];
+    let mut j0 = 0;
+    while j0 + BLOCK <= n {
+        let mut acc = [0.0f32; BLOCK];
+        acc.copy_from_slice(&b[j0..j0 + BLOCK]);
+        for &i in idx {
+            let i = i as usize;
+            let xi = x[i];
+            let row = &w[i * n + j0..i * n + j0 + BLOCK];
+            for (a, &wj) in acc.iter_mut().zip(row) {
+                *a += xi * wj;
+            }
+        }
+        y[j0..j0 + BLOCK].copy_from_slice(&acc);
+        j0 += BLOCK;
+    }
+    if j0 < n {
+        let tail = &mut y[j0..];
+        tail.copy_from_slice(&b[j0..]);
+        for &i in idx {
+            let i = i as usize;
+            let xi = x[i];
+            let row = &w[i * n + j0..(i + 1) * n];
+            for (yj, &wj) in tail.iter_mut().zip(row) {
+                *yj += xi * wj;
+            }
         }
     }
     if relu {
@@ -299,6 +341,45 @@ unsafe fn heads_avx2(
     heads_generic(layout, params, obs, a, b, mean, log_std)
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn det_avx512(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    out: &mut [f64],
+    a: &mut [f32],
+    b: &mut [f32],
+    m: &mut [f32],
+) {
+    det_generic(layout, params, obs, out, a, b, m)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx2,fma")]
+unsafe fn heads_avx512(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    a: &mut [f32],
+    b: &mut [f32],
+    mean: &mut [f32],
+    log_std: &mut [f32],
+) {
+    heads_generic(layout, params, obs, a, b, mean, log_std)
+}
+
+fn has_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        has_avx2() && std::is_x86_feature_detected!("avx512f")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 fn has_avx2() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
@@ -356,6 +437,12 @@ pub(crate) fn actor_heads(
     scratch.fit(layout);
     let Scratch { a, b, .. } = scratch;
     #[cfg(target_arch = "x86_64")]
+    if has_avx512() {
+        // SAFETY: the CPU supports AVX-512F, AVX2 and FMA (checked just above).
+        unsafe { heads_avx512(layout, params, obs, a, b, mean, log_std) };
+        return;
+    }
+    #[cfg(target_arch = "x86_64")]
     if has_avx2() {
         // SAFETY: the CPU supports AVX2 and FMA (checked just above).
         unsafe { heads_avx2(layout, params, obs, a, b, mean, log_std) };
@@ -374,24 +461,64 @@ pub(crate) fn actor_deterministic(
 ) {
     scratch.fit(layout);
     let Scratch { a, b, m, .. } = scratch;
-    #[cfg(target_arch = "x86_64")]
-    if has_avx2() {
-        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-        unsafe { det_avx2(layout, params, obs, out, a, b, m) };
-        return;
+    det_isa(Isa::detect(), layout, params, obs, out, a, b, m)
+}
+
+/// The instruction sets the hand-written passes are compiled for; all give
+/// the same bits (see [`dense`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Isa {
+    Generic,
+    Avx2,
+    Avx512,
+}
+
+impl Isa {
+    /// The widest one this CPU runs.
+    pub(crate) fn detect() -> Self {
+        if has_avx512() {
+            Isa::Avx512
+        } else if has_avx2() {
+            Isa::Avx2
+        } else {
+            Isa::Generic
+        }
     }
-    det_generic(layout, params, obs, out, a, b, m)
+}
+
+/// [`det_generic`] compiled for `isa` (which the caller has checked the CPU runs).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn det_isa(
+    isa: Isa,
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    out: &mut [f64],
+    a: &mut [f32],
+    b: &mut [f32],
+    m: &mut [f32],
+) {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Isa::Avx512` comes from `Isa::detect` on this CPU.
+        Isa::Avx512 => unsafe { det_avx512(layout, params, obs, out, a, b, m) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Isa::Avx2` comes from `Isa::detect` on this CPU.
+        Isa::Avx2 => unsafe { det_avx2(layout, params, obs, out, a, b, m) },
+        _ => det_generic(layout, params, obs, out, a, b, m),
+    }
 }
 
 /// The deterministic policy `s ↦ low + (tanh(mean(s)) + 1)/2 · (high − low)`
-/// of one flat parameter vector, computed by hand in `f32` (AVX2 when the CPU
-/// has it). `Send + Sync`; [`act`](Self::act) allocates nothing after a
+/// of one flat parameter vector, computed by hand in `f32` (AVX-512 or AVX2
+/// when the CPU has them; the same bits either way). `Send + Sync`; [`act`](Self::act) allocates nothing after a
 /// thread's first call.
 #[derive(Debug, Clone)]
 pub struct FlatPolicy {
     layout: ActorLayout,
     params: Vec<f32>,
-    avx2: bool,
+    isa: Isa,
 }
 
 impl FlatPolicy {
@@ -416,7 +543,7 @@ impl FlatPolicy {
         Ok(Self {
             params: params[..det].to_vec(),
             layout,
-            avx2: has_avx2(),
+            isa: Isa::detect(),
         })
     }
 
@@ -455,13 +582,7 @@ impl FlatPolicy {
         }
         scratch.fit(l);
         let Scratch { a, b, m, .. } = scratch;
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is set only when the CPU supports AVX2 and FMA.
-            unsafe { det_avx2(l, &self.params, obs, out, a, b, m) };
-            return Ok(());
-        }
-        det_generic(l, &self.params, obs, out, a, b, m);
+        det_isa(self.isa, l, &self.params, obs, out, a, b, m);
         Ok(())
     }
 
@@ -500,6 +621,59 @@ mod tests {
         assert_eq!(l.dim(), 3 * 4 + 4 + 4 * 5 + 5 + 2 * (5 * 2 + 2));
         assert_eq!(l.deterministic_dim(), l.dim() - 12);
         assert_eq!(b[2].offset, 16);
+    }
+
+    /// Widths that leave register blocks and tails: every instruction set
+    /// gives the same bits, and agrees with an f64 forward pass.
+    #[test]
+    fn every_isa_gives_the_same_bits() {
+        let l = ActorLayout::new(7, vec![130, 70], vec![-2.0; 3], vec![1.0; 3]).unwrap();
+        let p: Vec<f32> = (0..l.dim())
+            .map(|i| ((i * 7919 % 101) as f32 - 50.0) / 300.0)
+            .collect();
+        let obs = [0.3, -1.2, 0.7, 0.0, 2.0, -0.1, 0.9];
+        let run = |isa: Isa| {
+            let mut s = Scratch::new(&l);
+            let Scratch { a, b, m, .. } = &mut s;
+            let mut out = [0.0; 3];
+            det_isa(isa, &l, &p, &obs, &mut out, a, b, m);
+            out
+        };
+        let generic = run(Isa::Generic);
+        let mut isas = vec![];
+        if has_avx2() {
+            isas.push(Isa::Avx2);
+        }
+        if has_avx512() {
+            isas.push(Isa::Avx512);
+        }
+        for isa in isas {
+            assert_eq!(run(isa), generic, "{isa:?}");
+        }
+        // f64 reference
+        let blocks = l.blocks();
+        let mut x: Vec<f64> = obs.to_vec();
+        let lin = |x: &[f64], w: &Block, b: &Block| -> Vec<f64> {
+            (0..w.shape[1])
+                .map(|j| {
+                    p[b.offset + j] as f64
+                        + (0..w.shape[0])
+                            .map(|i| x[i] * p[w.offset + i * w.shape[1] + j] as f64)
+                            .sum::<f64>()
+                })
+                .collect()
+        };
+        for k in 0..2 {
+            x = lin(&x, &blocks[2 * k], &blocks[2 * k + 1])
+                .into_iter()
+                .map(|v| v.max(0.0))
+                .collect();
+        }
+        let m = lin(&x, &blocks[4], &blocks[5]);
+        for j in 0..3 {
+            let want = l.act_low[j] + (m[j].tanh() + 1.0) / 2.0 * (l.act_high[j] - l.act_low[j]);
+            approx::assert_relative_eq!(generic[j], want, epsilon = 1e-5);
+        }
     }
 
     /// The hand-written pass against a naive matrix formula.
