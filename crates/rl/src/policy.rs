@@ -623,6 +623,33 @@ mod tests {
         assert_eq!(b[2].offset, 16);
     }
 
+    /// The deterministic action of a two-hidden-layer actor in `f64`, from
+    /// the documented flat layout, one sum per output: the reference.
+    fn naive_action(l: &ActorLayout, p: &[f32], obs: &[f64]) -> Vec<f64> {
+        let blocks = l.blocks();
+        let mut x: Vec<f64> = obs.to_vec();
+        let lin = |x: &[f64], w: &Block, b: &Block| -> Vec<f64> {
+            (0..w.shape[1])
+                .map(|j| {
+                    p[b.offset + j] as f64
+                        + (0..w.shape[0])
+                            .map(|i| x[i] * p[w.offset + i * w.shape[1] + j] as f64)
+                            .sum::<f64>()
+                })
+                .collect()
+        };
+        for k in 0..2 {
+            x = lin(&x, &blocks[2 * k], &blocks[2 * k + 1])
+                .into_iter()
+                .map(|v| v.max(0.0))
+                .collect();
+        }
+        let m = lin(&x, &blocks[4], &blocks[5]);
+        (0..l.act_dim)
+            .map(|j| l.act_low[j] + (m[j].tanh() + 1.0) / 2.0 * (l.act_high[j] - l.act_low[j]))
+            .collect()
+    }
+
     /// Widths that leave register blocks and tails: every instruction set
     /// gives the same bits, and agrees with an f64 forward pass.
     #[test]
@@ -650,29 +677,9 @@ mod tests {
         for isa in isas {
             assert_eq!(run(isa), generic, "{isa:?}");
         }
-        // f64 reference
-        let blocks = l.blocks();
-        let mut x: Vec<f64> = obs.to_vec();
-        let lin = |x: &[f64], w: &Block, b: &Block| -> Vec<f64> {
-            (0..w.shape[1])
-                .map(|j| {
-                    p[b.offset + j] as f64
-                        + (0..w.shape[0])
-                            .map(|i| x[i] * p[w.offset + i * w.shape[1] + j] as f64)
-                            .sum::<f64>()
-                })
-                .collect()
-        };
-        for k in 0..2 {
-            x = lin(&x, &blocks[2 * k], &blocks[2 * k + 1])
-                .into_iter()
-                .map(|v| v.max(0.0))
-                .collect();
-        }
-        let m = lin(&x, &blocks[4], &blocks[5]);
+        let want = naive_action(&l, &p, &obs);
         for j in 0..3 {
-            let want = l.act_low[j] + (m[j].tanh() + 1.0) / 2.0 * (l.act_high[j] - l.act_low[j]);
-            approx::assert_relative_eq!(generic[j], want, epsilon = 1e-5);
+            approx::assert_relative_eq!(generic[j], want[j], epsilon = 1e-5);
         }
     }
 
@@ -687,29 +694,9 @@ mod tests {
         let obs = [0.3, -1.2, 0.7];
         let mut out = [0.0; 2];
         pol.act(&obs, &mut out).unwrap();
-        // naive
-        let blocks = l.blocks();
-        let mut x: Vec<f64> = obs.to_vec();
-        let lin = |x: &[f64], w: &Block, b: &Block| -> Vec<f64> {
-            (0..w.shape[1])
-                .map(|j| {
-                    p[b.offset + j] as f64
-                        + (0..w.shape[0])
-                            .map(|i| x[i] * p[w.offset + i * w.shape[1] + j] as f64)
-                            .sum::<f64>()
-                })
-                .collect()
-        };
-        for k in 0..2 {
-            x = lin(&x, &blocks[2 * k], &blocks[2 * k + 1])
-                .into_iter()
-                .map(|v| v.max(0.0))
-                .collect();
-        }
-        let m = lin(&x, &blocks[4], &blocks[5]);
+        let want = naive_action(&l, &p, &obs);
         for j in 0..2 {
-            let want = l.act_low[j] + (m[j].tanh() + 1.0) / 2.0 * (l.act_high[j] - l.act_low[j]);
-            approx::assert_relative_eq!(out[j], want, epsilon = 1e-5);
+            approx::assert_relative_eq!(out[j], want[j], epsilon = 1e-5);
             assert!(out[j] >= l.act_low[j] && out[j] <= l.act_high[j]);
         }
         // The generic path gives the same bits as the AVX2 path.
