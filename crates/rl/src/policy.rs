@@ -160,8 +160,11 @@ impl ActorLayout {
 /// Output columns per register block of [`dense`]: 64 `f32` (four 512-bit or
 /// eight 256-bit registers of accumulators).
 const BLOCK: usize = 64;
+/// Output columns per block of [`dense`] past the last full [`BLOCK`].
+const TAIL: usize = 16;
 
-/// `y = x W + b` (optionally ReLU), `W` row-major `[x.len(), y.len()]`.
+/// `y = x W + b` (optionally ReLU), `W` row-major `[x.len(), y.len()]` at the
+/// start of `w` (which may go on past it).
 /// Rows of zero inputs (half of them after a ReLU) are skipped. Columns go in
 /// blocks of [`BLOCK`] accumulators held in registers over all rows, so `y` is
 /// not reloaded per row. Each `y_j` is `b_j + Σ_i x_i W_ij` summed in row
@@ -202,17 +205,28 @@ fn dense(x: &[f32], w: &[f32], b: &[f32], y: &mut [f32], relu: bool) {
         y[j0..j0 + BLOCK].copy_from_slice(&acc);
         j0 += BLOCK;
     }
-    if j0 < n {
-        let tail = &mut y[j0..];
-        tail.copy_from_slice(&b[j0..]);
+    // The remaining columns, 16 at a time. A row's 16 values are read at once
+    // where `w` reaches that far (the caller passes the parameters that follow
+    // the weight too); lanes past the block's end compute values nobody reads.
+    while j0 < n {
+        let t = (n - j0).min(TAIL);
+        let mut acc = [0.0f32; TAIL];
+        acc[..t].copy_from_slice(&b[j0..j0 + t]);
         for &i in idx {
-            let i = i as usize;
-            let xi = x[i];
-            let row = &w[i * n + j0..(i + 1) * n];
-            for (yj, &wj) in tail.iter_mut().zip(row) {
-                *yj += xi * wj;
+            let base = i as usize * n + j0;
+            let xi = x[i as usize];
+            if let Some(row) = w.get(base..base + TAIL) {
+                for (a, &wj) in acc.iter_mut().zip(row) {
+                    *a += xi * wj;
+                }
+            } else {
+                for (a, &wj) in acc[..t].iter_mut().zip(&w[base..base + t]) {
+                    *a += xi * wj;
+                }
             }
         }
+        y[j0..j0 + t].copy_from_slice(&acc[..t]);
+        j0 += t;
     }
     if relu {
         for v in y.iter_mut() {
@@ -238,7 +252,7 @@ fn trunk<'s>(
     let mut off = 0;
     let (mut cur, mut nxt) = (a, b);
     for &h in &layout.hidden {
-        let w = &params[off..off + n_in * h];
+        let w = &params[off..];
         let bias = &params[off + n_in * h..off + n_in * h + h];
         dense(&cur[..n_in], w, bias, &mut nxt[..h], true);
         off += n_in * h + h;
@@ -274,7 +288,7 @@ fn det_generic(
     let k = layout.act_dim;
     dense(
         h,
-        &params[off..off + n * k],
+        &params[off..],
         &params[off + n * k..off + n * k + k],
         m,
         false,
@@ -298,7 +312,7 @@ fn heads_generic(
     let k = layout.act_dim;
     dense(
         h,
-        &params[off..off + n * k],
+        &params[off..],
         &params[off + n * k..off + n * k + k],
         mean,
         false,
@@ -306,7 +320,7 @@ fn heads_generic(
     let off = off + n * k + k;
     dense(
         h,
-        &params[off..off + n * k],
+        &params[off..],
         &params[off + n * k..off + n * k + k],
         log_std,
         false,
