@@ -302,8 +302,60 @@ pub fn live_lock(dir: &Path) -> Option<u32> {
     alive(pid).then_some(pid)
 }
 
+/// A lock file without a readable pid this young is another process's lock
+/// being written, not a stale one.
+const LOCK_GRACE: Duration = Duration::from_secs(10);
+
+/// Takes a run's lock for this process: `false` when another live process
+/// holds it. The lock file is created exclusively (`create_new`), so of two
+/// processes that try at once one wins; a dead process's lock is replaced.
+fn take_lock(dir: &Path) -> Result<bool> {
+    use std::io::Write as _;
+    std::fs::create_dir_all(dir).map_err(|e| ResultsError::io(dir, e))?;
+    let lock = dir.join(LOCK_FILE);
+    for _ in 0..2 {
+        match std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&lock)
+        {
+            Ok(mut f) => {
+                writeln!(f, "{}", std::process::id()).map_err(|e| ResultsError::io(&lock, e))?;
+                return Ok(true);
+            }
+            Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
+                if live_lock(dir).is_some() {
+                    return Ok(false);
+                }
+                let unreadable = std::fs::read_to_string(&lock)
+                    .ok()
+                    .and_then(|t| t.split_whitespace().next()?.parse::<u32>().ok())
+                    .is_none();
+                let young = std::fs::metadata(&lock)
+                    .and_then(|m| m.modified())
+                    .ok()
+                    .and_then(|t| t.elapsed().ok())
+                    .is_some_and(|age| age < LOCK_GRACE);
+                if unreadable && young {
+                    return Ok(false);
+                }
+                // A dead process's lock.
+                let _ = std::fs::remove_file(&lock);
+            }
+            Err(e) => return Err(ResultsError::io(&lock, e)),
+        }
+    }
+    Ok(false)
+}
+
 /// Classifies one run from its files (see the module docs).
 pub fn classify(plan: &RunPlan) -> Result<RunStatus> {
+    classify_with(plan, false)
+}
+
+/// [`classify`]; with `own_lock`, the caller holds the run's lock, so it is
+/// never *running* (elsewhere).
+fn classify_with(plan: &RunPlan, own_lock: bool) -> Result<RunStatus> {
     let dir = &plan.dir;
     if dir.join(CONFIG_FILE).exists() {
         let cfg = RunConfig::load(dir)?;
@@ -344,7 +396,7 @@ pub fn classify(plan: &RunPlan) -> Result<RunStatus> {
         && eval_step.is_some_and(|s| s >= plan.steps)
     {
         RunState::Done
-    } else if live_lock(dir).is_some() {
+    } else if !own_lock && live_lock(dir).is_some() {
         RunState::Running
     } else if checkpoint {
         RunState::Partial
@@ -518,8 +570,40 @@ pub fn run_grid(
     let mut spawn_err: Option<ResultsError> = None;
     loop {
         while active.len() < parallel.max(1) && spawn_err.is_none() {
-            let Some((plan, resume)) = queue.pop() else {
+            let Some((plan, _)) = queue.pop() else {
                 break;
+            };
+            // The queue was classified when this process started; another
+            // process may have taken, resumed or finished the run since. Take
+            // its lock, then look at its files again.
+            let taken = match take_lock(&plan.dir) {
+                Ok(t) => t,
+                Err(e) => {
+                    spawn_err = Some(e);
+                    break;
+                }
+            };
+            if !taken {
+                outcome.skipped_running += 1;
+                progress(&format!("skip {} (taken by another process)", plan.label()));
+                continue;
+            }
+            let resume = match classify_with(&plan, true) {
+                Ok(st) if st.state == RunState::Done => {
+                    let _ = std::fs::remove_file(plan.dir.join(LOCK_FILE));
+                    outcome.skipped_done += 1;
+                    progress(&format!(
+                        "skip {} (finished by another process)",
+                        plan.label()
+                    ));
+                    continue;
+                }
+                Ok(st) => st.state == RunState::Partial,
+                Err(e) => {
+                    let _ = std::fs::remove_file(plan.dir.join(LOCK_FILE));
+                    spawn_err = Some(e);
+                    break;
+                }
             };
             match spawn(&plan, resume, exe) {
                 Ok(child) => {
@@ -538,7 +622,10 @@ pub fn run_grid(
                     ));
                     active.push(Active { plan, child });
                 }
-                Err(e) => spawn_err = Some(e),
+                Err(e) => {
+                    let _ = std::fs::remove_file(plan.dir.join(LOCK_FILE));
+                    spawn_err = Some(e);
+                }
             }
         }
         if active.is_empty() {
@@ -586,9 +673,9 @@ pub fn run_grid(
     }
 }
 
+/// Starts (or resumes) one run; the caller holds its lock, which then names the child.
 fn spawn(plan: &RunPlan, resume: bool, exe: &Path) -> Result<Child> {
     let dir = &plan.dir;
-    std::fs::create_dir_all(dir).map_err(|e| ResultsError::io(dir, e))?;
     if !resume {
         for f in STALE_FILES {
             let p = dir.join(f);

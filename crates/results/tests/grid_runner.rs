@@ -94,3 +94,82 @@ fn starts_resumes_skips_and_reports_failures() {
     assert_eq!(st[0].state, RunState::Done);
     assert_eq!(st[1].state, RunState::Partial); // the stand-in trained nothing
 }
+
+/// A run this process classified as *left* when it started, but that another
+/// process took while this one was busy (its lock names a live process), is
+/// skipped, and its files are left alone. (Before, the stale queue started it
+/// again, removing the files of a run in progress.)
+#[test]
+fn a_run_taken_meanwhile_by_another_process_is_not_touched() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("grid");
+    let calls = tmp.path().join("calls.txt");
+    let spec = ExperimentSpec::parse(&format!(
+        "name = \"g\"\nout = {:?}\nalgos = [\"sac\"]\nenvs = [\"Pendulum-v1\"]\nseeds = [0, 1]\nsteps = 300\nparallel = 1\n",
+        out.display().to_string()
+    ))
+    .unwrap();
+    let plan = spec.plan();
+    let other = &plan[1].dir;
+    // The stand-in, while it "trains" seed 0, plays the other process: it
+    // takes seed 1 (lock naming the test process, which is alive) and writes
+    // that run's files.
+    let exe = tmp.path().join("fake-rpsa");
+    write(
+        &exe,
+        &format!(
+            "#!/bin/sh\necho \"$@\" >> {calls}\ncase \"$*\" in *\"--seed 0\"*) mkdir -p {o} && echo {pid} > {o}/{lock} && echo '{{\"step\": 50}}' > {o}/metrics.jsonl;; esac\nexit 0\n",
+            calls = calls.display(),
+            o = other.display(),
+            pid = std::process::id(),
+            lock = LOCK_FILE,
+        ),
+    );
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let mut lines = Vec::new();
+    let o = experiment::run_grid(&spec, &exe, 1, |l| lines.push(l.to_string())).unwrap();
+    assert_eq!((o.started, o.skipped_running), (1, 1), "{lines:?}");
+    assert!(
+        lines.iter().any(|l| l.contains("taken by another process")),
+        "{lines:?}"
+    );
+    let calls = std::fs::read_to_string(&calls).unwrap();
+    assert!(!calls.contains("--seed 1"), "{calls}");
+    assert!(other.join("metrics.jsonl").exists());
+    assert_eq!(
+        std::fs::read_to_string(other.join(LOCK_FILE))
+            .unwrap()
+            .trim(),
+        std::process::id().to_string()
+    );
+}
+
+/// A lock left by a dead process does not block the run.
+#[test]
+fn a_dead_process_lock_is_replaced() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("grid");
+    let calls = tmp.path().join("calls.txt");
+    let spec = ExperimentSpec::parse(&format!(
+        "name = \"g\"\nout = {:?}\nalgos = [\"sac\"]\nenvs = [\"Pendulum-v1\"]\nseeds = [0]\nsteps = 300\nparallel = 1\n",
+        out.display().to_string()
+    ))
+    .unwrap();
+    let plan = spec.plan();
+    // pid_max on Linux is at most 2^22: this pid does not exist.
+    write(&plan[0].dir.join(LOCK_FILE), "4194305\n");
+    let exe = tmp.path().join("fake-rpsa");
+    write(
+        &exe,
+        &format!("#!/bin/sh\necho \"$@\" >> {}\nexit 0\n", calls.display()),
+    );
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let o = experiment::run_grid(&spec, &exe, 1, |_| {}).unwrap();
+    assert_eq!((o.started, o.finished), (1, 1));
+    assert!(
+        std::fs::read_to_string(&calls)
+            .unwrap()
+            .contains("--seed 0")
+    );
+    assert!(!plan[0].dir.join(LOCK_FILE).exists());
+}
