@@ -25,6 +25,8 @@
 //! when its lock file names a live process; *partial* when it has a
 //! checkpoint (it is resumed with `rpsa resume`); *left* otherwise (files of a
 //! run killed before its first checkpoint are removed and it starts again).
+//! `run_grid` takes a run's lock exclusively and classifies it again just
+//! before starting it, so several processes can share one grid.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
