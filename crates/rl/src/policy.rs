@@ -450,19 +450,7 @@ pub(crate) fn actor_heads(
 ) {
     scratch.fit(layout);
     let Scratch { a, b, .. } = scratch;
-    #[cfg(target_arch = "x86_64")]
-    if has_avx512() {
-        // SAFETY: the CPU supports AVX-512F, AVX2 and FMA (checked just above).
-        unsafe { heads_avx512(layout, params, obs, a, b, mean, log_std) };
-        return;
-    }
-    #[cfg(target_arch = "x86_64")]
-    if has_avx2() {
-        // SAFETY: the CPU supports AVX2 and FMA (checked just above).
-        unsafe { heads_avx2(layout, params, obs, a, b, mean, log_std) };
-        return;
-    }
-    heads_generic(layout, params, obs, a, b, mean, log_std)
+    heads_isa(Isa::detect(), layout, params, obs, a, b, mean, log_std)
 }
 
 /// Evaluates the deterministic action (environment scale) into `out`.
@@ -497,6 +485,30 @@ impl Isa {
         } else {
             Isa::Generic
         }
+    }
+}
+
+/// [`heads_generic`] compiled for `isa` (which the caller has checked the CPU runs).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn heads_isa(
+    isa: Isa,
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    a: &mut [f32],
+    b: &mut [f32],
+    mean: &mut [f32],
+    log_std: &mut [f32],
+) {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Isa::Avx512` comes from `Isa::detect` on this CPU.
+        Isa::Avx512 => unsafe { heads_avx512(layout, params, obs, a, b, mean, log_std) },
+        #[cfg(target_arch = "x86_64")]
+        // SAFETY: `Isa::Avx2` comes from `Isa::detect` on this CPU.
+        Isa::Avx2 => unsafe { heads_avx2(layout, params, obs, a, b, mean, log_std) },
+        _ => heads_generic(layout, params, obs, a, b, mean, log_std),
     }
 }
 
