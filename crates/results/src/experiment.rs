@@ -326,19 +326,18 @@ fn take_lock(dir: &Path) -> Result<bool> {
                 return Ok(true);
             }
             Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {
-                if live_lock(dir).is_some() {
-                    return Ok(false);
-                }
-                let unreadable = std::fs::read_to_string(&lock)
+                let pid = std::fs::read_to_string(&lock)
                     .ok()
-                    .and_then(|t| t.split_whitespace().next()?.parse::<u32>().ok())
-                    .is_none();
-                let young = std::fs::metadata(&lock)
-                    .and_then(|m| m.modified())
-                    .ok()
-                    .and_then(|t| t.elapsed().ok())
-                    .is_some_and(|age| age < LOCK_GRACE);
-                if unreadable && young {
+                    .and_then(|t| t.split_whitespace().next()?.parse::<u32>().ok());
+                let taken = match pid {
+                    Some(pid) => alive(pid),
+                    None => std::fs::metadata(&lock)
+                        .and_then(|m| m.modified())
+                        .ok()
+                        .and_then(|t| t.elapsed().ok())
+                        .is_some_and(|age| age < LOCK_GRACE),
+                };
+                if taken {
                     return Ok(false);
                 }
                 // A dead process's lock.
