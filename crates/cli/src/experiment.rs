@@ -23,12 +23,23 @@ pub struct ExperimentArgs {
     /// Print the `rpsa train` command of every run; start nothing
     #[arg(long)]
     pub dry_run: bool,
+    /// Breadth-first: train each run only to its first checkpoint at or after
+    /// STEPS in this sitting (overrides the file's `until`); a later sitting
+    /// with a larger value, or none, continues from there
+    #[arg(long, value_name = "STEPS")]
+    pub until: Option<u64>,
 }
 
 pub fn run(args: &ExperimentArgs) -> Result<()> {
     let mut spec = ExperimentSpec::load(&args.file)?;
     if let Some(out) = &args.out {
         spec.out = out.clone();
+    }
+    if let Some(u) = args.until {
+        if u == 0 {
+            bail!("--until 0; allowed: >= 1");
+        }
+        spec.until = Some(u);
     }
     let parallel = args.parallel.unwrap_or_else(|| spec.parallel());
     if parallel == 0 {
@@ -49,9 +60,10 @@ pub fn run(args: &ExperimentArgs) -> Result<()> {
     let exe = std::env::current_exe().context("locating the rpsa executable")?;
     let outcome = experiment::run_grid(&spec, &exe, parallel, |line| println!("{line}"))?;
     println!(
-        "{}: {} already done, {} started, {} resumed, {} finished now, {} failed",
+        "{}: {} already done, {} already paused at until, {} started, {} resumed, {} finished or paused now, {} failed",
         spec.name,
         outcome.skipped_done,
+        outcome.skipped_paused,
         outcome.started,
         outcome.resumed,
         outcome.finished,

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use rpsa_results::{Band, build_curves, load_runs, report};
+use rpsa_results::{Band, build_curves, load_runs_at, report};
 
 #[derive(Args)]
 pub struct ReportArgs {
@@ -18,10 +18,15 @@ pub struct ReportArgs {
     /// Also use runs that have not reached their step budget
     #[arg(long)]
     pub include_partial: bool,
+    /// Cut every run at STEPS environment steps (its evaluations up to STEPS;
+    /// it counts as finished once it reached STEPS): a common budget for
+    /// runs of a breadth-first grid (`rpsa experiment --until`)
+    #[arg(long, value_name = "STEPS")]
+    pub steps: Option<u64>,
 }
 
 pub fn run(args: &ReportArgs) -> Result<()> {
-    let (runs, dropped) = load_runs(&args.dirs, args.include_partial)?;
+    let (runs, dropped) = load_runs_at(&args.dirs, args.include_partial, args.steps)?;
     for d in &dropped {
         eprintln!(
             "skipping unfinished run {} (use --include-partial to include it)",

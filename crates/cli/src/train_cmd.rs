@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use anyhow::{Context, Result};
+use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rpsa_erl::{Algo, GenerationReport, TrainConfig, Trainer};
@@ -36,6 +36,9 @@ pub struct TrainArgs {
     /// No progress bar (one line per evaluation instead)
     #[arg(long)]
     pub quiet: bool,
+    /// Stop at the first checkpoint at or after STEPS (continue with `rpsa resume`)
+    #[arg(long, value_name = "STEPS")]
+    pub pause_at: Option<u64>,
 }
 
 #[derive(Args)]
@@ -45,6 +48,9 @@ pub struct ResumeArgs {
     /// No progress bar
     #[arg(long)]
     pub quiet: bool,
+    /// Stop at the first checkpoint at or after STEPS (continue with `rpsa resume` again)
+    #[arg(long, value_name = "STEPS")]
+    pub pause_at: Option<u64>,
 }
 
 #[derive(Args)]
@@ -75,7 +81,21 @@ fn progress(quiet: bool, target: u64, done: u64) -> ProgressBar {
     pb
 }
 
-fn drive(mut trainer: Trainer, quiet: bool) -> Result<()> {
+fn drive(mut trainer: Trainer, quiet: bool, pause_at: Option<u64>) -> Result<()> {
+    if let Some(p) = pause_at {
+        if trainer.config().checkpoint_every_steps == 0 {
+            bail!("--pause-at {p} needs checkpoints: checkpoint_every_steps is 0");
+        }
+        if p < trainer.config().steps && trainer.total_steps() >= p {
+            println!(
+                "paused: {} steps already (--pause-at {p}); nothing to do in {}",
+                trainer.total_steps(),
+                trainer.dir().display()
+            );
+            return Ok(());
+        }
+        trainer.stop_after_checkpoint_at = Some(p);
+    }
     let pb = progress(quiet, trainer.config().steps, trainer.total_steps());
     let mut last_eval = f64::NAN;
     let dir = trainer.dir().to_path_buf();
@@ -112,11 +132,19 @@ fn drive(mut trainer: Trainer, quiet: bool) -> Result<()> {
             dir.display()
         )
     })?;
-    println!(
-        "done: {} steps; final eval/return {last_eval:.2}; run directory {}",
-        trainer.total_steps(),
-        dir.display()
-    );
+    if trainer.total_steps() < trainer.config().steps {
+        println!(
+            "paused at the checkpoint of step {} (--pause-at); continue with `rpsa resume {}`",
+            trainer.total_steps(),
+            dir.display()
+        );
+    } else {
+        println!(
+            "done: {} steps; final eval/return {last_eval:.2}; run directory {}",
+            trainer.total_steps(),
+            dir.display()
+        );
+    }
     Ok(())
 }
 
@@ -141,13 +169,13 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             .join(format!("seed{}", cfg.seed))
     });
     let trainer = Trainer::create(cfg, &out)?;
-    drive(trainer, args.quiet)
+    drive(trainer, args.quiet, args.pause_at)
 }
 
 pub fn resume(args: &ResumeArgs) -> Result<()> {
     let trainer =
         Trainer::resume(&args.dir).with_context(|| format!("resuming {}", args.dir.display()))?;
-    drive(trainer, args.quiet)
+    drive(trainer, args.quiet, args.pause_at)
 }
 
 pub fn eval(args: &EvalArgs) -> Result<()> {

@@ -25,6 +25,14 @@
 //! when its lock file names a live process; *partial* when it has a
 //! checkpoint (it is resumed with `rpsa resume`); *left* otherwise (files of a
 //! run killed before its first checkpoint are removed and it starts again).
+//!
+//! Grids too large for one sitting can be run breadth-first: with `until = N`
+//! (the file's key, or `rpsa experiment --until N`) each run trains to its
+//! first checkpoint at or after N steps and stops there (`rpsa train
+//! --pause-at N`); such a run is *paused* and counts as finished for that
+//! sitting. A later sitting with a larger `until`, or none, resumes it from
+//! that checkpoint, bit for bit as if it had never stopped. `rpsa plot` and
+//! `rpsa report` with `--steps N` cut every run at N for a common budget.
 //! `run_grid` takes a run's lock exclusively and classifies it again just
 //! before starting it, so several processes can share one grid.
 
@@ -64,6 +72,10 @@ pub struct ExperimentSpec {
     /// Runs at once (default: available cores).
     #[serde(default)]
     pub parallel: Option<usize>,
+    /// Train every run only to its first checkpoint at or after this many
+    /// steps in this sitting (breadth-first grids; see the module docs).
+    #[serde(default)]
+    pub until: Option<u64>,
     /// `--set key=value` of every run.
     #[serde(default)]
     pub overrides: toml::Table,
@@ -82,6 +94,8 @@ pub struct RunPlan {
     pub algo: String,
     pub seed: u64,
     pub steps: u64,
+    /// Pause at the first checkpoint at or after this many steps (below `steps`).
+    pub until: Option<u64>,
     pub dir: PathBuf,
     /// `key=value` overrides, in order: global, per env, per algo.
     pub sets: Vec<String>,
@@ -106,6 +120,7 @@ impl RunPlan {
             "1".into(),
             "--quiet".into(),
         ];
+        a.extend(self.pause_args());
         for s in &self.sets {
             a.push("--set".into());
             a.push(s.clone());
@@ -115,11 +130,25 @@ impl RunPlan {
 
     /// Arguments of `rpsa resume` for this run.
     pub fn resume_args(&self) -> Vec<String> {
-        vec![
+        let mut a: Vec<String> = vec![
             "resume".into(),
             self.dir.display().to_string(),
             "--quiet".into(),
-        ]
+        ];
+        a.extend(self.pause_args());
+        a
+    }
+
+    /// The steps this sitting trains the run to: `until` when it is below the budget.
+    pub fn target(&self) -> u64 {
+        self.until.map_or(self.steps, |u| u.min(self.steps))
+    }
+
+    fn pause_args(&self) -> Vec<String> {
+        match self.until {
+            Some(u) if u < self.steps => vec!["--pause-at".into(), u.to_string()],
+            _ => Vec::new(),
+        }
     }
 
     pub fn label(&self) -> String {
@@ -191,6 +220,9 @@ impl ExperimentSpec {
         if self.parallel == Some(0) {
             return bad("parallel = 0; allowed: >= 1".into());
         }
+        if self.until == Some(0) {
+            return bad("until = 0; allowed: >= 1".into());
+        }
         if let Some(e) = self.env_overrides.keys().find(|e| !self.envs.contains(e)) {
             return bad(format!("env_overrides: {e:?} is not in envs"));
         }
@@ -238,6 +270,7 @@ impl ExperimentSpec {
                         algo: algo.clone(),
                         seed,
                         steps: self.steps,
+                        until: self.until,
                         dir: self.out.join(env).join(algo).join(format!("seed{seed}")),
                         sets,
                     });
@@ -248,10 +281,12 @@ impl ExperimentSpec {
     }
 }
 
-/// The four states of a run.
+/// The states of a run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
 pub enum RunState {
     Done,
+    /// Stopped at a checkpoint at or after the sitting's `until`.
+    Paused,
     Running,
     Partial,
     Left,
@@ -261,6 +296,7 @@ impl RunState {
     pub fn name(self) -> &'static str {
         match self {
             RunState::Done => "done",
+            RunState::Paused => "paused",
             RunState::Running => "running",
             RunState::Partial => "partial",
             RunState::Left => "left",
@@ -399,6 +435,11 @@ fn classify_with(plan: &RunPlan, own_lock: bool) -> Result<RunStatus> {
         RunState::Done
     } else if !own_lock && live_lock(dir).is_some() {
         RunState::Running
+    } else if checkpoint
+        && plan.target() < plan.steps
+        && metrics_step.is_some_and(|s| s >= plan.target())
+    {
+        RunState::Paused
     } else if checkpoint {
         RunState::Partial
     } else {
@@ -419,9 +460,10 @@ pub fn status(spec: &ExperimentSpec) -> Result<Vec<RunStatus>> {
 }
 
 /// Estimated wall seconds to finish the grid with `parallel` runs at once:
-/// each run's remaining steps at its own rate, or at the mean rate of runs of
-/// the same (env, algo), else of the same env, else of all runs; `None` when
-/// no run has a rate yet.
+/// each run's remaining steps (to its `target`) at its own rate, or at the
+/// mean rate of runs of the same (env, algo), else of the same algo (an ES
+/// run without gradient steps is 100× faster than one with them), else of
+/// the same env, else of all runs; `None` when no run has a rate yet.
 pub fn eta_s(statuses: &[RunStatus], parallel: usize) -> Option<f64> {
     let rate_of = |pred: &dyn Fn(&RunStatus) -> bool| -> Option<f64> {
         let r: Vec<f64> = statuses
@@ -432,13 +474,17 @@ pub fn eta_s(statuses: &[RunStatus], parallel: usize) -> Option<f64> {
         (!r.is_empty()).then(|| r.iter().sum::<f64>() / r.len() as f64)
     };
     let mut total = 0.0;
-    for s in statuses.iter().filter(|s| s.state != RunState::Done) {
+    for s in statuses
+        .iter()
+        .filter(|s| !matches!(s.state, RunState::Done | RunState::Paused))
+    {
         let rate = s
             .steps_per_s
             .or_else(|| rate_of(&|o| o.plan.env == s.plan.env && o.plan.algo == s.plan.algo))
+            .or_else(|| rate_of(&|o| o.plan.algo == s.plan.algo))
             .or_else(|| rate_of(&|o| o.plan.env == s.plan.env))
             .or_else(|| rate_of(&|_| true))?;
-        total += s.plan.steps.saturating_sub(s.steps_done) as f64 / rate;
+        total += s.plan.target().saturating_sub(s.steps_done) as f64 / rate;
     }
     Some(total / parallel.max(1) as f64)
 }
@@ -470,7 +516,7 @@ pub fn status_table(spec: &ExperimentSpec, statuses: &[RunStatus], parallel: usi
             st.plan.algo,
             st.plan.seed,
             st.state.name(),
-            format!("{}/{}", st.steps_done.min(st.plan.steps), st.plan.steps),
+            format!("{}/{}", st.steps_done.min(st.plan.steps), st.plan.target()),
             st.steps_per_s
                 .map(|r| format!("{r:.0}"))
                 .unwrap_or_else(|| "-".into()),
@@ -480,16 +526,21 @@ pub fn status_table(spec: &ExperimentSpec, statuses: &[RunStatus], parallel: usi
     let count = |k: RunState| statuses.iter().filter(|s| s.state == k).count();
     let _ = write!(
         s,
-        "{}: {} runs: {} done, {} running, {} partial, {} left",
+        "{}: {} runs: {} done, {} paused at until = {}, {} running, {} partial, {} left",
         spec.name,
         statuses.len(),
         count(RunState::Done),
+        count(RunState::Paused),
+        spec.until.map_or("-".to_string(), |u| u.to_string()),
         count(RunState::Running),
         count(RunState::Partial),
         count(RunState::Left)
     );
     match eta_s(statuses, parallel) {
         _ if count(RunState::Done) == statuses.len() => s.push_str("; finished\n"),
+        _ if count(RunState::Done) + count(RunState::Paused) == statuses.len() => {
+            s.push_str("; every run is done or paused: continue with a larger --until\n")
+        }
         Some(e) => {
             let _ = writeln!(
                 s,
@@ -517,6 +568,8 @@ const STALE_FILES: &[&str] = &[
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct GridOutcome {
     pub skipped_done: usize,
+    /// Runs already at the sitting's `until`.
+    pub skipped_paused: usize,
     pub skipped_running: usize,
     pub started: usize,
     pub resumed: usize,
@@ -543,6 +596,7 @@ pub fn run_grid(
     for st in status(spec)? {
         match st.state {
             RunState::Done => outcome.skipped_done += 1,
+            RunState::Paused => outcome.skipped_paused += 1,
             RunState::Running => {
                 outcome.skipped_running += 1;
                 progress(&format!(
@@ -555,10 +609,11 @@ pub fn run_grid(
         }
     }
     progress(&format!(
-        "{}: {} runs: {} done, {} running elsewhere, {} to resume, {} to start; {} at once",
+        "{}: {} runs: {} done, {} paused at until, {} running elsewhere, {} to resume, {} to start; {} at once",
         spec.name,
         spec.plan().len(),
         outcome.skipped_done,
+        outcome.skipped_paused,
         outcome.skipped_running,
         queue.iter().filter(|q| q.1).count(),
         queue.iter().filter(|q| !q.1).count(),
@@ -595,6 +650,15 @@ pub fn run_grid(
                     outcome.skipped_done += 1;
                     progress(&format!(
                         "skip {} (finished by another process)",
+                        plan.label()
+                    ));
+                    continue;
+                }
+                Ok(st) if st.state == RunState::Paused => {
+                    let _ = std::fs::remove_file(plan.dir.join(LOCK_FILE));
+                    outcome.skipped_paused += 1;
+                    progress(&format!(
+                        "skip {} (paused by another process)",
                         plan.label()
                     ));
                     continue;
@@ -781,8 +845,8 @@ eval = { every_steps = 200 }
 
     #[test]
     fn eta_uses_own_then_group_rates() {
-        let spec = ExperimentSpec::parse(SPEC).unwrap();
-        let plan = spec.plan();
+        let spec = ExperimentSpec::parse(&SPEC.replace("envs = [\"Pendulum-v1\"]", "envs = [\"Pendulum-v1\", \"Hopper-v5\"]")).unwrap();
+        let plan = spec.plan(); // Pendulum r1es 0 1, sac 0 1, Hopper r1es 0 1, sac 0 1
         let st = |i: usize, state, done, rate| RunStatus {
             plan: plan[i].clone(),
             state,
@@ -793,11 +857,35 @@ eval = { every_steps = 200 }
         let s = vec![
             st(0, RunState::Done, 600, Some(100.0)),
             st(1, RunState::Partial, 300, Some(50.0)),
-            st(2, RunState::Left, 0, None),
-            st(3, RunState::Left, 0, None),
+            st(2, RunState::Done, 600, Some(2.0)),
+            st(3, RunState::Done, 600, Some(4.0)),
+            st(4, RunState::Left, 0, None),
+            st(5, RunState::Left, 0, None),
+            st(6, RunState::Left, 0, None),
         ];
-        // 300/50 + 600/75 (mean rate of the env's runs) × 2, over 2 at once.
-        assert!((eta_s(&s, 2).unwrap() - (6.0 + 16.0) / 2.0).abs() < 1e-12);
+        // 300/50, then Hopper's r1es at r1es's mean rate 75 (not the env's
+        // or the grid's) and Hopper's sac at sac's 3, over 2 at once.
+        let want = (6.0 + 2.0 * 600.0 / 75.0 + 600.0 / 3.0) / 2.0;
+        assert!((eta_s(&s[..7], 2).unwrap() - want).abs() < 1e-9);
         assert_eq!(fmt_duration(3725.0), "1h02m");
+    }
+
+    #[test]
+    fn until_pauses_runs_below_the_budget() {
+        let spec = ExperimentSpec::parse(&format!("until = 400\n{SPEC}")).unwrap();
+        let p = &spec.plan()[0];
+        assert_eq!((p.until, p.target()), (Some(400), 400));
+        let a = p.train_args().join(" ");
+        assert!(a.contains("--steps 600") && a.contains("--pause-at 400"), "{a}");
+        assert!(p.resume_args().join(" ").ends_with("--quiet --pause-at 400"));
+        // An `until` at or past the budget is the budget: no pause.
+        let spec = ExperimentSpec::parse(&format!("until = 600\n{SPEC}")).unwrap();
+        let p = &spec.plan()[0];
+        assert_eq!(p.target(), 600);
+        assert!(!p.train_args().join(" ").contains("--pause-at"));
+        let e = ExperimentSpec::parse(&format!("until = 0\n{SPEC}"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("until = 0"), "{e}");
     }
 }

@@ -19,7 +19,7 @@ pub mod stats;
 pub use curves::{Band, Curve, EnvCurves, build_curves};
 pub use error::{Result, ResultsError};
 pub use experiment::{ExperimentSpec, RunPlan, RunState, RunStatus};
-pub use run::{EvalPoint, RunData, discover_runs, load_runs};
+pub use run::{EvalPoint, RunData, discover_runs, load_runs, load_runs_at};
 
 /// The paper's algorithms in the order of its legend; others follow alphabetically.
 pub const ALGO_ORDER: &[&str] = &["rpsa-rl", "r1es-rl", "r1es", "sac"];

@@ -102,6 +102,31 @@ impl RunData {
         })
     }
 
+    /// The run as if its budget were `steps` (when that is below its own):
+    /// the evaluations of grid points up to `steps`, then the one made in the
+    /// generation that crossed `steps`, standing for grid point `steps`. (A
+    /// generation of an ES run can cross several grid points; the trainer
+    /// evaluates once and labels it with the last one, e.g. 35000 for a
+    /// generation from 29000 to 36000.) A cut run counts as finished once it
+    /// has that evaluation. Nothing in training depends on the budget, so
+    /// this is what a run with a budget of `steps` would have logged.
+    pub fn cut_at(&mut self, steps: u64) {
+        if steps >= self.steps {
+            return;
+        }
+        let keep = self.evals.iter().take_while(|e| e.grid_step <= steps).count();
+        let crossed = keep == 0 || self.evals[keep - 1].step < steps;
+        let mut evals: Vec<EvalPoint> = self.evals[..keep].to_vec();
+        if crossed && let Some(e) = self.evals.get(keep) {
+            evals.push(EvalPoint {
+                grid_step: steps,
+                ..e.clone()
+            });
+        }
+        self.evals = evals;
+        self.steps = steps;
+    }
+
     /// Has the run reached its budget (a final evaluation at `step >= steps`)?
     pub fn finished(&self) -> bool {
         self.evals.last().is_some_and(|e| e.step >= self.steps)
@@ -234,6 +259,15 @@ fn walk(dir: &Path, found: &mut Vec<PathBuf>, depth: usize) -> Result<()> {
 /// Loads every run below `roots`. Unfinished runs are dropped (and listed in
 /// the second return value) unless `include_partial`.
 pub fn load_runs(roots: &[PathBuf], include_partial: bool) -> Result<(Vec<RunData>, Vec<RunData>)> {
+    load_runs_at(roots, include_partial, None)
+}
+
+/// [`load_runs`], every run first cut at `at` steps ([`RunData::cut_at`]).
+pub fn load_runs_at(
+    roots: &[PathBuf],
+    include_partial: bool,
+    at: Option<u64>,
+) -> Result<(Vec<RunData>, Vec<RunData>)> {
     let dirs = discover_runs(roots)?;
     if dirs.is_empty() {
         let list: Vec<String> = roots.iter().map(|r| r.display().to_string()).collect();
@@ -244,7 +278,10 @@ pub fn load_runs(roots: &[PathBuf], include_partial: bool) -> Result<(Vec<RunDat
     }
     let (mut kept, mut dropped) = (Vec::new(), Vec::new());
     for d in dirs {
-        let run = RunData::load(&d)?;
+        let mut run = RunData::load(&d)?;
+        if let Some(a) = at {
+            run.cut_at(a);
+        }
         if run.evals.is_empty() || (!include_partial && !run.finished()) {
             dropped.push(run);
         } else {
@@ -268,5 +305,44 @@ mod tests {
             .to_string();
         assert!(e.contains("x.jsonl") && e.contains("line 2"), "{e}");
         assert!(parse_jsonl(p, "[1]\n").is_err());
+    }
+
+    #[test]
+    fn cut_keeps_the_grid_points_up_to_the_new_budget() {
+        let pt = |step, grid_step| EvalPoint {
+            step,
+            grid_step,
+            ret: step as f64,
+            ret_std: 0.0,
+        };
+        let full = RunData {
+            dir: PathBuf::from("r"),
+            algo: "sac".into(),
+            env: "Hopper-v5".into(),
+            seed: 0,
+            steps: 300,
+            evals: vec![pt(0, 0), pt(104, 100), pt(201, 200), pt(303, 303)],
+        };
+        let mut r = full.clone();
+        r.cut_at(200);
+        assert_eq!((r.steps, r.evals.len()), (200, 3));
+        assert!(r.finished());
+        // A generation that crossed 250 was evaluated at 303 as grid point
+        // 300: that evaluation stands for 250.
+        let mut r = full.clone();
+        r.cut_at(250);
+        assert_eq!(r.evals.len(), 4);
+        assert_eq!((r.evals[3].step, r.evals[3].grid_step), (303, 250));
+        assert!(r.finished());
+        // A run paused at 201 has not reached a cut at 250.
+        let mut r = full.clone();
+        r.evals.truncate(3);
+        r.cut_at(250);
+        assert_eq!(r.evals.len(), 3);
+        assert!(!r.finished());
+        // A cut at or past the budget changes nothing.
+        let mut r = full.clone();
+        r.cut_at(400);
+        assert_eq!(r, full);
     }
 }

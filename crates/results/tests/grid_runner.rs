@@ -173,3 +173,60 @@ fn a_dead_process_lock_is_replaced() {
     );
     assert!(!plan[0].dir.join(LOCK_FILE).exists());
 }
+
+/// `until`: a run whose checkpoint is at or past it is *paused* and skipped;
+/// a run below it resumes, and a new run starts, both with `--pause-at`.
+#[test]
+fn until_trains_breadth_first() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("grid");
+    let calls = tmp.path().join("calls.txt");
+    let exe = tmp.path().join("fake-rpsa");
+    write(
+        &exe,
+        &format!("#!/bin/sh\necho \"$@\" >> {}\nexit 0\n", calls.display()),
+    );
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let spec = ExperimentSpec::parse(&format!(
+        "name = \"g\"\nout = {:?}\nalgos = [\"sac\"]\nenvs = [\"Pendulum-v1\"]\nseeds = [0, 1, 2, 3]\nsteps = 300\nuntil = 150\nparallel = 2\n",
+        out.display().to_string()
+    ))
+    .unwrap();
+    let plan = spec.plan();
+    run_files(&plan[0].dir, 0, 303, true); // done
+    run_files(&plan[1].dir, 1, 160, true); // paused at 160 >= 150
+    run_files(&plan[2].dir, 2, 100, true); // partial below until: resume to 150
+    let st = experiment::status(&spec).unwrap();
+    let states: Vec<RunState> = st.iter().map(|s| s.state).collect();
+    assert_eq!(
+        states,
+        [
+            RunState::Done,
+            RunState::Paused,
+            RunState::Partial,
+            RunState::Left
+        ]
+    );
+    let table = experiment::status_table(&spec, &st, 2);
+    assert!(
+        table.contains("1 done, 1 paused at until = 150") && table.contains("160/150"),
+        "{table}"
+    );
+    let mut lines = Vec::new();
+    let o = experiment::run_grid(&spec, &exe, 2, |l| lines.push(l.to_string())).unwrap();
+    assert_eq!(
+        (o.skipped_done, o.skipped_paused, o.resumed, o.started),
+        (1, 1, 1, 1),
+        "{lines:?}"
+    );
+    let calls = std::fs::read_to_string(&calls).unwrap();
+    assert!(
+        calls
+            .lines()
+            .any(|l| l == format!("resume {} --quiet --pause-at 150", plan[2].dir.display())),
+        "{calls}"
+    );
+    let start3 = calls.lines().find(|l| l.contains("--seed 3")).unwrap();
+    assert!(start3.contains("--steps 300") && start3.contains("--pause-at 150"), "{start3}");
+    assert!(!calls.contains("--seed 1") && !calls.contains("--seed 0"), "{calls}");
+}
