@@ -1,6 +1,8 @@
 //! End to end: a tiny experiment grid on Pendulum-v1 (r1es and sac, 2 seeds,
-//! 600 steps) through `rpsa experiment`, again (everything skipped),
-//! `--status`, `rpsa plot` and `rpsa report`.
+//! 600 steps) through `rpsa experiment --until 400` (breadth-first: SAC
+//! pauses at its 400-step checkpoint, r1es's 800-step generation finishes
+//! it), `rpsa experiment` (the paused runs resume), again (everything
+//! skipped), `--status`, `rpsa plot` and `rpsa report` (also `--steps 400`).
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -54,6 +56,7 @@ parallel = 2
 "eval.every_steps" = 200
 "eval.episodes" = 2
 "es.r1es.lambda" = 4
+"checkpoint_every_steps" = 200
 "#,
             grid.display().to_string()
         ),
@@ -61,8 +64,43 @@ parallel = 2
     .unwrap();
     let f = file.to_str().unwrap();
 
-    let first = stdout(&rpsa(&["experiment", f]));
-    assert!(first.contains("0 already done, 4 started"), "{first}");
+    let first = stdout(&rpsa(&["experiment", f, "--until", "400"]));
+    assert!(
+        first.contains("0 already done, 0 already paused at until, 4 started"),
+        "{first}"
+    );
+    let status = stdout(&rpsa(&["experiment", f, "--status", "--until", "400"]));
+    assert!(
+        status.contains("2 done, 2 paused at until = 400, 0 running, 0 partial, 0 left")
+            && status.contains("continue with a larger --until"),
+        "{status}"
+    );
+    let sac0 = grid.join("Pendulum-v1").join("sac").join("seed0");
+    assert_eq!(last_step(&sac0.join("metrics.jsonl")), 400.0);
+    let log = std::fs::read_to_string(sac0.join("train.log")).unwrap();
+    assert!(
+        log.contains("--pause-at 400") && log.contains("paused at the checkpoint of step 400"),
+        "{log}"
+    );
+    // The paused runs cut at 400 are the whole grid at that budget.
+    let rep400 = stdout(&rpsa(&[
+        "report",
+        grid.to_str().unwrap(),
+        "--steps",
+        "400",
+        "--out",
+        tmp.path().join("r400").to_str().unwrap(),
+    ]));
+    assert!(
+        rep400.contains("| Pendulum-v1 |") && rep400.contains("(n=2)"),
+        "{rep400}"
+    );
+
+    let second = stdout(&rpsa(&["experiment", f]));
+    assert!(
+        second.contains("2 already done, 0 already paused at until, 0 started, 2 resumed"),
+        "{second}"
+    );
     for algo in ["r1es", "sac"] {
         for seed in [0, 1] {
             let dir = grid
@@ -86,13 +124,14 @@ parallel = 2
 
     let again = stdout(&rpsa(&["experiment", f]));
     assert!(
-        again.contains("4 already done, 0 started, 0 resumed"),
+        again.contains("4 already done, 0 already paused at until, 0 started, 0 resumed"),
         "{again}"
     );
 
     let status = stdout(&rpsa(&["experiment", f, "--status"]));
     assert!(
-        status.contains("4 done, 0 running, 0 partial, 0 left") && status.contains("finished"),
+        status.contains("4 done, 0 paused at until = -, 0 running, 0 partial, 0 left")
+            && status.contains("finished"),
         "{status}"
     );
 

@@ -85,6 +85,43 @@ fn sigkill_then_resume_matches_uninterrupted_run() {
         assert_eq!(read(&full, f), read(&cut, f), "{f} differs");
     }
 
+    // --pause-at: stop at the first checkpoint at or after 3000 steps, then
+    // 6000, then run to the end: the same files as the uninterrupted run.
+    let paused = tmp.path().join("paused");
+    let st = train_cmd(&paused)
+        .args(["--pause-at", "3000"])
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&st.stdout);
+    assert!(
+        st.status.success() && out.contains("paused at the checkpoint of step"),
+        "{out}"
+    );
+    let step = |d: &Path| -> f64 {
+        let t = read(d, "metrics.jsonl");
+        serde_json::from_str::<serde_json::Value>(t.lines().last().unwrap()).unwrap()["step"]
+            .as_f64()
+            .unwrap()
+    };
+    let s1 = step(&paused);
+    assert!((3000.0..8000.0).contains(&s1), "{s1}");
+    for pause in [Some("6000"), None] {
+        let mut c = Command::new(BIN);
+        c.arg("resume").arg(&paused).arg("--quiet");
+        if let Some(p) = pause {
+            c.args(["--pause-at", p]);
+        }
+        let st = c.output().unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+    }
+    for f in ["metrics.jsonl", "eval.jsonl", "metrics.csv", "eval.csv"] {
+        assert_eq!(read(&full, f), read(&paused, f), "{f} differs after pauses");
+    }
+
     // rpsa eval on the finished run prints mean ± std.
     let st = Command::new(BIN)
         .arg("eval")

@@ -845,7 +845,11 @@ eval = { every_steps = 200 }
 
     #[test]
     fn eta_uses_own_then_group_rates() {
-        let spec = ExperimentSpec::parse(&SPEC.replace("envs = [\"Pendulum-v1\"]", "envs = [\"Pendulum-v1\", \"Hopper-v5\"]")).unwrap();
+        let spec = ExperimentSpec::parse(&SPEC.replace(
+            "envs = [\"Pendulum-v1\"]",
+            "envs = [\"Pendulum-v1\", \"Hopper-v5\"]",
+        ))
+        .unwrap();
         let plan = spec.plan(); // Pendulum r1es 0 1, sac 0 1, Hopper r1es 0 1, sac 0 1
         let st = |i: usize, state, done, rate| RunStatus {
             plan: plan[i].clone(),
@@ -876,8 +880,15 @@ eval = { every_steps = 200 }
         let p = &spec.plan()[0];
         assert_eq!((p.until, p.target()), (Some(400), 400));
         let a = p.train_args().join(" ");
-        assert!(a.contains("--steps 600") && a.contains("--pause-at 400"), "{a}");
-        assert!(p.resume_args().join(" ").ends_with("--quiet --pause-at 400"));
+        assert!(
+            a.contains("--steps 600") && a.contains("--pause-at 400"),
+            "{a}"
+        );
+        assert!(
+            p.resume_args()
+                .join(" ")
+                .ends_with("--quiet --pause-at 400")
+        );
         // An `until` at or past the budget is the budget: no pause.
         let spec = ExperimentSpec::parse(&format!("until = 600\n{SPEC}")).unwrap();
         let p = &spec.plan()[0];

@@ -114,7 +114,11 @@ impl RunData {
         if steps >= self.steps {
             return;
         }
-        let keep = self.evals.iter().take_while(|e| e.grid_step <= steps).count();
+        let keep = self
+            .evals
+            .iter()
+            .take_while(|e| e.grid_step <= steps)
+            .count();
         let crossed = keep == 0 || self.evals[keep - 1].step < steps;
         let mut evals: Vec<EvalPoint> = self.evals[..keep].to_vec();
         if crossed && let Some(e) = self.evals.get(keep) {

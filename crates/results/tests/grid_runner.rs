@@ -227,6 +227,12 @@ fn until_trains_breadth_first() {
         "{calls}"
     );
     let start3 = calls.lines().find(|l| l.contains("--seed 3")).unwrap();
-    assert!(start3.contains("--steps 300") && start3.contains("--pause-at 150"), "{start3}");
-    assert!(!calls.contains("--seed 1") && !calls.contains("--seed 0"), "{calls}");
+    assert!(
+        start3.contains("--steps 300") && start3.contains("--pause-at 150"),
+        "{start3}"
+    );
+    assert!(
+        !calls.contains("--seed 1") && !calls.contains("--seed 0"),
+        "{calls}"
+    );
 }

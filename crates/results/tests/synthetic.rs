@@ -280,7 +280,8 @@ fn experiment_status_classifies_runs() {
     assert_relative_eq!(st[1].steps_per_s.unwrap(), 50.0);
     let table = experiment::status_table(&spec, &st, 2);
     assert!(
-        table.contains("1 done, 0 paused at until = -, 1 running, 1 partial, 2 left") && table.contains("estimated"),
+        table.contains("1 done, 0 paused at until = -, 1 running, 1 partial, 2 left")
+            && table.contains("estimated"),
         "{table}"
     );
     // A run directory made with another budget is an error that names its config.
