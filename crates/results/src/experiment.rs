@@ -645,20 +645,16 @@ pub fn run_grid(
                 continue;
             }
             let resume = match classify_with(&plan, true) {
-                Ok(st) if st.state == RunState::Done => {
+                Ok(st) if matches!(st.state, RunState::Done | RunState::Paused) => {
                     let _ = std::fs::remove_file(plan.dir.join(LOCK_FILE));
-                    outcome.skipped_done += 1;
+                    let (count, what) = if st.state == RunState::Done {
+                        (&mut outcome.skipped_done, "finished")
+                    } else {
+                        (&mut outcome.skipped_paused, "paused")
+                    };
+                    *count += 1;
                     progress(&format!(
-                        "skip {} (finished by another process)",
-                        plan.label()
-                    ));
-                    continue;
-                }
-                Ok(st) if st.state == RunState::Paused => {
-                    let _ = std::fs::remove_file(plan.dir.join(LOCK_FILE));
-                    outcome.skipped_paused += 1;
-                    progress(&format!(
-                        "skip {} (paused by another process)",
+                        "skip {} ({what} by another process)",
                         plan.label()
                     ));
                     continue;

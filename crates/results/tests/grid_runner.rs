@@ -31,21 +31,28 @@ fn run_files(dir: &Path, seed: u64, last_step: u64, checkpoint: bool) {
     }
 }
 
+/// A stand-in for the `rpsa` binary in `tmp`: appends its arguments to the
+/// returned calls file, then runs `body` (shell).
+fn stand_in(tmp: &Path, body: &str) -> (std::path::PathBuf, std::path::PathBuf) {
+    let calls = tmp.join("calls.txt");
+    let exe = tmp.join("fake-rpsa");
+    write(
+        &exe,
+        &format!("#!/bin/sh\necho \"$@\" >> {}\n{body}\n", calls.display()),
+    );
+    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    (exe, calls)
+}
+
 #[test]
 fn starts_resumes_skips_and_reports_failures() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("grid");
-    let calls = tmp.path().join("calls.txt");
     // The stand-in: logs its arguments; `train` with seed 3 fails.
-    let exe = tmp.path().join("fake-rpsa");
-    write(
-        &exe,
-        &format!(
-            "#!/bin/sh\necho \"$@\" >> {}\ncase \"$*\" in *\"--seed 3\"*) exit 7;; esac\nexit 0\n",
-            calls.display()
-        ),
+    let (exe, calls) = stand_in(
+        tmp.path(),
+        "case \"$*\" in *\"--seed 3\"*) exit 7;; esac\nexit 0",
     );
-    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
     let spec = ExperimentSpec::parse(&format!(
         "name = \"g\"\nout = {:?}\nalgos = [\"sac\"]\nenvs = [\"Pendulum-v1\"]\nseeds = [0, 1, 2, 3]\nsteps = 300\nparallel = 2\n\
          [overrides]\n\"eval.episodes\" = 2\n",
@@ -180,13 +187,7 @@ fn a_dead_process_lock_is_replaced() {
 fn until_trains_breadth_first() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("grid");
-    let calls = tmp.path().join("calls.txt");
-    let exe = tmp.path().join("fake-rpsa");
-    write(
-        &exe,
-        &format!("#!/bin/sh\necho \"$@\" >> {}\nexit 0\n", calls.display()),
-    );
-    std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
+    let (exe, calls) = stand_in(tmp.path(), "exit 0");
     let spec = ExperimentSpec::parse(&format!(
         "name = \"g\"\nout = {:?}\nalgos = [\"sac\"]\nenvs = [\"Pendulum-v1\"]\nseeds = [0, 1, 2, 3]\nsteps = 300\nuntil = 150\nparallel = 2\n",
         out.display().to_string()
