@@ -854,7 +854,7 @@ eval = { every_steps = 200 }
             steps_per_s: rate,
             wall_s: None,
         };
-        let s = vec![
+        let s = [
             st(0, RunState::Done, 600, Some(100.0)),
             st(1, RunState::Partial, 300, Some(50.0)),
             st(2, RunState::Done, 600, Some(2.0)),
@@ -866,7 +866,7 @@ eval = { every_steps = 200 }
         // 300/50, then Hopper's r1es at r1es's mean rate 75 (not the env's
         // or the grid's) and Hopper's sac at sac's 3, over 2 at once.
         let want = (6.0 + 2.0 * 600.0 / 75.0 + 600.0 / 3.0) / 2.0;
-        assert!((eta_s(&s[..7], 2).unwrap() - want).abs() < 1e-9);
+        assert!((eta_s(&s, 2).unwrap() - want).abs() < 1e-9);
         assert_eq!(fmt_duration(3725.0), "1h02m");
     }
 
