@@ -12,7 +12,7 @@ use burn::prelude::*;
 use burn::tensor::TensorData;
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::Rng as _;
-use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer, Sac, SacConfig, Scratch};
+use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer, Sac, SacConfig, SacEngine, Scratch};
 use rpsa_core::derive_rng;
 
 fn flat_policy(c: &mut Criterion) {
@@ -55,15 +55,32 @@ fn update(c: &mut Criterion) {
         )
         .unwrap();
     }
+    // Each engine on one thread; the fused one also with the twin critics on
+    // two (a 2-thread rayon pool, as the trainer's `grad_threads = 2`).
     for (name, cfg) in [
         ("sac_update_b256_256-256_hopper", SacConfig::sb3()),
         ("sac_update_b128_256-256_hopper_paper", SacConfig::paper()),
     ] {
-        let mut sac = Sac::new(cfg, o, &[-1.0; 3], &[1.0; 3], 0).unwrap();
-        let mut urng = derive_rng(0, &[3]);
-        c.bench_function(name, |b| {
-            b.iter(|| black_box(sac.update(&buf, &mut urng).unwrap()))
-        });
+        for (engine, threads) in [
+            (SacEngine::Burn, 1),
+            (SacEngine::Fused, 1),
+            (SacEngine::Fused, 2),
+        ] {
+            let cfg = SacConfig {
+                engine,
+                ..cfg.clone()
+            };
+            let mut sac = Sac::new(cfg, o, &[-1.0; 3], &[1.0; 3], 0).unwrap();
+            let mut urng = derive_rng(0, &[3]);
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let id = format!("{name}/{engine:?}/{threads}t").to_lowercase();
+            c.bench_function(&id, |b| {
+                pool.install(|| b.iter(|| black_box(sac.update(&buf, &mut urng).unwrap())))
+            });
+        }
     }
     let mut sac = Sac::new(SacConfig::sb3(), o, &[-1.0; 3], &[1.0; 3], 0).unwrap();
     let obs = vec![0.1; o];
@@ -84,6 +101,41 @@ fn gemm(c: &mut Criterion) {
     // 2·256³ = 33.6 MFLOP per call.
     c.bench_function("burn_flex_matmul_256x256x256", |b| {
         b.iter(|| black_box(x.clone().matmul(w.clone()).into_data()))
+    });
+    // The same product on the `gemm` crate directly, as the fused engine calls it.
+    let (xv, wv) = (
+        x.to_data().try_to_vec::<f32>().unwrap(),
+        w.to_data().try_to_vec::<f32>().unwrap(),
+    );
+    let mut y = vec![0.0f32; n * n];
+    c.bench_function("gemm_sgemm_256x256x256", |b| {
+        b.iter(|| {
+            // SAFETY: three n×n row-major buffers, strides (n, 1).
+            unsafe {
+                gemm::gemm(
+                    n,
+                    n,
+                    n,
+                    y.as_mut_ptr(),
+                    1,
+                    n as isize,
+                    false,
+                    xv.as_ptr(),
+                    1,
+                    n as isize,
+                    wv.as_ptr(),
+                    1,
+                    n as isize,
+                    1.0,
+                    1.0,
+                    false,
+                    false,
+                    false,
+                    gemm::Parallelism::None,
+                )
+            };
+            black_box(y[0])
+        })
     });
 }
 

@@ -4,6 +4,25 @@ use serde::{Deserialize, Serialize};
 
 use crate::RlError;
 
+/// How [`crate::Sac::update`] computes a gradient step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum SacEngine {
+    /// burn (Flex backend, autodiff): the networks as burn tensors. The
+    /// engine of every run written before `engine` existed, so a config or
+    /// checkpoint without the key resumes bit-exactly with it.
+    Burn,
+    /// Hand-derived forward and backward passes over preallocated buffers,
+    /// the matmuls on the `gemm` crate, the twin critics on two threads when
+    /// the pool has them (`crate::fused`). Same math as `Burn` (checked
+    /// against it and against finite differences), not the same bits.
+    Fused,
+}
+
+fn legacy_engine() -> SacEngine {
+    SacEngine::Burn
+}
+
 /// Soft Actor-Critic hyperparameters.
 ///
 /// `Default` is the paper's preset ([`SacConfig::paper`]); [`SacConfig::sb3`]
@@ -51,6 +70,10 @@ pub struct SacConfig {
     pub adam_beta2: f64,
     /// Adam ε (added to the bias-corrected √v, as in PyTorch).
     pub adam_eps: f64,
+    /// Gradient-step engine: `"fused"` (the presets) or `"burn"`; absent
+    /// means `"burn"`, the engine of configs written before this key.
+    #[serde(default = "legacy_engine")]
+    pub engine: SacEngine,
 }
 
 impl Default for SacConfig {
@@ -99,6 +122,7 @@ impl SacConfig {
             adam_beta1: 0.9,
             adam_beta2: 0.999,
             adam_eps: 1e-8,
+            engine: SacEngine::Fused,
         }
     }
 
@@ -212,6 +236,21 @@ mod tests {
         }
         assert_eq!(SacConfig::default(), SacConfig::paper());
         assert_eq!(SacConfig::paper().batch_size, 128);
+        assert_eq!(SacConfig::sb3().engine, SacEngine::Fused);
+    }
+
+    #[test]
+    fn a_config_without_engine_is_burn() {
+        let mut v = serde_json::to_value(SacConfig::sb3()).unwrap();
+        v.as_object_mut().unwrap().remove("engine");
+        let c: SacConfig = serde_json::from_value(v).unwrap();
+        assert_eq!(c.engine, SacEngine::Burn);
+        let mut v = serde_json::to_value(SacConfig::sb3()).unwrap();
+        v["engine"] = "numpy".into();
+        let e = serde_json::from_value::<SacConfig>(v)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("numpy") && e.contains("fused"), "{e}");
     }
 
     #[test]

@@ -15,13 +15,14 @@ pub mod buffer;
 mod codec;
 pub mod config;
 pub mod error;
+mod fused;
 mod params;
 pub mod policy;
 pub mod runner;
 pub mod sac;
 
 pub use buffer::{Batch, ReplayBuffer};
-pub use config::SacConfig;
+pub use config::{SacConfig, SacEngine};
 pub use error::RlError;
 pub use policy::{ActorLayout, Block, FlatPolicy, Scratch};
 pub use sac::Sac;

@@ -93,6 +93,14 @@ pub(crate) struct AdamHp {
     pub beta1: f64,
     pub beta2: f64,
     pub eps: f64,
+    /// Store first moments below `f32::MIN_POSITIVE` as 0. A weight whose
+    /// gradient is exactly 0 (a dead ReLU unit, a clamped log-std) sees its
+    /// `m` decay by β₁ per step into the subnormals within ~800 steps, and
+    /// every multiply on a subnormal costs a microcode assist (~100 cycles on
+    /// x86): measured, 3-5 % subnormal moments after 1000 Hopper updates made
+    /// Adam 20 % of an update. The step such an `m` gives is below 1e-30 of
+    /// the weight, lost in rounding anyway. (PyTorch keeps them.)
+    pub flush_subnormal: bool,
 }
 
 impl AdamState {
@@ -116,6 +124,12 @@ impl AdamState {
         let step_size = (hp.lr / bc1) as f32;
         let bc2_sqrt = bc2.sqrt() as f32;
         let (b1, b2, eps) = (hp.beta1 as f32, hp.beta2 as f32, hp.eps as f32);
+        // Below this `m` is stored as 0 (0: never).
+        let floor = if hp.flush_subnormal {
+            f32::MIN_POSITIVE
+        } else {
+            0.0
+        };
         for (((w, &g), m), v) in p
             .data
             .iter_mut()
@@ -127,6 +141,9 @@ impl AdamState {
             *v = *v * b2 + g * g * (1.0 - b2);
             let denom = v.sqrt() / bc2_sqrt + eps;
             *w -= step_size * (*m / denom);
+            if m.abs() < floor {
+                *m = 0.0;
+            }
         }
         (0..p.len()).find(|&k| !all_finite(p.tensor(k)))
     }
@@ -177,6 +194,7 @@ mod tests {
             beta1: 0.9,
             beta2: 0.999,
             eps: 1e-8,
+            flush_subnormal: false,
         };
         assert_eq!(st.step(&mut p, &[2.0, -0.5, 0.0], hp), None);
         approx::assert_relative_eq!(p.data[0], 0.9, epsilon = 1e-6);
@@ -185,6 +203,30 @@ mod tests {
         assert_eq!(st.step(&mut p, &[f32::NAN, 0.0, 0.0], hp), Some(0));
         let mut s = ScalarAdam::default();
         approx::assert_relative_eq!(s.step(1.0, 2.0, hp), 0.9, epsilon = 1e-6);
+    }
+
+    #[test]
+    fn flushed_moments_stop_at_zero_instead_of_subnormals() {
+        let mut p = ParamSet::new();
+        p.push("w".into(), vec![2], vec![1.0, 1.0]);
+        for flush in [false, true] {
+            let hp = AdamHp {
+                lr: 1e-3,
+                beta1: 0.9,
+                beta2: 0.999,
+                eps: 1e-8,
+                flush_subnormal: flush,
+            };
+            let mut st = AdamState::new(&p);
+            let mut q = p.clone();
+            st.step(&mut q, &[1e-3, 1e-3], hp);
+            // m decays by 0.9 a step: 1e-4 · 0.9^t < 1.2e-38 after ~760 steps.
+            for _ in 0..800 {
+                st.step(&mut q, &[0.0, 0.0], hp);
+            }
+            assert_eq!(st.m[0] == 0.0, flush, "m = {:e}", st.m[0]);
+            assert_eq!(st.m[0].is_subnormal(), !flush, "m = {:e}", st.m[0]);
+        }
     }
 
     #[test]

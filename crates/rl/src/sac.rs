@@ -24,7 +24,8 @@ use rpsa_core::{Metrics, Rng, derive_rng};
 use crate::RlError;
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::codec::{Reader, Writer};
-use crate::config::SacConfig;
+use crate::config::{SacConfig, SacEngine};
+use crate::fused::Fused;
 use crate::params::{AdamHp, AdamState, ParamSet, ScalarAdam, all_finite, polyak};
 use crate::policy::{ActorLayout, FlatPolicy, Scratch, actor_heads, check_bounds};
 
@@ -55,7 +56,21 @@ pub struct Sac {
     scratch: Scratch,
     obs_act: Vec<f32>,
     noise: Vec<f32>,
+    disc: Vec<f32>,
+    g_critic: Vec<f32>,
+    g_actor: Vec<f32>,
     heads: (Vec<f32>, Vec<f32>),
+    fused: Option<Box<Fused>>,
+}
+
+/// The scalars one update reports.
+struct StepMetrics {
+    critic: f32,
+    actor: f32,
+    alpha_loss: f32,
+    alpha: f32,
+    logp_mean: f32,
+    q_mean: f32,
 }
 
 impl std::fmt::Debug for Sac {
@@ -218,7 +233,11 @@ impl Sac {
             scratch: Scratch::new(&layout),
             obs_act: Vec::new(),
             noise: Vec::new(),
+            disc: Vec::new(),
+            g_critic: Vec::new(),
+            g_actor: Vec::new(),
             heads: (vec![0.0; act_dim], vec![0.0; act_dim]),
+            fused: None,
             config,
             layout,
             obs_dim,
@@ -385,6 +404,8 @@ impl Sac {
             beta1: self.config.adam_beta1,
             beta2: self.config.adam_beta2,
             eps: self.config.adam_eps,
+            // The burn engine keeps PyTorch's Adam bit for bit.
+            flush_subnormal: self.config.engine == SacEngine::Fused,
         }
     }
 
@@ -434,36 +455,26 @@ impl Sac {
             }
         }
         let gamma = self.config.gamma as f32;
-        let disc: Vec<f32> = self
-            .batch
-            .terminated
-            .iter()
-            .map(|&d| gamma * (1.0 - d))
-            .collect();
+        self.disc.clear();
+        self.disc
+            .extend(self.batch.terminated.iter().map(|&d| gamma * (1.0 - d)));
+        match self.config.engine {
+            SacEngine::Burn => self.update_burn(update),
+            SacEngine::Fused => self.update_fused(update),
+        }
+    }
 
-        let dev = self.device.clone();
-        let ad = dev.clone().autodiff();
-        let nh = self.config.hidden.len();
-        let (ls_min, ls_max) = (
+    fn ls_bounds(&self) -> (f32, f32) {
+        (
             self.config.log_std_min as f32,
             self.config.log_std_max as f32,
-        );
+        )
+    }
 
-        let actor_ad: Vec<Tensor<2>> = (0..self.actor.len())
-            .map(|k| upload::<2>(self.actor.tensor(k), &self.actor.shapes[k], &ad).require_grad())
-            .collect();
-        // The same buffers without autodiff tracking (no copy).
-        let actor_in: Vec<Tensor<2>> = actor_ad.iter().map(|t| t.clone().inner()).collect();
-        let target_in: Vec<Tensor<3>> = (0..self.target.len())
-            .map(|k| upload::<3>(self.target.tensor(k), &self.target.shapes[k], &dev))
-            .collect();
-
-        // 1. Policy on s (tracked): ã ~ π(·|s), log π(ã|s)   [bs, a], [bs, 1]
-        let obs_t: Tensor<2> = upload(&self.batch.obs, &[bs, o], &ad);
-        let (mean, log_std) = actor_forward(&actor_ad, obs_t.clone(), nh, ls_min, ls_max);
-        let eps_pi: Tensor<2> = upload(&self.noise[..bs * a], &[bs, a], &ad);
-        let (a_pi, logp_pi) = squash(mean, log_std, eps_pi);
-        let logp_mean = scalar(logp_pi.clone().inner().mean())?;
+    /// The temperature step from the batch's mean `log π(ã|s)`: the new
+    /// `log α`, its optimiser and the loss `−log α · (mean log π + H̄)`.
+    /// Nothing is committed here.
+    fn temperature(&self, logp_mean: f32, update: u64) -> Result<(f32, ScalarAdam, f32), RlError> {
         if !logp_mean.is_finite() {
             return Err(RlError::NonFiniteLoss {
                 loss: "alpha (log-probability of the actor)",
@@ -471,9 +482,6 @@ impl Sac {
                 update,
             });
         }
-
-        // 2. Temperature: loss −log α · (log π + H̄), gradient −(mean log π + H̄).
-        let alpha = self.log_alpha.exp();
         let alpha_loss = -self.log_alpha * (logp_mean + self.target_entropy);
         let mut alpha_opt = self.alpha_opt;
         let new_log_alpha = if self.config.auto_alpha {
@@ -492,6 +500,171 @@ impl Sac {
                 update,
             });
         }
+        Ok((new_log_alpha, alpha_opt, alpha_loss))
+    }
+
+    /// Checks the critic loss and `self.g_critic`, then commits the
+    /// temperature and critic steps. An error before the commit changes nothing.
+    fn commit_critic(
+        &mut self,
+        loss: f32,
+        (new_log_alpha, alpha_opt): (f32, ScalarAdam),
+        update: u64,
+    ) -> Result<(), RlError> {
+        if !loss.is_finite() {
+            return Err(RlError::NonFiniteLoss {
+                loss: "critic",
+                value: loss as f64,
+                update,
+            });
+        }
+        if let Some(k) = self.critic.first_non_finite(&self.g_critic) {
+            return Err(RlError::NonFiniteGradient {
+                network: "critic",
+                tensor: self.critic.names[k].clone(),
+                update,
+            });
+        }
+        self.log_alpha = new_log_alpha;
+        self.alpha_opt = alpha_opt;
+        let hp = self.hp(self.config.critic_lr);
+        if let Some(k) = self.critic_opt.step(&mut self.critic, &self.g_critic, hp) {
+            let e = RlError::NonFiniteParameter {
+                network: "critic",
+                tensor: self.critic.names[k].clone(),
+                update,
+            };
+            return Err(self.poison(e));
+        }
+        Ok(())
+    }
+
+    /// Checks the actor loss and `self.g_actor`, then takes the actor step.
+    /// Runs after the critic step, so any error poisons the agent.
+    fn commit_actor(&mut self, loss: f32, update: u64) -> Result<(), RlError> {
+        if !loss.is_finite() {
+            let e = RlError::NonFiniteLoss {
+                loss: "actor",
+                value: loss as f64,
+                update,
+            };
+            return Err(self.poison(e));
+        }
+        if let Some(k) = self.actor.first_non_finite(&self.g_actor) {
+            let e = RlError::NonFiniteGradient {
+                network: "actor",
+                tensor: self.actor.names[k].clone(),
+                update,
+            };
+            return Err(self.poison(e));
+        }
+        let hp = self.hp(self.config.actor_lr);
+        if let Some(k) = self.actor_opt.step(&mut self.actor, &self.g_actor, hp) {
+            let e = RlError::NonFiniteParameter {
+                network: "actor",
+                tensor: self.actor.names[k].clone(),
+                update,
+            };
+            return Err(self.poison(e));
+        }
+        Ok(())
+    }
+
+    /// Target update (eq. 9), the update count, the metrics.
+    fn finish(&mut self, update: u64, m: StepMetrics) -> Metrics {
+        if update.is_multiple_of(self.config.target_update_interval as u64) {
+            polyak(&mut self.target, &self.critic, self.config.tau);
+        }
+        self.updates = update;
+        let mut out = Metrics::new();
+        out.set("losses/critic", m.critic as f64)
+            .set("losses/actor", m.actor as f64)
+            .set("losses/alpha", m.alpha_loss as f64)
+            .set("charts/alpha", m.alpha as f64)
+            .set("charts/entropy", -m.logp_mean as f64)
+            .set("charts/q_mean", m.q_mean as f64)
+            .set("charts/updates", update as f64);
+        out
+    }
+
+    /// The fused engine ([`crate::fused`]) on the sampled batch.
+    fn update_fused(&mut self, update: u64) -> Result<Metrics, RlError> {
+        let (bs, o, a) = (self.config.batch_size, self.obs_dim, self.act_dim);
+        let mut f = match self.fused.take() {
+            Some(f) if f.fits(bs, o, a, &self.config.hidden) => f,
+            _ => Box::new(Fused::new(bs, o, a, &self.config.hidden)),
+        };
+        let alpha = self.log_alpha.exp();
+        let bounds = self.ls_bounds();
+        self.g_critic.resize(self.critic.numel(), 0.0);
+        self.g_actor.resize(self.actor.numel(), 0.0);
+        let c = f.critic_half(
+            &self.actor,
+            &self.critic,
+            &self.target,
+            &self.batch.obs,
+            &self.batch.next_obs,
+            &self.obs_act,
+            &self.batch.rewards,
+            &self.disc,
+            &self.noise,
+            alpha,
+            bounds,
+            &mut self.g_critic,
+        );
+        let result = (|| {
+            let (new_log_alpha, alpha_opt, alpha_loss) = self.temperature(c.logp_mean, update)?;
+            self.commit_critic(c.loss, (new_log_alpha, alpha_opt), update)?;
+            let actor_loss = f.actor_half(
+                &self.actor,
+                &self.critic,
+                &self.batch.obs,
+                &self.noise,
+                alpha,
+                bounds,
+                &mut self.g_actor,
+            );
+            self.commit_actor(actor_loss, update)?;
+            Ok(StepMetrics {
+                critic: c.loss,
+                actor: actor_loss,
+                alpha_loss,
+                alpha,
+                logp_mean: c.logp_mean,
+                q_mean: c.q_mean,
+            })
+        })();
+        self.fused = Some(f);
+        Ok(self.finish(update, result?))
+    }
+
+    /// The burn engine on the sampled batch.
+    fn update_burn(&mut self, update: u64) -> Result<Metrics, RlError> {
+        let (bs, o, a) = (self.config.batch_size, self.obs_dim, self.act_dim);
+        let dev = self.device.clone();
+        let ad = dev.clone().autodiff();
+        let nh = self.config.hidden.len();
+        let (ls_min, ls_max) = self.ls_bounds();
+
+        let actor_ad: Vec<Tensor<2>> = (0..self.actor.len())
+            .map(|k| upload::<2>(self.actor.tensor(k), &self.actor.shapes[k], &ad).require_grad())
+            .collect();
+        // The same buffers without autodiff tracking (no copy).
+        let actor_in: Vec<Tensor<2>> = actor_ad.iter().map(|t| t.clone().inner()).collect();
+        let target_in: Vec<Tensor<3>> = (0..self.target.len())
+            .map(|k| upload::<3>(self.target.tensor(k), &self.target.shapes[k], &dev))
+            .collect();
+
+        // 1. Policy on s (tracked): ã ~ π(·|s), log π(ã|s)   [bs, a], [bs, 1]
+        let obs_t: Tensor<2> = upload(&self.batch.obs, &[bs, o], &ad);
+        let (mean, log_std) = actor_forward(&actor_ad, obs_t.clone(), nh, ls_min, ls_max);
+        let eps_pi: Tensor<2> = upload(&self.noise[..bs * a], &[bs, a], &ad);
+        let (a_pi, logp_pi) = squash(mean, log_std, eps_pi);
+        let logp_mean = scalar(logp_pi.clone().inner().mean())?;
+
+        // 2. Temperature: loss −log α · (log π + H̄), gradient −(mean log π + H̄).
+        let alpha = self.log_alpha.exp();
+        let (new_log_alpha, alpha_opt, alpha_loss) = self.temperature(logp_mean, update)?;
 
         // 3. Critic target, eq. (6): y = r + γ(1 − d)(min_k Q_targ,k(s', ã') − α log π(ã'|s')).
         let next_obs_t: Tensor<2> = upload(&self.batch.next_obs, &[bs, o], &dev);
@@ -503,7 +676,7 @@ impl Sac {
             Tensor::cat(vec![next_obs_t, a_next], 1),
         ));
         let rew: Tensor<2> = upload(&self.batch.rewards, &[bs, 1], &dev);
-        let disc_t: Tensor<2> = upload(&disc, &[bs, 1], &dev);
+        let disc_t: Tensor<2> = upload(&self.disc, &[bs, 1], &dev);
         let y = q_next.sub(logp_next.mul_scalar(alpha)).mul(disc_t).add(rew);
 
         // 4. Critic step, eq. (7): ½ Σ_k mean (Q_k(s, a) − y)² = mean over both twins.
@@ -515,41 +688,17 @@ impl Sac {
         let q_mean = scalar(q.clone().inner().mean())?;
         let critic_loss = q.sub(y.reshape([1, bs, 1])).square().mean();
         let critic_loss_v = scalar(critic_loss.clone().inner())?;
-        if !critic_loss_v.is_finite() {
-            return Err(RlError::NonFiniteLoss {
-                loss: "critic",
-                value: critic_loss_v as f64,
-                update,
-            });
+        self.g_critic.clear();
+        if critic_loss_v.is_finite() {
+            let grads = critic_loss.backward();
+            for t in &critic_ad {
+                self.g_critic
+                    .extend(download(t.grad(&grads).ok_or_else(|| {
+                        RlError::Env("critic gradient missing".into())
+                    })?)?);
+            }
         }
-        let grads = critic_loss.backward();
-        let mut g_critic = Vec::with_capacity(self.critic.numel());
-        for t in &critic_ad {
-            g_critic
-                .extend(download(t.grad(&grads).ok_or_else(|| {
-                    RlError::Env("critic gradient missing".into())
-                })?)?);
-        }
-        drop(grads);
-        if let Some(k) = self.critic.first_non_finite(&g_critic) {
-            return Err(RlError::NonFiniteGradient {
-                network: "critic",
-                tensor: self.critic.names[k].clone(),
-                update,
-            });
-        }
-        // Commit the temperature and critic steps.
-        self.log_alpha = new_log_alpha;
-        self.alpha_opt = alpha_opt;
-        let hp = self.hp(self.config.critic_lr);
-        if let Some(k) = self.critic_opt.step(&mut self.critic, &g_critic, hp) {
-            let e = RlError::NonFiniteParameter {
-                network: "critic",
-                tensor: self.critic.names[k].clone(),
-                update,
-            };
-            return Err(self.poison(e));
-        }
+        self.commit_critic(critic_loss_v, (new_log_alpha, alpha_opt), update)?;
 
         // 5. Actor step, eq. (8): mean(α log π(ã|s) − min_k Q_k(s, ã)); critics are constants.
         let critic_in: Vec<Tensor<3>> = (0..self.critic.len())
@@ -561,56 +710,27 @@ impl Sac {
         ));
         let actor_loss = logp_pi.mul_scalar(alpha).sub(q_pi).mean();
         let actor_loss_v = scalar(actor_loss.clone().inner())?;
-        if !actor_loss_v.is_finite() {
-            let e = RlError::NonFiniteLoss {
-                loss: "actor",
-                value: actor_loss_v as f64,
-                update,
-            };
-            return Err(self.poison(e));
+        self.g_actor.clear();
+        if actor_loss_v.is_finite() {
+            let grads = actor_loss.backward();
+            for t in &actor_ad {
+                self.g_actor
+                    .extend(download(t.grad(&grads).ok_or_else(|| {
+                        RlError::Env("actor gradient missing".into())
+                    })?)?);
+            }
         }
-        let grads = actor_loss.backward();
-        let mut g_actor = Vec::with_capacity(self.actor.numel());
-        for t in &actor_ad {
-            g_actor
-                .extend(download(t.grad(&grads).ok_or_else(|| {
-                    RlError::Env("actor gradient missing".into())
-                })?)?);
-        }
-        drop(grads);
-        if let Some(k) = self.actor.first_non_finite(&g_actor) {
-            let e = RlError::NonFiniteGradient {
-                network: "actor",
-                tensor: self.actor.names[k].clone(),
-                update,
-            };
-            return Err(self.poison(e));
-        }
-        let hp = self.hp(self.config.actor_lr);
-        if let Some(k) = self.actor_opt.step(&mut self.actor, &g_actor, hp) {
-            let e = RlError::NonFiniteParameter {
-                network: "actor",
-                tensor: self.actor.names[k].clone(),
-                update,
-            };
-            return Err(self.poison(e));
-        }
+        self.commit_actor(actor_loss_v, update)?;
 
-        // 6. Targets, eq. (9).
-        if update.is_multiple_of(self.config.target_update_interval as u64) {
-            polyak(&mut self.target, &self.critic, self.config.tau);
-        }
-        self.updates = update;
-
-        let mut m = Metrics::new();
-        m.set("losses/critic", critic_loss_v as f64)
-            .set("losses/actor", actor_loss_v as f64)
-            .set("losses/alpha", alpha_loss as f64)
-            .set("charts/alpha", alpha as f64)
-            .set("charts/entropy", -logp_mean as f64)
-            .set("charts/q_mean", q_mean as f64)
-            .set("charts/updates", update as f64);
-        Ok(m)
+        let m = StepMetrics {
+            critic: critic_loss_v,
+            actor: actor_loss_v,
+            alpha_loss,
+            alpha,
+            logp_mean,
+            q_mean,
+        };
+        Ok(self.finish(update, m))
     }
 
     /// Everything needed to continue training bit-exactly: config, shapes,

@@ -2,7 +2,7 @@
 //! flat-vector round trips, and a short Pendulum-v1 learning run.
 
 use rpsa_agents::runner::{EnvStep, Runner, TrainEnv, evaluate};
-use rpsa_agents::{FlatPolicy, ReplayBuffer, RlError, Sac, SacConfig};
+use rpsa_agents::{FlatPolicy, ReplayBuffer, RlError, Sac, SacConfig, SacEngine};
 use rpsa_core::{Rng, derive_rng};
 use rpsa_envs::{Env, Kwargs};
 
@@ -38,6 +38,12 @@ fn small() -> SacConfig {
     }
 }
 
+const ENGINES: [SacEngine; 2] = [SacEngine::Fused, SacEngine::Burn];
+
+fn small_on(engine: SacEngine) -> SacConfig {
+    SacConfig { engine, ..small() }
+}
+
 /// A buffer of random Pendulum transitions.
 fn filled_buffer(n: usize, seed: u64) -> ReplayBuffer {
     let mut env = pendulum();
@@ -68,9 +74,15 @@ fn losses(sac: &mut Sac, buf: &ReplayBuffer, rng: &mut Rng, n: usize) -> Vec<[u6
 
 #[test]
 fn same_seed_same_losses_bitwise() {
+    for engine in ENGINES {
+        same_seed_same_losses(engine);
+    }
+}
+
+fn same_seed_same_losses(engine: SacEngine) {
     let buf = filled_buffer(600, 0);
     let run = || {
-        let mut sac = Sac::new(small(), 3, &[-2.0], &[2.0], 7).unwrap();
+        let mut sac = Sac::new(small_on(engine), 3, &[-2.0], &[2.0], 7).unwrap();
         let mut rng = derive_rng(7, &[4]);
         losses(&mut sac, &buf, &mut rng, 1000)
     };
@@ -82,15 +94,22 @@ fn same_seed_same_losses_bitwise() {
         a.iter().zip(&b).position(|(x, y)| x != y)
     );
     // And a different seed differs.
-    let mut sac = Sac::new(small(), 3, &[-2.0], &[2.0], 8).unwrap();
+    let mut sac = Sac::new(small_on(engine), 3, &[-2.0], &[2.0], 8).unwrap();
     let c = losses(&mut sac, &buf, &mut derive_rng(7, &[4]), 3);
     assert_ne!(a[..3], c[..]);
 }
 
 /// burn-flex splits the large matmuls (256-256 layers at batch 256) over
-/// rayon's threads: the losses must not depend on how many there are.
+/// rayon's threads, the fused engine runs the twin critics on two: the
+/// losses must not depend on how many there are.
 #[test]
 fn losses_do_not_depend_on_rayon_threads() {
+    for engine in ENGINES {
+        losses_do_not_depend_on_threads(engine);
+    }
+}
+
+fn losses_do_not_depend_on_threads(engine: SacEngine) {
     let buf = filled_buffer(600, 1);
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
@@ -101,6 +120,7 @@ fn losses_do_not_depend_on_rayon_threads() {
             let cfg = SacConfig {
                 hidden: vec![256, 256],
                 batch_size: 256,
+                engine,
                 ..SacConfig::sb3()
             };
             let mut sac = Sac::new(cfg, 3, &[-2.0], &[2.0], 3).unwrap();
@@ -118,13 +138,19 @@ fn losses_do_not_depend_on_rayon_threads() {
 
 #[test]
 fn checkpoint_resume_is_bit_exact() {
+    for engine in ENGINES {
+        checkpoint_resume(engine);
+    }
+}
+
+fn checkpoint_resume(engine: SacEngine) {
     let buf = filled_buffer(400, 1);
     let (n, m) = (30, 20);
-    let mut whole = Sac::new(small(), 3, &[-2.0], &[2.0], 3).unwrap();
+    let mut whole = Sac::new(small_on(engine), 3, &[-2.0], &[2.0], 3).unwrap();
     let mut rng = derive_rng(3, &[4]);
     let all = losses(&mut whole, &buf, &mut rng, n + m);
 
-    let mut first = Sac::new(small(), 3, &[-2.0], &[2.0], 3).unwrap();
+    let mut first = Sac::new(small_on(engine), 3, &[-2.0], &[2.0], 3).unwrap();
     let mut rng = derive_rng(3, &[4]);
     let head = losses(&mut first, &buf, &mut rng, n);
     let bytes = first.save_state().unwrap();
@@ -168,10 +194,16 @@ fn runner_resume_is_bit_exact() {
 
 #[test]
 fn non_finite_parameters_and_losses_are_reported() {
+    for engine in ENGINES {
+        non_finite_reported(engine);
+    }
+}
+
+fn non_finite_reported(engine: SacEngine) {
     let buf = filled_buffer(300, 2);
     let mut rng = derive_rng(0, &[4]);
     // A NaN critic weight: the critic loss is NaN, the update is refused, nothing changes.
-    let mut sac = Sac::new(small(), 3, &[-2.0], &[2.0], 0).unwrap();
+    let mut sac = Sac::new(small_on(engine), 3, &[-2.0], &[2.0], 0).unwrap();
     sac.update(&buf, &mut rng).unwrap();
     let before = sac.save_state().unwrap();
     let mut bad = Sac::load_state(&before).unwrap();
@@ -223,6 +255,81 @@ fn non_finite_parameters_and_losses_are_reported() {
     );
     let wrong = ReplayBuffer::new(10, 4, 1).unwrap();
     assert!(sac.update(&wrong, &mut rng).is_err());
+}
+
+/// The fused engine against burn's autodiff: the same losses on the first
+/// update (the pre-step losses depend only on the shared initial state), and
+/// runs that stay together over 200 updates. They are not bit-identical
+/// (different summation orders), and Adam's step is about `lr · sign(g)`
+/// early on, so a gradient that rounds to the other sign moves that weight
+/// the other way: agreement is loose after the first update by design.
+#[test]
+fn fused_engine_agrees_with_burn() {
+    let buf = filled_buffer(2000, 5);
+    let run = |engine: SacEngine, n: usize| {
+        let cfg = SacConfig {
+            hidden: vec![64, 48],
+            batch_size: 64,
+            engine,
+            ..SacConfig::sb3()
+        };
+        let mut sac = Sac::new(cfg, 3, &[-2.0], &[2.0], 21).unwrap();
+        let mut rng = derive_rng(21, &[4]);
+        let keys = [
+            "losses/critic",
+            "losses/actor",
+            "losses/alpha",
+            "charts/entropy",
+            "charts/q_mean",
+        ];
+        let m: Vec<Vec<f64>> = (0..n)
+            .map(|_| {
+                let m = sac.update(&buf, &mut rng).unwrap();
+                keys.iter().map(|k| m.get(k).unwrap()).collect()
+            })
+            .collect();
+        (m, sac.actor_flat())
+    };
+    let (fused, pf) = run(SacEngine::Fused, 200);
+    let (burn, pb) = run(SacEngine::Burn, 200);
+    for (k, (f, b)) in fused[0].iter().zip(&burn[0]).enumerate() {
+        assert!(
+            (f - b).abs() <= 1e-5 * b.abs().max(1.0),
+            "update 1, metric {k}: fused {f} burn {b}"
+        );
+    }
+    // After the first step: the same weights up to the odd sign flip.
+    let (_, p1f) = run(SacEngine::Fused, 1);
+    let (_, p1b) = run(SacEngine::Burn, 1);
+    let moved = p1f
+        .iter()
+        .zip(&p1b)
+        .filter(|(a, b)| (*a - *b).abs() > 1e-6)
+        .count();
+    assert!(
+        moved * 100 <= p1f.len(),
+        "{moved} of {} actor weights differ after one update",
+        p1f.len()
+    );
+    // 200 updates on: critic loss and Q within a few percent, the actors close.
+    for k in [0, 4] {
+        let (f, b) = (fused[199][k], burn[199][k]);
+        assert!(
+            (f - b).abs() <= 0.05 * b.abs().max(1.0),
+            "update 200, metric {k}: fused {f} burn {b}"
+        );
+    }
+    let dist = pf
+        .iter()
+        .zip(&pb)
+        .map(|(a, b)| ((a - b) as f64).powi(2))
+        .sum::<f64>()
+        .sqrt();
+    let norm = pb.iter().map(|&b| (b as f64).powi(2)).sum::<f64>().sqrt();
+    assert!(
+        dist < 0.02 * norm,
+        "actors after 200 updates: |fused − burn| = {dist}, |burn| = {norm}"
+    );
 }
 
 #[test]

@@ -1,0 +1,793 @@
+//! The fused CPU engine of [`crate::Sac`]: one SAC gradient step written as
+//! its forward and backward passes over preallocated buffers, with every
+//! matrix product done by the `gemm` crate (the kernels burn-flex itself
+//! calls) on one thread.
+//!
+//! Why it exists: at batch 256 and 256-256 networks the burn engine spends
+//! about half of an update outside its matmuls (fresh output tensors,
+//! memmove/memset, autodiff bookkeeping; `crates/rl/README.md`). Here the
+//! only work besides the GEMMs is one pass of element-wise code per layer,
+//! nothing is allocated per update, and the two critics' forward and
+//! backward passes are independent tasks that `rayon::join` runs on two
+//! threads when the current pool has them. Each task's arithmetic does not
+//! depend on where it runs, so results are bit-identical for any number of
+//! threads.
+//!
+//! Conventions: row-major; a layer is `y = x·W + b` with `W` `[n_in, n_out]`;
+//! `relu'(z) = [h > 0]` read from the stored activation `h = relu(z)`
+//! (PyTorch's rule, gradient 0 at 0). The math is in the doc of each step
+//! and checked against central differences in the tests, and against the
+//! burn engine in `crates/rl/tests/engines.rs`.
+
+use gemm::Parallelism;
+
+use crate::params::ParamSet;
+
+const LN_2: f32 = std::f32::consts::LN_2;
+/// ½ ln(2π)
+const HALF_LN_2PI: f32 = 0.918_938_5;
+
+/// `dst[m, n] (+)= lhs[m, k] · rhs[k, n]`, each operand given by its row and
+/// column strides, so transposes are free. `acc`: add to `dst`'s contents.
+#[allow(clippy::too_many_arguments)]
+fn sgemm(
+    m: usize,
+    n: usize,
+    k: usize,
+    dst: &mut [f32],
+    acc: bool,
+    lhs: &[f32],
+    (lhs_rs, lhs_cs): (usize, usize),
+    rhs: &[f32],
+    (rhs_rs, rhs_cs): (usize, usize),
+) {
+    if m == 0 || n == 0 {
+        return;
+    }
+    // Bounds of the last element each operand is read or written at.
+    assert!(dst.len() >= m * n, "gemm dst too small");
+    if k > 0 {
+        assert!(
+            lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs,
+            "gemm lhs too small"
+        );
+        assert!(
+            rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs,
+            "gemm rhs too small"
+        );
+    }
+    // SAFETY: every index gemm touches is `i·rs + j·cs` with `i`, `j` below
+    // the dimensions given; the asserts above bound the largest of them by the
+    // slices' lengths. `dst` is exclusively borrowed, the operands shared.
+    unsafe {
+        gemm::gemm(
+            m,
+            n,
+            k,
+            dst.as_mut_ptr(),
+            1,
+            n as isize,
+            acc,
+            lhs.as_ptr(),
+            lhs_cs as isize,
+            lhs_rs as isize,
+            rhs.as_ptr(),
+            rhs_cs as isize,
+            rhs_rs as isize,
+            1.0,
+            1.0,
+            false,
+            false,
+            false,
+            Parallelism::None,
+        );
+    }
+}
+
+/// `y[b, n] = x[b, k] · w[k, n] + bias[n]`, then ReLU if `relu`.
+fn linear(
+    x: &[f32],
+    w: &[f32],
+    bias: &[f32],
+    y: &mut [f32],
+    b: usize,
+    k: usize,
+    n: usize,
+    relu: bool,
+) {
+    let y = &mut y[..b * n];
+    for row in y.chunks_exact_mut(n) {
+        row.copy_from_slice(&bias[..n]);
+    }
+    sgemm(b, n, k, y, true, x, (k, 1), w, (n, 1));
+    if relu {
+        for v in y.iter_mut() {
+            *v = v.max(0.0);
+        }
+    }
+}
+
+/// `dx[b, k] (+)= dy[b, n] · w[k, n]ᵀ`.
+#[allow(clippy::too_many_arguments)]
+fn back_input(dy: &[f32], w: &[f32], dx: &mut [f32], b: usize, k: usize, n: usize, acc: bool) {
+    sgemm(b, k, n, &mut dx[..b * k], acc, dy, (n, 1), w, (1, n));
+}
+
+/// `dw[k, n] = x[b, k]ᵀ · dy[b, n]`, `db[n] = Σ_rows dy`.
+fn back_weights(
+    x: &[f32],
+    dy: &[f32],
+    dw: &mut [f32],
+    db: &mut [f32],
+    b: usize,
+    k: usize,
+    n: usize,
+) {
+    sgemm(k, n, b, &mut dw[..k * n], false, x, (1, k), dy, (n, 1));
+    db[..n].fill(0.0);
+    for row in dy[..b * n].chunks_exact(n) {
+        for (d, &g) in db.iter_mut().zip(row) {
+            *d += g;
+        }
+    }
+}
+
+/// `g ← g · [h > 0]`: the ReLU's backward from its output.
+fn relu_mask(g: &mut [f32], h: &[f32]) {
+    // A select on every element, not a conditional store: this vectorises.
+    for (g, &h) in g.iter_mut().zip(h) {
+        *g = if h > 0.0 { *g } else { 0.0 };
+    }
+}
+
+/// `log σ(x) = min(x, 0) − ln(1 + e^{−|x|})`.
+fn log_sigmoid(x: f32) -> f32 {
+    x.min(0.0) - (-x.abs()).exp().ln_1p()
+}
+
+/// Widths and batch of one update.
+#[derive(Debug, Clone)]
+struct Dims {
+    b: usize,
+    o: usize,
+    a: usize,
+    hidden: Vec<usize>,
+}
+
+impl Dims {
+    /// Layer widths of a critic: `[o + a, h1, …, hk, 1]`.
+    fn critic_sizes(&self) -> Vec<usize> {
+        let mut s = vec![self.o + self.a];
+        s.extend(&self.hidden);
+        s.push(1);
+        s
+    }
+    fn actor_in(&self) -> Vec<usize> {
+        let mut s = vec![self.o];
+        s.extend(&self.hidden[..self.hidden.len() - 1]);
+        s
+    }
+}
+
+/// One actor pass: trunk activations, heads, the squashed sample.
+#[derive(Debug, Clone)]
+struct ActorPass {
+    h: Vec<Vec<f32>>,
+    mean: Vec<f32>,
+    ls_raw: Vec<f32>,
+    /// `exp(clamp(ls_raw))`
+    std: Vec<f32>,
+    /// `tanh(mean + std·ε)`
+    act: Vec<f32>,
+    logp: Vec<f32>,
+}
+
+impl ActorPass {
+    fn new(d: &Dims) -> Self {
+        Self {
+            h: d.hidden.iter().map(|&w| vec![0.0; d.b * w]).collect(),
+            mean: vec![0.0; d.b * d.a],
+            ls_raw: vec![0.0; d.b * d.a],
+            std: vec![0.0; d.b * d.a],
+            act: vec![0.0; d.b * d.a],
+            logp: vec![0.0; d.b],
+        }
+    }
+
+    /// Forward on `obs` `[b, o]` with noise `eps` `[b, a]`:
+    /// `u = μ + σε`, `a = tanh u`,
+    /// `log π = Σ_j [−ε²/2 − log σ − ½ ln 2π] − Σ_j 2(ln 2 − u + log σ(2u))`.
+    fn forward(
+        &mut self,
+        d: &Dims,
+        p: &ParamSet,
+        obs: &[f32],
+        eps: &[f32],
+        ls_min: f32,
+        ls_max: f32,
+    ) {
+        let ins = d.actor_in();
+        let nh = d.hidden.len();
+        for l in 0..nh {
+            let (prev, rest) = self.h.split_at_mut(l);
+            let x = if l == 0 { obs } else { &prev[l - 1] };
+            linear(
+                x,
+                p.tensor(2 * l),
+                p.tensor(2 * l + 1),
+                &mut rest[0],
+                d.b,
+                ins[l],
+                d.hidden[l],
+                true,
+            );
+        }
+        let (hk, k) = (&self.h[nh - 1], d.hidden[nh - 1]);
+        linear(
+            hk,
+            p.tensor(2 * nh),
+            p.tensor(2 * nh + 1),
+            &mut self.mean,
+            d.b,
+            k,
+            d.a,
+            false,
+        );
+        linear(
+            hk,
+            p.tensor(2 * nh + 2),
+            p.tensor(2 * nh + 3),
+            &mut self.ls_raw,
+            d.b,
+            k,
+            d.a,
+            false,
+        );
+        for r in 0..d.b {
+            let mut lp = 0.0f32;
+            for j in r * d.a..(r + 1) * d.a {
+                let ls = self.ls_raw[j].clamp(ls_min, ls_max);
+                let s = ls.exp();
+                let e = eps[j];
+                let u = self.mean[j] + s * e;
+                self.std[j] = s;
+                self.act[j] = u.tanh();
+                let gauss = -0.5 * e * e - ls - HALF_LN_2PI;
+                let corr = 2.0 * (LN_2 - u + log_sigmoid(2.0 * u));
+                lp += gauss - corr;
+            }
+            self.logp[r] = lp;
+        }
+    }
+}
+
+/// The buffers of one critic of the pair.
+#[derive(Debug, Clone)]
+struct Twin {
+    h: Vec<Vec<f32>>,
+    q: Vec<f32>,
+    /// Gradient ping-pong buffers, `[b, max width]`.
+    g0: Vec<f32>,
+    g1: Vec<f32>,
+    /// This critic's parameter gradient, tensors in the critic's order.
+    grad: Vec<f32>,
+    /// `∂/∂a` of the actor-step loss through this critic, `[b, a]`.
+    d_act: Vec<f32>,
+}
+
+/// `(weight, bias)` of critic `t`, layer `l` in a twin [`ParamSet`].
+fn twin_layer(p: &ParamSet, t: usize, l: usize) -> (&[f32], &[f32]) {
+    let (w, bias) = (p.tensor(2 * l), p.tensor(2 * l + 1));
+    let (nw, nb) = (w.len() / 2, bias.len() / 2);
+    (&w[t * nw..(t + 1) * nw], &bias[t * nb..(t + 1) * nb])
+}
+
+impl Twin {
+    fn new(d: &Dims) -> Self {
+        let sizes = d.critic_sizes();
+        let wmax = *sizes.iter().max().unwrap_or(&1);
+        let n: usize = sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum();
+        Self {
+            h: d.hidden.iter().map(|&w| vec![0.0; d.b * w]).collect(),
+            q: vec![0.0; d.b],
+            g0: vec![0.0; d.b * wmax],
+            g1: vec![0.0; d.b * wmax],
+            grad: vec![0.0; n],
+            d_act: vec![0.0; d.b * d.a],
+        }
+    }
+
+    /// `q = Q_t(x)` for `x` `[b, o + a]`.
+    fn forward(&mut self, d: &Dims, p: &ParamSet, t: usize, x: &[f32]) {
+        let s = d.critic_sizes();
+        let nl = s.len() - 1;
+        for l in 0..nl {
+            let (w, bias) = twin_layer(p, t, l);
+            if l + 1 < nl {
+                let (prev, rest) = self.h.split_at_mut(l);
+                let xin = if l == 0 { x } else { &prev[l - 1] };
+                linear(xin, w, bias, &mut rest[0], d.b, s[l], s[l + 1], true);
+            } else {
+                linear(&self.h[l - 1], w, bias, &mut self.q, d.b, s[l], 1, false);
+            }
+        }
+    }
+
+    /// Backward from `dq` (held in `g0[..b]`) through the stored forward on `x`.
+    /// `weights`: write `∂/∂θ` into `grad`; otherwise only `∂/∂a` (the
+    /// last `a` input columns) into `d_act`.
+    fn backward(&mut self, d: &Dims, p: &ParamSet, t: usize, x: &[f32], weights: bool) {
+        let s = d.critic_sizes();
+        let nl = s.len() - 1;
+        // Offsets of each tensor of this critic in `grad`.
+        let mut offs = Vec::with_capacity(2 * nl);
+        let mut at = 0;
+        for l in 0..nl {
+            offs.push(at);
+            at += s[l] * s[l + 1];
+            offs.push(at);
+            at += s[l + 1];
+        }
+        let (mut g, mut gn) = (std::mem::take(&mut self.g0), std::mem::take(&mut self.g1));
+        for l in (0..nl).rev() {
+            let (k, n) = (s[l], s[l + 1]);
+            let xin = if l == 0 { x } else { &self.h[l - 1][..] };
+            let (w, _) = twin_layer(p, t, l);
+            if weights {
+                let (gw, gb) = self.grad[offs[2 * l]..].split_at_mut(k * n);
+                back_weights(xin, &g, gw, gb, d.b, k, n);
+            }
+            if l > 0 {
+                back_input(&g, w, &mut gn, d.b, k, n, false);
+                relu_mask(&mut gn[..d.b * k], &self.h[l - 1]);
+                std::mem::swap(&mut g, &mut gn);
+            } else if !weights {
+                // Only the action columns of the input: rows o.. of W₀.
+                back_input(&g, &w[d.o * n..], &mut self.d_act, d.b, d.a, n, false);
+            }
+        }
+        (self.g0, self.g1) = (g, gn);
+    }
+}
+
+/// Results of the critic half of an update.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CriticHalf {
+    /// Mean `log π(ã|s)` of the actor's sample on `s`.
+    pub logp_mean: f32,
+    /// `½ Σ_k mean (Q_k − y)²`.
+    pub loss: f32,
+    /// Mean of both critics' `Q(s, a)`.
+    pub q_mean: f32,
+}
+
+/// Preallocated state of the fused engine for one batch size and network shape.
+#[derive(Debug, Clone)]
+pub(crate) struct Fused {
+    d: Dims,
+    pi: ActorPass,
+    next: ActorPass,
+    /// `[s', ã']` then `[s, ã]`, `[b, o + a]`.
+    x_next: Vec<f32>,
+    x_pi: Vec<f32>,
+    y: Vec<f32>,
+    twins: [Twin; 2],
+    /// Actor backward buffers.
+    d_mean: Vec<f32>,
+    d_ls: Vec<f32>,
+    g0: Vec<f32>,
+    g1: Vec<f32>,
+}
+
+/// Runs `f(0, twins[0])` and `f(1, twins[1])`, on two threads when the
+/// current rayon pool has more than one.
+fn both<F>(twins: &mut [Twin; 2], f: F)
+where
+    F: Fn(usize, &mut Twin) + Sync,
+{
+    let (t0, t1) = twins.split_at_mut(1);
+    if rayon::current_num_threads() > 1 {
+        rayon::join(|| f(0, &mut t0[0]), || f(1, &mut t1[0]));
+    } else {
+        f(0, &mut t0[0]);
+        f(1, &mut t1[0]);
+    }
+}
+
+impl Fused {
+    pub fn new(batch: usize, obs_dim: usize, act_dim: usize, hidden: &[usize]) -> Self {
+        let d = Dims {
+            b: batch,
+            o: obs_dim,
+            a: act_dim,
+            hidden: hidden.to_vec(),
+        };
+        let wmax = *hidden.iter().max().unwrap_or(&1);
+        Self {
+            pi: ActorPass::new(&d),
+            next: ActorPass::new(&d),
+            x_next: vec![0.0; batch * (obs_dim + act_dim)],
+            x_pi: vec![0.0; batch * (obs_dim + act_dim)],
+            y: vec![0.0; batch],
+            twins: [Twin::new(&d), Twin::new(&d)],
+            d_mean: vec![0.0; batch * act_dim],
+            d_ls: vec![0.0; batch * act_dim],
+            g0: vec![0.0; batch * wmax],
+            g1: vec![0.0; batch * wmax],
+            d,
+        }
+    }
+
+    /// Whether this engine was built for these shapes.
+    pub fn fits(&self, batch: usize, obs_dim: usize, act_dim: usize, hidden: &[usize]) -> bool {
+        self.d.b == batch && self.d.o == obs_dim && self.d.a == act_dim && self.d.hidden == hidden
+    }
+
+    fn concat(x: &mut [f32], obs: &[f32], act: &[f32], o: usize, a: usize) {
+        for (r, row) in x.chunks_exact_mut(o + a).enumerate() {
+            row[..o].copy_from_slice(&obs[r * o..(r + 1) * o]);
+            row[o..].copy_from_slice(&act[r * a..(r + 1) * a]);
+        }
+    }
+
+    /// The critic half of an update (eqs. 6-7): the actor's sample on `s`
+    /// (kept for [`actor_half`](Self::actor_half)), the target
+    /// `y = r + disc·(min_k Q̄_k(s', ã') − α log π(ã'|s'))`, the critic loss
+    /// `½ Σ_k mean_b (Q_k(s, a) − y)²` and its gradient, written to `g_critic`
+    /// in the critic [`ParamSet`]'s layout. `obs_act` holds `[s, a]` with `a`
+    /// in `[-1, 1]`; `noise` is `ε` for `s`, then `ε'` for `s'`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn critic_half(
+        &mut self,
+        actor: &ParamSet,
+        critic: &ParamSet,
+        target: &ParamSet,
+        obs: &[f32],
+        next_obs: &[f32],
+        obs_act: &[f32],
+        rewards: &[f32],
+        disc: &[f32],
+        noise: &[f32],
+        alpha: f32,
+        (ls_min, ls_max): (f32, f32),
+        g_critic: &mut [f32],
+    ) -> CriticHalf {
+        let d = &self.d;
+        let (b, o, a) = (d.b, d.o, d.a);
+        self.pi
+            .forward(d, actor, obs, &noise[..b * a], ls_min, ls_max);
+        let logp_mean = self.pi.logp.iter().sum::<f32>() / b as f32;
+
+        // Target (no gradient).
+        self.next
+            .forward(d, actor, next_obs, &noise[b * a..2 * b * a], ls_min, ls_max);
+        Self::concat(&mut self.x_next, next_obs, &self.next.act, o, a);
+        let x_next = &self.x_next;
+        both(&mut self.twins, |t, tw| tw.forward(d, target, t, x_next));
+        for r in 0..b {
+            let qn = self.twins[0].q[r].min(self.twins[1].q[r]);
+            self.y[r] = rewards[r] + disc[r] * (qn - alpha * self.next.logp[r]);
+        }
+
+        // Critic loss: mean over both critics and the batch; dQ = (Q − y)/b.
+        let y = &self.y;
+        both(&mut self.twins, |t, tw| {
+            tw.forward(d, critic, t, obs_act);
+            for r in 0..b {
+                tw.g0[r] = (tw.q[r] - y[r]) / b as f32;
+            }
+            tw.backward(d, critic, t, obs_act, true);
+        });
+        let (mut sq, mut qs) = (0.0f32, 0.0f32);
+        for tw in &self.twins {
+            for r in 0..b {
+                let e = tw.q[r] - y[r];
+                sq += e * e;
+                qs += tw.q[r];
+            }
+        }
+        // Scatter each critic's gradient into the twin layout ([2, ..] per tensor).
+        let s = d.critic_sizes();
+        let mut own = 0;
+        for l in 0..s.len() - 1 {
+            for (k, n) in [(2 * l, s[l] * s[l + 1]), (2 * l + 1, s[l + 1])] {
+                let r = critic.range(k);
+                for (t, tw) in self.twins.iter().enumerate() {
+                    g_critic[r.start + t * n..r.start + (t + 1) * n]
+                        .copy_from_slice(&tw.grad[own..own + n]);
+                }
+                own += n;
+            }
+        }
+        CriticHalf {
+            logp_mean,
+            loss: sq / (2 * b) as f32,
+            q_mean: qs / (2 * b) as f32,
+        }
+    }
+
+    /// The actor half (eq. 8) against `critic` (already stepped):
+    /// loss `mean_b(α log π(ã|s) − min_k Q_k(s, ã))` on the sample of
+    /// [`critic_half`](Self::critic_half), its gradient into `g_actor` (the
+    /// flat vector's layout). The critics are constants: only `∂Q/∂a` is formed.
+    ///
+    /// Backward, per element (`ã = tanh u`, `u = μ + σε`, `σ = exp(clamp(ℓ))`):
+    /// `∂L/∂u = ∂L/∂ã·(1 − ã²) + (α/b)·2ã` (the correction's derivative is
+    /// `2 tanh u`; the Gaussian term has none in `u` with `ε` fixed),
+    /// `∂L/∂μ = ∂L/∂u`, `∂L/∂ℓ = (∂L/∂u·σε − α/b)·[ℓ_min ≤ ℓ ≤ ℓ_max]`.
+    pub fn actor_half(
+        &mut self,
+        actor: &ParamSet,
+        critic: &ParamSet,
+        obs: &[f32],
+        noise: &[f32],
+        alpha: f32,
+        (ls_min, ls_max): (f32, f32),
+        g_actor: &mut [f32],
+    ) -> f32 {
+        let d = &self.d;
+        let (b, o, a) = (d.b, d.o, d.a);
+        Self::concat(&mut self.x_pi, obs, &self.pi.act, o, a);
+        let x_pi = &self.x_pi;
+        both(&mut self.twins, |t, tw| tw.forward(d, critic, t, x_pi));
+        // The min picks one critic per row; ∂L/∂Q = −1/b there (ties: the first).
+        let mut loss = 0.0f32;
+        for r in 0..b {
+            let (q0, q1) = (self.twins[0].q[r], self.twins[1].q[r]);
+            let first = q0 <= q1;
+            loss += alpha * self.pi.logp[r] - q0.min(q1);
+            let g = -1.0 / b as f32;
+            self.twins[0].g0[r] = if first { g } else { 0.0 };
+            self.twins[1].g0[r] = if first { 0.0 } else { g };
+        }
+        both(&mut self.twins, |t, tw| {
+            tw.backward(d, critic, t, x_pi, false)
+        });
+
+        let dlogp = alpha / b as f32;
+        let eps = &noise[..b * a];
+        for j in 0..b * a {
+            let at = self.pi.act[j];
+            let da = self.twins[0].d_act[j] + self.twins[1].d_act[j];
+            let du = da * (1.0 - at * at) + dlogp * 2.0 * at;
+            self.d_mean[j] = du;
+            let inside = self.pi.ls_raw[j] >= ls_min && self.pi.ls_raw[j] <= ls_max;
+            self.d_ls[j] = if inside {
+                du * self.pi.std[j] * eps[j] - dlogp
+            } else {
+                0.0
+            };
+        }
+
+        // Heads, then the trunk.
+        let nh = d.hidden.len();
+        let k = d.hidden[nh - 1];
+        let hk = &self.pi.h[nh - 1];
+        for (head, dy) in [(2 * nh, &self.d_mean), (2 * nh + 2, &self.d_ls)] {
+            let (rw, rb) = (actor.range(head), actor.range(head + 1));
+            let (gw, rest) = g_actor[rw.start..rb.end].split_at_mut(rw.len());
+            back_weights(hk, dy, gw, rest, b, k, a);
+        }
+        let mut g = std::mem::take(&mut self.g0);
+        let mut gn = std::mem::take(&mut self.g1);
+        back_input(&self.d_mean, actor.tensor(2 * nh), &mut g, b, k, a, false);
+        back_input(&self.d_ls, actor.tensor(2 * nh + 2), &mut g, b, k, a, true);
+        relu_mask(&mut g[..b * k], hk);
+        let ins = d.actor_in();
+        for l in (0..nh).rev() {
+            let (kin, n) = (ins[l], d.hidden[l]);
+            let xin = if l == 0 { obs } else { &self.pi.h[l - 1][..] };
+            let (rw, rb) = (actor.range(2 * l), actor.range(2 * l + 1));
+            let (gw, gb) = g_actor[rw.start..rb.end].split_at_mut(rw.len());
+            back_weights(xin, &g, gw, gb, b, kin, n);
+            if l > 0 {
+                back_input(&g, actor.tensor(2 * l), &mut gn, b, kin, n, false);
+                relu_mask(&mut gn[..b * kin], &self.pi.h[l - 1]);
+                std::mem::swap(&mut g, &mut gn);
+            }
+        }
+        (self.g0, self.g1) = (g, gn);
+        loss / b as f32
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn net(sizes: &[usize], twin: bool, seed: u64) -> ParamSet {
+        let mut rng = rpsa_core::derive_rng(seed, &[7]);
+        let mut p = ParamSet::new();
+        let c = if twin { 2 } else { 1 };
+        for (l, w) in sizes.windows(2).enumerate() {
+            let sh_w = if twin {
+                vec![2, w[0], w[1]]
+            } else {
+                vec![w[0], w[1]]
+            };
+            let sh_b = if twin { vec![2, 1, w[1]] } else { vec![w[1]] };
+            p.push(
+                format!("{l}.w"),
+                sh_w,
+                ParamSet::uniform(&mut rng, c * w[0] * w[1], w[0]),
+            );
+            p.push(
+                format!("{l}.b"),
+                sh_b,
+                ParamSet::uniform(&mut rng, c * w[1], w[0]),
+            );
+        }
+        p
+    }
+
+    fn actor_net(o: usize, hidden: &[usize], a: usize, seed: u64) -> ParamSet {
+        let mut sizes = vec![o];
+        sizes.extend(hidden);
+        let mut p = net(&sizes, false, seed);
+        let head = net(&[*hidden.last().unwrap(), a], false, seed + 1);
+        let ls = net(&[*hidden.last().unwrap(), a], false, seed + 2);
+        for h in [head, ls] {
+            for k in 0..h.len() {
+                p.push(
+                    h.names[k].clone(),
+                    h.shapes[k].clone(),
+                    h.tensor(k).to_vec(),
+                );
+            }
+        }
+        p
+    }
+
+    fn vals(n: usize, f: f32) -> Vec<f32> {
+        (0..n).map(|i| ((i as f32 + 1.0) * f).sin()).collect()
+    }
+
+    struct Case {
+        actor: ParamSet,
+        critic: ParamSet,
+        target: ParamSet,
+        obs: Vec<f32>,
+        next: Vec<f32>,
+        obs_act: Vec<f32>,
+        rew: Vec<f32>,
+        disc: Vec<f32>,
+        noise: Vec<f32>,
+    }
+
+    const B: usize = 5;
+    const O: usize = 3;
+    const A: usize = 2;
+    const H: [usize; 2] = [6, 4];
+    const ALPHA: f32 = 0.3;
+    // A clamp the raw log-std crosses at some entries, so the mask is tested.
+    const LS: (f32, f32) = (-0.28, 0.292);
+
+    fn case() -> Case {
+        let mut cs = vec![O + A];
+        cs.extend(H);
+        cs.push(1);
+        Case {
+            actor: actor_net(O, &H, A, 1),
+            critic: net(&cs, true, 2),
+            target: net(&cs, true, 3),
+            obs: vals(B * O, 0.71),
+            next: vals(B * O, 1.37),
+            obs_act: vals(B * (O + A), 0.53),
+            rew: vals(B, 2.1),
+            disc: (0..B).map(|r| if r == 2 { 0.0 } else { 0.99 }).collect(),
+            noise: vals(2 * B * A, 0.91),
+        }
+    }
+
+    fn critic_loss(c: &Case, critic: &ParamSet) -> (f32, Vec<f32>) {
+        let mut f = Fused::new(B, O, A, &H);
+        let mut g = vec![0.0; critic.numel()];
+        let out = f.critic_half(
+            &c.actor, critic, &c.target, &c.obs, &c.next, &c.obs_act, &c.rew, &c.disc, &c.noise,
+            ALPHA, LS, &mut g,
+        );
+        (out.loss, g)
+    }
+
+    fn actor_loss(c: &Case, actor: &ParamSet) -> (f32, Vec<f32>) {
+        let mut f = Fused::new(B, O, A, &H);
+        let mut gc = vec![0.0; c.critic.numel()];
+        f.critic_half(
+            actor, &c.critic, &c.target, &c.obs, &c.next, &c.obs_act, &c.rew, &c.disc, &c.noise,
+            ALPHA, LS, &mut gc,
+        );
+        let mut g = vec![0.0; actor.numel()];
+        let l = f.actor_half(actor, &c.critic, &c.obs, &c.noise, ALPHA, LS, &mut g);
+        (l, g)
+    }
+
+    /// Central differences of an f32 loss at steps 1e-2 and 5e-3 (rounding
+    /// error ≈ 1e-7/h, well under the tolerance). Where the two disagree a
+    /// ReLU kink or clamp edge lies within the step: such coordinates are
+    /// skipped, at most one in ten of them.
+    fn check(p: &ParamSet, grad: &[f32], loss: impl Fn(&ParamSet) -> f32) {
+        let fd = |i: usize, h: f32| {
+            let mut q = p.clone();
+            q.data[i] += h;
+            let up = loss(&q) as f64;
+            q.data[i] -= 2.0 * h;
+            (up - loss(&q) as f64) / (2.0 * h as f64)
+        };
+        let max_g = grad.iter().fold(0.0f64, |m, g| m.max(g.abs() as f64));
+        assert!(max_g > 1e-2, "gradient is all but zero: {max_g}");
+        let tol = 2e-3 * max_g.max(1.0);
+        let mut kinks = 0;
+        for (i, &g) in grad.iter().enumerate() {
+            let (f1, f2) = (fd(i, 1e-2), fd(i, 5e-3));
+            if (f1 - f2).abs() > tol {
+                kinks += 1;
+                continue;
+            }
+            assert!(
+                (f2 - g as f64).abs() < tol,
+                "{} [{i}]: fd {f2} against {g}",
+                p.names[p.offsets.partition_point(|&o| o <= i) - 1]
+            );
+        }
+        assert!(
+            kinks * 10 <= grad.len(),
+            "{kinks} of {} coordinates at a kink",
+            grad.len()
+        );
+    }
+
+    #[test]
+    fn critic_gradient_matches_central_differences() {
+        let c = case();
+        let (_, g) = critic_loss(&c, &c.critic);
+        check(&c.critic, &g, |p| critic_loss(&c, p).0);
+    }
+
+    #[test]
+    fn actor_gradient_matches_central_differences() {
+        let c = case();
+        let (_, g) = actor_loss(&c, &c.actor);
+        // Some raw log-stds must sit outside the clamp for the mask to be tested.
+        let mut f = Fused::new(B, O, A, &H);
+        let mut gc = vec![0.0; c.critic.numel()];
+        f.critic_half(
+            &c.actor, &c.critic, &c.target, &c.obs, &c.next, &c.obs_act, &c.rew, &c.disc, &c.noise,
+            ALPHA, LS, &mut gc,
+        );
+        let outside =
+            f.pi.ls_raw
+                .iter()
+                .filter(|&&x| x < LS.0 || x > LS.1)
+                .count();
+        assert!(
+            outside > 0 && outside < B * A,
+            "{outside} of {} clamped: {:?}",
+            B * A,
+            f.pi.ls_raw
+        );
+        check(&c.actor, &g, |p| actor_loss(&c, p).0);
+    }
+
+    #[test]
+    fn twin_threads_give_the_same_bits() {
+        let c = case();
+        let run = || actor_loss(&c, &c.actor);
+        let one = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(run);
+        let two = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap()
+            .install(run);
+        assert_eq!(one.0.to_bits(), two.0.to_bits());
+        assert!(
+            one.1
+                .iter()
+                .zip(&two.1)
+                .all(|(x, y)| x.to_bits() == y.to_bits())
+        );
+    }
+}
