@@ -379,19 +379,28 @@ pub(crate) struct Fused {
     g1: Vec<f32>,
 }
 
-/// Runs `f(0, twins[0])` and `f(1, twins[1])`, on two threads when the
-/// current rayon pool has more than one.
+/// Runs `a` and `b`, on two threads when the current rayon pool has more
+/// than one. Each closure's arithmetic is the same wherever it runs.
+fn par<A, B>(a: A, b: B)
+where
+    A: FnOnce() + Send,
+    B: FnOnce() + Send,
+{
+    if rayon::current_num_threads() > 1 {
+        rayon::join(a, b);
+    } else {
+        a();
+        b();
+    }
+}
+
+/// `f(0, twins[0])` and `f(1, twins[1])`, through [`par`].
 fn both<F>(twins: &mut [Twin; 2], f: F)
 where
     F: Fn(usize, &mut Twin) + Sync,
 {
-    let (t0, t1) = twins.split_at_mut(1);
-    if rayon::current_num_threads() > 1 {
-        rayon::join(|| f(0, &mut t0[0]), || f(1, &mut t1[0]));
-    } else {
-        f(0, &mut t0[0]);
-        f(1, &mut t1[0]);
-    }
+    let [t0, t1] = twins;
+    par(|| f(0, t0), || f(1, t1));
 }
 
 impl Fused {
@@ -559,30 +568,51 @@ impl Fused {
             };
         }
 
-        // Heads, then the trunk.
+        // Heads, then the trunk; at each layer `∂/∂W` and `∂/∂x` are
+        // independent products, run through [`par`].
         let nh = d.hidden.len();
         let k = d.hidden[nh - 1];
         let hk = &self.pi.h[nh - 1];
-        for (head, dy) in [(2 * nh, &self.d_mean), (2 * nh + 2, &self.d_ls)] {
-            let (rw, rb) = (actor.range(head), actor.range(head + 1));
-            let (gw, rest) = g_actor[rw.start..rb.end].split_at_mut(rw.len());
-            back_weights(hk, dy, gw, rest, b, k, a);
-        }
         let mut g = std::mem::take(&mut self.g0);
         let mut gn = std::mem::take(&mut self.g1);
-        back_input(&self.d_mean, actor.tensor(2 * nh), &mut g, b, k, a, false);
-        back_input(&self.d_ls, actor.tensor(2 * nh + 2), &mut g, b, k, a, true);
-        relu_mask(&mut g[..b * k], hk);
+        {
+            let (d_mean, d_ls) = (&self.d_mean, &self.d_ls);
+            let (rw, rb) = (actor.range(2 * nh), actor.range(2 * nh + 3));
+            let heads = &mut g_actor[rw.start..rb.end];
+            let g = &mut g;
+            par(
+                || {
+                    let (mean, ls) = heads.split_at_mut(k * a + a);
+                    for (head, dy) in [(mean, d_mean), (ls, d_ls)] {
+                        let (gw, gb) = head.split_at_mut(k * a);
+                        back_weights(hk, dy, gw, gb, b, k, a);
+                    }
+                },
+                || {
+                    back_input(d_mean, actor.tensor(2 * nh), g, b, k, a, false);
+                    back_input(d_ls, actor.tensor(2 * nh + 2), g, b, k, a, true);
+                    relu_mask(&mut g[..b * k], hk);
+                },
+            );
+        }
         let ins = d.actor_in();
         for l in (0..nh).rev() {
             let (kin, n) = (ins[l], d.hidden[l]);
             let xin = if l == 0 { obs } else { &self.pi.h[l - 1][..] };
             let (rw, rb) = (actor.range(2 * l), actor.range(2 * l + 1));
             let (gw, gb) = g_actor[rw.start..rb.end].split_at_mut(rw.len());
-            back_weights(xin, &g, gw, gb, b, kin, n);
+            let (gr, gn_m) = (&g, &mut gn);
+            let h = &self.pi.h;
+            par(
+                || back_weights(xin, gr, gw, gb, b, kin, n),
+                || {
+                    if l > 0 {
+                        back_input(gr, actor.tensor(2 * l), gn_m, b, kin, n, false);
+                        relu_mask(&mut gn_m[..b * kin], &h[l - 1]);
+                    }
+                },
+            );
             if l > 0 {
-                back_input(&g, actor.tensor(2 * l), &mut gn, b, kin, n, false);
-                relu_mask(&mut gn[..b * kin], &self.pi.h[l - 1]);
                 std::mem::swap(&mut g, &mut gn);
             }
         }
