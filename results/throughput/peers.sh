@@ -6,13 +6,15 @@
 #   gradient step per env step, 6000 steps; steps/s after learning starts):
 #     1 core each, side by side: ours (core 0) | SB3 torch 1 thread (core 1),
 #     then ours (core 0) | sbx (core 1);
-#     2 cores, one at a time: ours --threads 2, SB3 2 threads, sbx.
+#     2 cores, one at a time: ours --threads 2 (grad_threads 2), SB3 2 threads, sbx.
+#   `rpsa bench sac`: one update per engine and thread count, GFLOP/s against
+#   the single-thread gemm rate (part "update").
 #   r1es on HalfCheetah-v5, 2 threads, against the raw env pool (rpsa bench env).
 #   R1-ES generation time (λ = 10) against PyPop7, 1 and 2 sampling threads.
-# Usage (repository root): [PARTS="sac r1es es"] results/throughput/peers.sh [RPSA_BINARY] [ES_SPEED_BINARY]
+# Usage (repository root): [PARTS="sac update r1es es"] [OUT=DIR] results/throughput/peers.sh [RPSA_BINARY] [ES_SPEED_BINARY]
 # PARTS picks the measurements (default: all three); OUT the output folder.
 set -euo pipefail
-PARTS=${PARTS:-sac r1es es}
+PARTS=${PARTS:-sac update r1es es}
 part() { [[ " $PARTS " == *" $1 "* ]]; }
 BIN=${1:-target/release/rpsa}
 ES=${2:-target/release/examples/speed}
@@ -25,7 +27,7 @@ load() { cut -d' ' -f1 /proc/loadavg; }
 ours() { # ours NAME THREADS [taskset-cpus]
   local name=$1 th=$2 cpus=${3:-0-1}
   rm -rf "$OUT/$name"
-  taskset -c "$cpus" "$BIN" train --algo sac --env Hopper-v5 --steps 6000 --seed 0 --threads "$th" --quiet \
+  taskset -c "$cpus" "$BIN" train --algo sac --env Hopper-v5 --steps 6000 --seed 0 --threads "$th" --set grad_threads="$th" --quiet \
     --set sac.batch_size=256 --set sac.actor_lr=3e-4 --set sac.critic_lr=3e-4 --set sac.alpha_lr=3e-4 \
     --set sac.learning_starts=1000 --set eval.every_steps=1000000 --set eval.episodes=1 \
     --out "$OUT/$name" > "$OUT/$name.log" 2>&1
@@ -51,6 +53,8 @@ ours ours_2 2
 $SB3 scripts/reference/sb3/bench_sb3.py --lib sb3 --threads 2 > "$OUT/sb3_2.json" 2> "$OUT/sb3_2.stderr"; cat "$OUT/sb3_2.json"
 $SBX scripts/reference/sb3/bench_sb3.py --lib sbx > "$OUT/sbx_2.json" 2> "$OUT/sbx_2.stderr"; cat "$OUT/sbx_2.json"
 fi
+
+part update && "$BIN" bench sac --json | tee "$OUT/bench_sac.json"
 
 # r1es on HalfCheetah-v5 with 2 threads against the raw 2-thread env pool, twice, alternating.
 part r1es && for rep in 1 2; do

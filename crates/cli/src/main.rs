@@ -27,7 +27,7 @@ struct Cli {
 enum Command {
     /// Environments: list them, replay a trajectory.
     Env(env_cmd::EnvArgs),
-    /// Benchmarks (`rpsa bench env`: env steps/s against raw MuJoCo).
+    /// Benchmarks (`rpsa bench env`: env steps/s against raw MuJoCo; `rpsa bench sac`: one gradient step).
     Bench(bench_env::BenchArgs),
     /// Load a MuJoCo task, step it with random actions and print what happened.
     Demo(demo::DemoArgs),

@@ -131,10 +131,13 @@ pub struct TrainConfig {
     pub seed: u64,
     /// Worker threads for the ES rollouts (0: all cores). Results do not depend on it.
     pub threads: usize,
-    /// Threads burn-flex may split one gradient step's large matmuls over
-    /// (0: `threads`). Results do not depend on it. Default 1: on a 2-vCPU
-    /// machine, SAC at 256-256 and batch 256 ran at 85 steps/s with 2 against
-    /// 102 with 1 (`results/throughput/peers.sh`); larger networks may gain.
+    /// Threads of one gradient step (0: `threads`). Results do not depend on
+    /// it. The fused SAC engine runs the twin critics (and the actor's
+    /// independent products) side by side on two: Hopper-v5 at 256-256 and
+    /// batch 256 went from 180 to 215-225 steps/s with the second core free;
+    /// burn-flex splits its large matmuls instead, which was slower (85
+    /// against 102). The presets say 0; a config without the key means 1,
+    /// what it ran with.
     #[serde(default = "one")]
     pub grad_threads: usize,
     /// Write a checkpoint after the first generation that reaches each
@@ -158,7 +161,7 @@ impl TrainConfig {
             steps,
             seed,
             threads: 0,
-            grad_threads: 1,
+            grad_threads: 0,
             checkpoint_every_steps: 50_000,
             es: EsSection {
                 sigma0: 0.05,

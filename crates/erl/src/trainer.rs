@@ -146,9 +146,9 @@ pub struct Trainer {
     timing: JsonlWriter,
     started: Instant,
     steps_at_start: u64,
-    /// The `grad_threads` workers SAC's gradient steps may use: burn-flex
-    /// splits its large matmuls over the current rayon pool (results do not
-    /// depend on its size; tested in rpsa-agents).
+    /// The `grad_threads` workers SAC's gradient steps may use: the fused
+    /// engine's side-by-side halves, burn-flex's split matmuls (results do
+    /// not depend on its size; tested in rpsa-agents).
     pool: std::sync::Arc<rayon::ThreadPool>,
     /// Stop (without error) once a checkpoint has been written at or after
     /// this many steps: lets tests interrupt a run at a known point.

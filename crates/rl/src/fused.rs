@@ -19,6 +19,10 @@
 //! and checked against central differences in the tests, and against the
 //! burn engine in `crates/rl/tests/engines.rs`.
 
+// The kernels take shapes and strides as plain arguments, and the element-wise
+// loops walk several arrays by one index: both read better so than bundled.
+#![allow(clippy::too_many_arguments, clippy::needless_range_loop)]
+
 use gemm::Parallelism;
 
 use crate::params::ParamSet;
@@ -29,7 +33,6 @@ const HALF_LN_2PI: f32 = 0.918_938_5;
 
 /// `dst[m, n] (+)= lhs[m, k] · rhs[k, n]`, each operand given by its row and
 /// column strides, so transposes are free. `acc`: add to `dst`'s contents.
-#[allow(clippy::too_many_arguments)]
 fn sgemm(
     m: usize,
     n: usize,
@@ -84,6 +87,11 @@ fn sgemm(
     }
 }
 
+/// `dst[m, n] = lhs[m, k] · rhs[k, n]`, all row-major (for `rpsa bench sac`).
+pub(crate) fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: &[f32], rhs: &[f32]) {
+    sgemm(m, n, k, dst, false, lhs, (k, 1), rhs, (n, 1));
+}
+
 /// `y[b, n] = x[b, k] · w[k, n] + bias[n]`, then ReLU if `relu`.
 fn linear(
     x: &[f32],
@@ -108,7 +116,6 @@ fn linear(
 }
 
 /// `dx[b, k] (+)= dy[b, n] · w[k, n]ᵀ`.
-#[allow(clippy::too_many_arguments)]
 fn back_input(dy: &[f32], w: &[f32], dx: &mut [f32], b: usize, k: usize, n: usize, acc: bool) {
     sgemm(b, k, n, &mut dx[..b * k], acc, dy, (n, 1), w, (1, n));
 }
@@ -445,7 +452,6 @@ impl Fused {
     /// `½ Σ_k mean_b (Q_k(s, a) − y)²` and its gradient, written to `g_critic`
     /// in the critic [`ParamSet`]'s layout. `obs_act` holds `[s, a]` with `a`
     /// in `[-1, 1]`; `noise` is `ε` for `s`, then `ε'` for `s'`.
-    #[allow(clippy::too_many_arguments)]
     pub fn critic_half(
         &mut self,
         actor: &ParamSet,

@@ -1,9 +1,10 @@
-//! Off-policy reinforcement learning on burn (Flex CPU backend with autodiff):
-//! a replay buffer, Soft Actor-Critic, the actor's flat-vector view and a
-//! hand-written deterministic policy over it, and a training loop over a
-//! small environment trait.
+//! Off-policy reinforcement learning: a replay buffer, Soft Actor-Critic (a
+//! fused CPU engine on the `gemm` crate, and burn's Flex backend with
+//! autodiff), the actor's flat-vector view and a hand-written deterministic
+//! policy over it, and a training loop over a small environment trait.
 //!
-//! - [`SacConfig`]: hyperparameters, presets [`SacConfig::paper`] and [`SacConfig::sb3`].
+//! - [`SacConfig`]: hyperparameters, presets [`SacConfig::paper`] and [`SacConfig::sb3`];
+//!   [`SacEngine`] picks how a gradient step is computed.
 //! - [`ReplayBuffer`]: struct-of-arrays ring buffer, seeded sampling, binary checkpoints.
 //! - [`Sac`]: `act`, `act_deterministic`, `update`, `actor_flat`/`set_actor_flat`,
 //!   `save_state`/`load_state`.
@@ -11,6 +12,7 @@
 //! - [`runner`]: the SAC-alone loop (random warm-up, one update per step,
 //!   deterministic evaluation), resumable at episode boundaries.
 
+pub mod bench;
 pub mod buffer;
 mod codec;
 pub mod config;

@@ -3,11 +3,17 @@
 //! twin critics with the minimum, Polyak-averaged target critics, automatic
 //! entropy temperature, Adam.
 //!
-//! burn (Flex CPU backend, autodiff) computes the forward and backward passes;
-//! the parameters live on the host ([`crate::params`]). The twin critics are
-//! one batched network: weights `[2, n_in, n_out]`, one batched matmul per
-//! layer. The actor step treats the critic weights as constants, so no
-//! gradient of theirs is computed there.
+//! Two engines compute a gradient step ([`SacEngine`], `sac.engine`); the
+//! parameters live on the host ([`crate::params`]) for both:
+//! - `fused` (the presets): the forward and backward passes written out over
+//!   preallocated buffers, the matmuls on the `gemm` crate, the twin critics
+//!   on two threads when the pool has them ([`crate::fused`]);
+//! - `burn` (Flex CPU backend, autodiff): the twin critics are one batched
+//!   network, weights `[2, n_in, n_out]`, one batched matmul per layer.
+//!
+//! In both the actor step treats the critic weights as constants, so no
+//! gradient of theirs is computed there. They agree to rounding (tested); they
+//! do not give the same bits.
 //!
 //! One update follows Stable-Baselines3's order: sample a batch; actor on `s`
 //! (`ã, log π(ã|s)`); temperature step on `−log α · (log π + H̄)`; critic
