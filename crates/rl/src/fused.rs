@@ -152,27 +152,52 @@ fn log_sigmoid(x: f32) -> f32 {
     x.min(0.0) - (-x.abs()).exp().ln_1p()
 }
 
-/// Widths and batch of one update.
+/// Widths and batch of one update (built once: nothing is allocated per update).
 #[derive(Debug, Clone)]
 struct Dims {
     b: usize,
     o: usize,
     a: usize,
     hidden: Vec<usize>,
+    /// Layer widths of a critic: `[o + a, h1, …, hk, 1]`.
+    critic: Vec<usize>,
+    /// Start of each critic layer's weight in one critic's own gradient
+    /// (`[W₀, b₀, W₁, b₁, …]`).
+    critic_offs: Vec<usize>,
+    /// Input widths of the actor's trunk layers: `[o, h1, …, h(k−1)]`.
+    actor_in: Vec<usize>,
 }
 
 impl Dims {
-    /// Layer widths of a critic: `[o + a, h1, …, hk, 1]`.
-    fn critic_sizes(&self) -> Vec<usize> {
-        let mut s = vec![self.o + self.a];
-        s.extend(&self.hidden);
-        s.push(1);
-        s
+    fn new(b: usize, o: usize, a: usize, hidden: &[usize]) -> Self {
+        let mut critic = vec![o + a];
+        critic.extend(hidden);
+        critic.push(1);
+        let critic_offs = critic
+            .windows(2)
+            .scan(0, |at, w| {
+                let start = *at;
+                *at += w[0] * w[1] + w[1];
+                Some(start)
+            })
+            .collect();
+        let mut actor_in = vec![o];
+        actor_in.extend(&hidden[..hidden.len() - 1]);
+        Self {
+            b,
+            o,
+            a,
+            hidden: hidden.to_vec(),
+            critic,
+            critic_offs,
+            actor_in,
+        }
     }
-    fn actor_in(&self) -> Vec<usize> {
-        let mut s = vec![self.o];
-        s.extend(&self.hidden[..self.hidden.len() - 1]);
-        s
+    fn critic_sizes(&self) -> &[usize] {
+        &self.critic
+    }
+    fn actor_in(&self) -> &[usize] {
+        &self.actor_in
     }
 }
 
@@ -326,22 +351,13 @@ impl Twin {
     fn backward(&mut self, d: &Dims, p: &ParamSet, t: usize, x: &[f32], weights: bool) {
         let s = d.critic_sizes();
         let nl = s.len() - 1;
-        // Offsets of each tensor of this critic in `grad`.
-        let mut offs = Vec::with_capacity(2 * nl);
-        let mut at = 0;
-        for l in 0..nl {
-            offs.push(at);
-            at += s[l] * s[l + 1];
-            offs.push(at);
-            at += s[l + 1];
-        }
         let (mut g, mut gn) = (std::mem::take(&mut self.g0), std::mem::take(&mut self.g1));
         for l in (0..nl).rev() {
             let (k, n) = (s[l], s[l + 1]);
             let xin = if l == 0 { x } else { &self.h[l - 1][..] };
             let (w, _) = twin_layer(p, t, l);
             if weights {
-                let (gw, gb) = self.grad[offs[2 * l]..].split_at_mut(k * n);
+                let (gw, gb) = self.grad[d.critic_offs[l]..].split_at_mut(k * n);
                 back_weights(xin, &g, gw, gb, d.b, k, n);
             }
             if l > 0 {
@@ -412,12 +428,7 @@ where
 
 impl Fused {
     pub fn new(batch: usize, obs_dim: usize, act_dim: usize, hidden: &[usize]) -> Self {
-        let d = Dims {
-            b: batch,
-            o: obs_dim,
-            a: act_dim,
-            hidden: hidden.to_vec(),
-        };
+        let d = Dims::new(batch, obs_dim, act_dim, hidden);
         let wmax = *hidden.iter().max().unwrap_or(&1);
         Self {
             pi: ActorPass::new(&d),
