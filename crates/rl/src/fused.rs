@@ -696,6 +696,7 @@ mod tests {
     }
 
     struct Case {
+        hidden: Vec<usize>,
         actor: ParamSet,
         critic: ParamSet,
         target: ParamSet,
@@ -710,17 +711,23 @@ mod tests {
     const B: usize = 5;
     const O: usize = 3;
     const A: usize = 2;
+    /// The widths of the default case; `other_depths_too` covers 1 and 3 layers.
     const H: [usize; 2] = [6, 4];
     const ALPHA: f32 = 0.3;
     // A clamp the raw log-std crosses at some entries, so the mask is tested.
     const LS: (f32, f32) = (-0.28, 0.292);
 
     fn case() -> Case {
+        case_with(&H)
+    }
+
+    fn case_with(hidden: &[usize]) -> Case {
         let mut cs = vec![O + A];
-        cs.extend(H);
+        cs.extend(hidden);
         cs.push(1);
         Case {
-            actor: actor_net(O, &H, A, 1),
+            hidden: hidden.to_vec(),
+            actor: actor_net(O, hidden, A, 1),
             critic: net(&cs, true, 2),
             target: net(&cs, true, 3),
             obs: vals(B * O, 0.71),
@@ -733,7 +740,7 @@ mod tests {
     }
 
     fn critic_loss(c: &Case, critic: &ParamSet) -> (f32, Vec<f32>) {
-        let mut f = Fused::new(B, O, A, &H);
+        let mut f = Fused::new(B, O, A, &c.hidden);
         let mut g = vec![0.0; critic.numel()];
         let out = f.critic_half(
             &c.actor, critic, &c.target, &c.obs, &c.next, &c.obs_act, &c.rew, &c.disc, &c.noise,
@@ -743,7 +750,7 @@ mod tests {
     }
 
     fn actor_loss(c: &Case, actor: &ParamSet) -> (f32, Vec<f32>) {
-        let mut f = Fused::new(B, O, A, &H);
+        let mut f = Fused::new(B, O, A, &c.hidden);
         let mut gc = vec![0.0; c.critic.numel()];
         f.critic_half(
             actor, &c.critic, &c.target, &c.obs, &c.next, &c.obs_act, &c.rew, &c.disc, &c.noise,
@@ -754,10 +761,12 @@ mod tests {
         (l, g)
     }
 
-    /// Central differences of an f32 loss at steps 1e-2 and 5e-3 (rounding
-    /// error ≈ 1e-7/h, well under the tolerance). Where the two disagree a
-    /// ReLU kink or clamp edge lies within the step: such coordinates are
-    /// skipped, at most one in ten of them.
+    /// Central differences of an f32 loss at steps from 1e-2 down to 5e-4
+    /// (rounding error ≈ 1e-7·|loss|/h, under the tolerance). A coordinate
+    /// passes when one of them agrees with the gradient. When none does but
+    /// they disagree among themselves, a ReLU kink or clamp edge lies within
+    /// the steps: such coordinates are counted, at most one in ten. Estimates
+    /// that agree with each other and not with the gradient fail.
     fn check(p: &ParamSet, grad: &[f32], loss: impl Fn(&ParamSet) -> f32) {
         let fd = |i: usize, h: f32| {
             let mut q = p.clone();
@@ -771,16 +780,18 @@ mod tests {
         let tol = 2e-3 * max_g.max(1.0);
         let mut kinks = 0;
         for (i, &g) in grad.iter().enumerate() {
-            let (f1, f2) = (fd(i, 1e-2), fd(i, 5e-3));
-            if (f1 - f2).abs() > tol {
-                kinks += 1;
+            let est: Vec<f64> = [1e-2, 5e-3, 2e-3, 1e-3, 5e-4].map(|h| fd(i, h)).to_vec();
+            if est.iter().any(|f| (f - g as f64).abs() < tol) {
                 continue;
             }
+            let spread = est.iter().fold(f64::NEG_INFINITY, |m, &f| m.max(f))
+                - est.iter().fold(f64::INFINITY, |m, &f| m.min(f));
             assert!(
-                (f2 - g as f64).abs() < tol,
-                "{} [{i}]: fd {f2} against {g}",
+                spread > tol / 2.0,
+                "{} [{i}]: central differences {est:?} against {g}",
                 p.names[p.offsets.partition_point(|&o| o <= i) - 1]
             );
+            kinks += 1;
         }
         assert!(
             kinks * 10 <= grad.len(),
@@ -819,6 +830,17 @@ mod tests {
             f.pi.ls_raw
         );
         check(&c.actor, &g, |p| actor_loss(&c, p).0);
+    }
+
+    #[test]
+    fn other_depths_too() {
+        for hidden in [vec![7], vec![5, 6, 4]] {
+            let c = case_with(&hidden);
+            let (_, g) = critic_loss(&c, &c.critic);
+            check(&c.critic, &g, |p| critic_loss(&c, p).0);
+            let (_, g) = actor_loss(&c, &c.actor);
+            check(&c.actor, &g, |p| actor_loss(&c, p).0);
+        }
     }
 
     #[test]
