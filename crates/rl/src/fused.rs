@@ -486,13 +486,15 @@ impl Fused {
     ) -> CriticHalf {
         let d = &self.d;
         let (b, o, a) = (d.b, d.o, d.a);
-        self.pi
-            .forward(d, actor, obs, &noise[..b * a], ls_min, ls_max);
+        // The actor on s (kept for the actor half) and on s' (for the target).
+        let (pi, next) = (&mut self.pi, &mut self.next);
+        par(
+            || pi.forward(d, actor, obs, &noise[..b * a], ls_min, ls_max),
+            || next.forward(d, actor, next_obs, &noise[b * a..2 * b * a], ls_min, ls_max),
+        );
         let logp_mean = self.pi.logp.iter().sum::<f32>() / b as f32;
 
         // Target (no gradient).
-        self.next
-            .forward(d, actor, next_obs, &noise[b * a..2 * b * a], ls_min, ls_max);
         Self::concat(&mut self.x_next, next_obs, &self.next.act, o, a);
         let x_next = &self.x_next;
         both(&mut self.twins, |t, tw| tw.forward(d, target, t, x_next));

@@ -106,6 +106,29 @@ fn scalar<const D: usize>(t: Tensor<D>) -> Result<f32, RlError> {
         .ok_or_else(|| RlError::Env("burn returned an empty scalar".into()))
 }
 
+/// The gradient of `loss` (when its value `loss_v` is finite: a non-finite
+/// one is refused by the caller) with respect to `params`, tensor by tensor
+/// into `out`.
+fn grads_into<const D: usize>(
+    loss: Tensor<1>,
+    loss_v: f32,
+    params: &[Tensor<D>],
+    out: &mut Vec<f32>,
+    net: &str,
+) -> Result<(), RlError> {
+    out.clear();
+    if loss_v.is_finite() {
+        let grads = loss.backward();
+        for t in params {
+            let g = t
+                .grad(&grads)
+                .ok_or_else(|| RlError::Env(format!("{net} gradient missing")))?;
+            out.extend(download(g)?);
+        }
+    }
+    Ok(())
+}
+
 /// Actor forward: `[batch, obs_dim] -> ([batch, act_dim] mean, [batch, act_dim] clamped log_std)`.
 fn actor_forward(
     w: &[Tensor<2>],
@@ -694,16 +717,13 @@ impl Sac {
         let q_mean = scalar(q.clone().inner().mean())?;
         let critic_loss = q.sub(y.reshape([1, bs, 1])).square().mean();
         let critic_loss_v = scalar(critic_loss.clone().inner())?;
-        self.g_critic.clear();
-        if critic_loss_v.is_finite() {
-            let grads = critic_loss.backward();
-            for t in &critic_ad {
-                self.g_critic
-                    .extend(download(t.grad(&grads).ok_or_else(|| {
-                        RlError::Env("critic gradient missing".into())
-                    })?)?);
-            }
-        }
+        grads_into(
+            critic_loss,
+            critic_loss_v,
+            &critic_ad,
+            &mut self.g_critic,
+            "critic",
+        )?;
         self.commit_critic(critic_loss_v, (new_log_alpha, alpha_opt), update)?;
 
         // 5. Actor step, eq. (8): mean(α log π(ã|s) − min_k Q_k(s, ã)); critics are constants.
@@ -716,16 +736,13 @@ impl Sac {
         ));
         let actor_loss = logp_pi.mul_scalar(alpha).sub(q_pi).mean();
         let actor_loss_v = scalar(actor_loss.clone().inner())?;
-        self.g_actor.clear();
-        if actor_loss_v.is_finite() {
-            let grads = actor_loss.backward();
-            for t in &actor_ad {
-                self.g_actor
-                    .extend(download(t.grad(&grads).ok_or_else(|| {
-                        RlError::Env("actor gradient missing".into())
-                    })?)?);
-            }
-        }
+        grads_into(
+            actor_loss,
+            actor_loss_v,
+            &actor_ad,
+            &mut self.g_actor,
+            "actor",
+        )?;
         self.commit_actor(actor_loss_v, update)?;
 
         let m = StepMetrics {
