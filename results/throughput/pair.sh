@@ -4,10 +4,10 @@
 # (scripts/reference/sb3/bench_sb3.py, PEERS.md protocol: Hopper-v5, batch 256,
 # lr 3e-4, learning_starts 1000, 1 gradient step per env step, 6000 steps,
 # torch 1 thread). Steps/s after learning starts for both.
-# Usage (repository root): results/throughput/pair.sh [RPSA_BINARY]
+# Usage (repository root): [OUT=DIR] results/throughput/pair.sh [RPSA_BINARY]
 set -euo pipefail
 BIN=${1:-target/debug/rpsa}
-OUT=results/throughput/pair
+OUT=${OUT:-results/throughput/pair}
 mkdir -p "$OUT"
 for algo in sac rpsa-rl; do
   rm -rf "$OUT/$algo"
