@@ -99,11 +99,9 @@ fn bench_sac(a: &BenchSacArgs) -> Result<()> {
     config.validate()?;
     let mut cases = Vec::new();
     for e in &a.engines {
-        let engine = match e.as_str() {
-            "fused" => SacEngine::Fused,
-            "burn" => SacEngine::Burn,
-            other => bail!("--engines: unknown engine `{other}` (fused or burn)"),
-        };
+        // The config's own names (serde), so the two cannot drift apart.
+        let engine: SacEngine = serde_json::from_value(serde_json::Value::String(e.clone()))
+            .map_err(|err| anyhow::anyhow!("--engines: {err}"))?;
         for &t in &a.threads {
             cases.push((engine, t));
         }
@@ -138,7 +136,7 @@ fn bench_sac(a: &BenchSacArgs) -> Result<()> {
     for t in &timings {
         println!(
             "{:<7} {:>7} {:>10.3} {:>10.1} {:>9.1} {:>8.0}%",
-            format!("{:?}", t.engine).to_lowercase(),
+            serde_json::to_value(t.engine)?.as_str().unwrap_or("?"),
             t.threads,
             t.ms_per_update,
             1e3 / t.ms_per_update,

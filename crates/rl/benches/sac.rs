@@ -110,30 +110,7 @@ fn gemm(c: &mut Criterion) {
     let mut y = vec![0.0f32; n * n];
     c.bench_function("gemm_sgemm_256x256x256", |b| {
         b.iter(|| {
-            // SAFETY: three n×n row-major buffers, strides (n, 1).
-            unsafe {
-                gemm::gemm(
-                    n,
-                    n,
-                    n,
-                    y.as_mut_ptr(),
-                    1,
-                    n as isize,
-                    false,
-                    xv.as_ptr(),
-                    1,
-                    n as isize,
-                    wv.as_ptr(),
-                    1,
-                    n as isize,
-                    1.0,
-                    1.0,
-                    false,
-                    false,
-                    false,
-                    gemm::Parallelism::None,
-                )
-            };
+            rpsa_agents::bench::matmul(n, n, n, &mut y, &xv, &wv);
             black_box(y[0])
         })
     });

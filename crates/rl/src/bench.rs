@@ -10,6 +10,8 @@ use rpsa_core::derive_rng;
 
 use crate::{ReplayBuffer, RlError, Sac, SacConfig, SacEngine};
 
+pub use crate::fused::matmul;
+
 /// Floating-point operations (a multiply-add counts 2) of the matrix products
 /// of one update, as both engines compute it: the actor forward on `s` and
 /// `s'`; both critics forward on `(s', ã')` (targets), on `(s, a)` and on
@@ -132,7 +134,7 @@ pub fn gemm_gflops(m: usize, k: usize, n: usize, reps: usize) -> f64 {
     for _ in 0..3 {
         let t = Instant::now();
         for _ in 0..reps {
-            crate::fused::matmul(m, n, k, &mut dst, &lhs, &rhs);
+            matmul(m, n, k, &mut dst, &lhs, &rhs);
             black_box(dst[0]);
         }
         best = best.min(t.elapsed().as_secs_f64());

@@ -1,7 +1,7 @@
 //! The fused CPU engine of [`crate::Sac`]: one SAC gradient step written as
 //! its forward and backward passes over preallocated buffers, with every
-//! matrix product done by the `gemm` crate (the kernels burn-flex itself
-//! calls) on one thread.
+//! matrix product one single-threaded call of the `gemm` crate (the kernels
+//! burn-flex itself calls).
 //!
 //! Why it exists: at batch 256 and 256-256 networks the burn engine spends
 //! about half of an update outside its matmuls (fresh output tensors,
@@ -17,7 +17,7 @@
 //! `relu'(z) = [h > 0]` read from the stored activation `h = relu(z)`
 //! (PyTorch's rule, gradient 0 at 0). The math is in the doc of each step
 //! and checked against central differences in the tests, and against the
-//! burn engine in `crates/rl/tests/engines.rs`.
+//! burn engine in `crates/rl/tests/sac.rs` (`fused_engine_agrees_with_burn`).
 
 // The kernels take shapes and strides as plain arguments, and the element-wise
 // loops walk several arrays by one index: both read better so than bundled.
@@ -87,8 +87,9 @@ fn sgemm(
     }
 }
 
-/// `dst[m, n] = lhs[m, k] · rhs[k, n]`, all row-major (for `rpsa bench sac`).
-pub(crate) fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: &[f32], rhs: &[f32]) {
+/// `dst[m, n] = lhs[m, k] · rhs[k, n]`, all row-major, the way the engine
+/// calls `gemm` (re-exported as `bench::matmul` for the benchmarks).
+pub fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: &[f32], rhs: &[f32]) {
     sgemm(m, n, k, dst, false, lhs, (k, 1), rhs, (n, 1));
 }
 
@@ -199,12 +200,6 @@ impl Dims {
             actor_in,
         }
     }
-    fn critic_sizes(&self) -> &[usize] {
-        &self.critic
-    }
-    fn actor_in(&self) -> &[usize] {
-        &self.actor_in
-    }
 }
 
 /// One actor pass: trunk activations, heads, the squashed sample.
@@ -244,7 +239,7 @@ impl ActorPass {
         ls_min: f32,
         ls_max: f32,
     ) {
-        let ins = d.actor_in();
+        let ins = &d.actor_in[..];
         let nh = d.hidden.len();
         for l in 0..nh {
             let (prev, rest) = self.h.split_at_mut(l);
@@ -322,7 +317,7 @@ fn twin_layer(p: &ParamSet, t: usize, l: usize) -> (&[f32], &[f32]) {
 
 impl Twin {
     fn new(d: &Dims) -> Self {
-        let sizes = d.critic_sizes();
+        let sizes = &d.critic[..];
         let wmax = *sizes.iter().max().unwrap_or(&1);
         let n: usize = sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum();
         Self {
@@ -337,7 +332,7 @@ impl Twin {
 
     /// `q = Q_t(x)` for `x` `[b, o + a]`.
     fn forward(&mut self, d: &Dims, p: &ParamSet, t: usize, x: &[f32]) {
-        let s = d.critic_sizes();
+        let s = &d.critic[..];
         let nl = s.len() - 1;
         for l in 0..nl {
             let (w, bias) = twin_layer(p, t, l);
@@ -355,7 +350,7 @@ impl Twin {
     /// `weights`: write `∂/∂θ` into `grad`; otherwise only `∂/∂a` (the
     /// last `a` input columns) into `d_act`.
     fn backward(&mut self, d: &Dims, p: &ParamSet, t: usize, x: &[f32], weights: bool) {
-        let s = d.critic_sizes();
+        let s = &d.critic[..];
         let nl = s.len() - 1;
         let (mut g, mut gn) = (std::mem::take(&mut self.g0), std::mem::take(&mut self.g1));
         for l in (0..nl).rev() {
@@ -521,7 +516,7 @@ impl Fused {
             }
         }
         // Scatter each critic's gradient into the twin layout ([2, ..] per tensor).
-        let s = d.critic_sizes();
+        let s = &d.critic[..];
         let mut own = 0;
         for l in 0..s.len() - 1 {
             for (k, n) in [(2 * l, s[l] * s[l + 1]), (2 * l + 1, s[l + 1])] {
@@ -620,26 +615,27 @@ impl Fused {
                 },
             );
         }
-        let ins = d.actor_in();
+        let ins = &d.actor_in[..];
         for l in (0..nh).rev() {
             let (kin, n) = (ins[l], d.hidden[l]);
             let xin = if l == 0 { obs } else { &self.pi.h[l - 1][..] };
             let (rw, rb) = (actor.range(2 * l), actor.range(2 * l + 1));
             let (gw, gb) = g_actor[rw.start..rb.end].split_at_mut(rw.len());
+            if l == 0 {
+                // The input is the observation: no gradient of it.
+                back_weights(xin, &g, gw, gb, b, kin, n);
+                continue;
+            }
             let (gr, gn_m) = (&g, &mut gn);
             let h = &self.pi.h;
             par(
                 || back_weights(xin, gr, gw, gb, b, kin, n),
                 || {
-                    if l > 0 {
-                        back_input(gr, actor.tensor(2 * l), gn_m, b, kin, n, false);
-                        relu_mask(&mut gn_m[..b * kin], &h[l - 1]);
-                    }
+                    back_input(gr, actor.tensor(2 * l), gn_m, b, kin, n, false);
+                    relu_mask(&mut gn_m[..b * kin], &h[l - 1]);
                 },
             );
-            if l > 0 {
-                std::mem::swap(&mut g, &mut gn);
-            }
+            std::mem::swap(&mut g, &mut gn);
         }
         (self.g0, self.g1) = (g, gn);
         loss / b as f32

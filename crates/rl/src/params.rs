@@ -304,10 +304,7 @@ mod tests {
             [w, m, v].map(|x| x.iter().map(|f| f.to_bits()).collect::<Vec<_>>())
         };
         let generic = run(Isa::Generic);
-        for isa in [Isa::Avx2, Isa::Avx512] {
-            if isa == Isa::Avx512 && Isa::detect() != Isa::Avx512 || Isa::detect() == Isa::Generic {
-                continue; // this CPU cannot run it
-            }
+        for isa in Isa::available() {
             assert!(
                 run(isa) == generic,
                 "{isa:?} differs from the generic build"

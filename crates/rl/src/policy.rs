@@ -476,6 +476,19 @@ pub(crate) enum Isa {
 }
 
 impl Isa {
+    /// Every build this CPU runs, the generic one first.
+    #[cfg(test)]
+    pub(crate) fn available() -> Vec<Self> {
+        let mut isas = vec![Isa::Generic];
+        if has_avx2() {
+            isas.push(Isa::Avx2);
+        }
+        if has_avx512() {
+            isas.push(Isa::Avx512);
+        }
+        isas
+    }
+
     /// The widest one this CPU runs.
     pub(crate) fn detect() -> Self {
         if has_avx512() {
@@ -693,14 +706,7 @@ mod tests {
             out
         };
         let generic = run(Isa::Generic);
-        let mut isas = vec![];
-        if has_avx2() {
-            isas.push(Isa::Avx2);
-        }
-        if has_avx512() {
-            isas.push(Isa::Avx512);
-        }
-        for isa in isas {
+        for isa in Isa::available() {
             assert_eq!(run(isa), generic, "{isa:?}");
         }
         let want = naive_action(&l, &p, &obs);
