@@ -59,6 +59,12 @@ pub mod streams {
     pub const FITNESS_NOISE: u64 = 7;
     /// Initial ES mean when drawn at random.
     pub const ES_INIT: u64 = 8;
+    /// Selection episodes of an evaluation (held out from the `EVAL` test
+    /// episodes that report it).
+    pub const EVAL_SELECT: u64 = 9;
+    /// SAC's uniformly random warm-up actions (SB3 draws them from the
+    /// action space's own generator).
+    pub const WARMUP: u64 = 10;
 }
 
 #[cfg(test)]

@@ -32,6 +32,9 @@ pub struct ReplayBuffer {
     actions: Vec<f32>,
     rewards: Vec<f32>,
     terminated: Vec<f32>,
+    /// The newest transitions that sampling leaves out (see
+    /// [`ReplayBuffer::hide_newest`]); not part of the buffer's state.
+    hidden: usize,
 }
 
 /// A sampled batch, row-major, reused between samples.
@@ -100,6 +103,7 @@ impl ReplayBuffer {
             actions: vec![0.0; capacity * act_dim],
             rewards: vec![0.0; capacity],
             terminated: vec![0.0; capacity],
+            hidden: 0,
         })
     }
 
@@ -122,6 +126,22 @@ impl ReplayBuffer {
     /// Transitions ever pushed.
     pub fn total_pushed(&self) -> u64 {
         self.total
+    }
+
+    /// Leaves the newest `n` transitions out of every sample until it is
+    /// called again (0: sample all). The hybrid trainer pushes a whole
+    /// generation of ES episodes at once and then takes the gradient steps
+    /// owed to each of their environment steps in order; a gradient step
+    /// owed to step j samples only the transitions of steps up to j, as if
+    /// it had been taken right after step j (SB3's order), so that nothing
+    /// it computes depends on a later step. `n` is clamped to the length.
+    pub fn hide_newest(&mut self, n: usize) {
+        self.hidden = n.min(self.len);
+    }
+
+    /// Transitions a sample draws from: [`Self::len`] less the hidden ones.
+    pub fn visible_len(&self) -> usize {
+        self.len - self.hidden
     }
 
     /// Stores one transition. `action` is at environment scale; `terminated`
@@ -166,12 +186,15 @@ impl ReplayBuffer {
         rng: &mut Rng,
         batch: &mut Batch,
     ) -> Result<(), RlError> {
-        if self.len == 0 || size == 0 {
+        let visible = self.visible_len();
+        if visible == 0 || size == 0 {
             return Err(RlError::BufferTooSmall {
-                len: self.len,
+                len: visible,
                 needed: size.max(1),
             });
         }
+        // Slot of the oldest transition (the ring is in push order from there).
+        let oldest = if self.len < self.capacity { 0 } else { self.pos };
         let (o, a) = (self.obs_dim, self.act_dim);
         batch.size = size;
         batch.obs.clear();
@@ -180,7 +203,11 @@ impl ReplayBuffer {
         batch.rewards.clear();
         batch.terminated.clear();
         for _ in 0..size {
-            let i = rng.random_range(0..self.len);
+            let i = if self.hidden == 0 {
+                rng.random_range(0..self.len)
+            } else {
+                (oldest + rng.random_range(0..visible)) % self.capacity
+            };
             batch.obs.extend_from_slice(&self.obs[i * o..(i + 1) * o]);
             batch
                 .next_obs
@@ -258,6 +285,30 @@ impl ReplayBuffer {
 mod tests {
     use super::*;
     use rpsa_core::derive_rng;
+
+    #[test]
+    fn hidden_newest_transitions_are_never_sampled() {
+        for (capacity, pushes) in [(16, 10), (4, 10)] {
+            let mut b = ReplayBuffer::new(capacity, 1, 1).unwrap();
+            for t in 0..pushes {
+                let x = t as f64;
+                b.push(&[x], &[x], x, &[x], false).unwrap();
+            }
+            let mut rng = derive_rng(1, &[2]);
+            b.hide_newest(2);
+            assert_eq!(b.visible_len(), b.len() - 2);
+            let batch = b.sample(500, &mut rng).unwrap();
+            let newest_visible = (pushes - 3) as f32;
+            let oldest = (pushes - b.len()) as f32;
+            assert!(batch.rewards.iter().all(|&r| r <= newest_visible && r >= oldest));
+            assert!(batch.rewards.contains(&newest_visible), "{capacity}");
+            b.hide_newest(0);
+            let batch = b.sample(500, &mut rng).unwrap();
+            assert!(batch.rewards.contains(&((pushes - 1) as f32)));
+            b.hide_newest(usize::MAX);
+            assert!(b.sample(1, &mut rng).is_err(), "everything hidden");
+        }
+    }
 
     #[test]
     fn ring_overwrites_oldest_and_roundtrips() {

@@ -1,0 +1,423 @@
+//! One code path for the four algorithms (Algorithm 1 of the paper).
+//!
+//! A generation t is a sequence of phases, each a method of [`Trainer`] named
+//! after the lines of Algorithm 1 it implements (`phases.rs`):
+//! 1. [`Trainer::ask_and_rollouts`] (lines 5-11): R1-ES samples λ_t actors
+//!    (eq. 10) over the *deterministic part* of the SAC actor's flat parameter
+//!    vector (trunk and mean head, see `rpsa_agents::policy`): the log-std
+//!    head does not change a deterministic episode, so searching it would
+//!    only dilute the ES. Each candidate runs one episode with its
+//!    deterministic action; fitness = episode return, maximised. Every
+//!    transition goes into SAC's replay buffer. Episodes run in parallel;
+//!    each one's reset seed is a function of (seed, t, i) only. With
+//!    `rl-to-es` injection (line 29, every ω generations) the SAC actor plays
+//!    one more deterministic episode beside them.
+//! 2. [`Trainer::tell`] (lines 12-21, and line 29 `rl-to-es`): the R1-ES
+//!    update (eqs. 11-15) and RPSA's λ update (eqs. 16-20). The injected SAC
+//!    actor replaces the worst candidate in ranking and recombination; R1-ES
+//!    clips its search step (x − m)/σ in norm (Hansen's injection of external
+//!    solutions).
+//! 3. [`Trainer::inject_es_to_rl`] (line 29, `es-to-rl`): the best candidate
+//!    is copied into the SAC actor (its log-std head kept; its Adam moments
+//!    reset).
+//! 4. [`Trainer::sac_episode`] (lines 22-23): the SAC actor runs one
+//!    stochastic episode into the buffer with SAC's own gradient steps
+//!    interleaved (`sac.train_freq`, `sac.gradient_steps`; uniform random
+//!    actions before `sac.learning_starts`).
+//! 5. [`Trainer::owed_updates`] (lines 24-27): gradient steps for the ES
+//!    candidates' environment steps, `hybrid.updates_per_env_step` × those
+//!    steps (fractions carried over). With the defaults the run does one
+//!    gradient step per environment step.
+//! 6. [`Trainer::scheduled_evaluation`]: deterministic episodes of the
+//!    policies the algorithm deploys, on the step grid.
+//!
+//! `r1es` skips 3-5 and keeps no buffer; `sac` has no ES (1-3).
+//! Every environment step counts towards `steps`; evaluation episodes do not.
+//! A generation is never cut: the last one may pass `steps`.
+
+mod phases;
+
+use std::path::Path;
+use std::time::Instant;
+
+use rand::RngCore;
+use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer, Sac};
+use rpsa_core::rng::{derive_rng, mix64, streams};
+use rpsa_core::{Checkpoint, LogOffsets, Metrics, Rng, RunDir, RunLogs};
+use rpsa_envs::{Env, Kwargs, make};
+use rpsa_es::{R1es, Strategy};
+use serde::{Deserialize, Serialize};
+
+use crate::ErlError;
+use crate::config::TrainConfig;
+use crate::rollout::{Job, run_parallel};
+
+/// Kind tag of the trainer's checkpoints.
+pub const CHECKPOINT_KIND: &str = "rpsa-train-v1";
+/// File names inside a run directory (see [`RunDir`]).
+pub const CONFIG_FILE: &str = RunDir::CONFIG;
+pub const CHECKPOINT_FILE: &str = RunDir::CHECKPOINT;
+pub const METRICS_FILE: &str = RunDir::METRICS;
+pub const METRICS_CSV: &str = RunDir::METRICS_CSV;
+pub const EVAL_FILE: &str = RunDir::EVAL;
+pub const EVAL_CSV: &str = RunDir::EVAL_CSV;
+pub const TIMING_FILE: &str = RunDir::TIMING;
+pub const META_FILE: &str = RunDir::META;
+
+/// Columns of `metrics.csv` (the JSONL file has every key).
+pub const METRICS_COLUMNS: &[&str] = &[
+    "step",
+    "generation",
+    "episodes",
+    "updates",
+    "es/lambda",
+    "es/sigma",
+    "charts/best_return",
+    "charts/mean_return",
+    "charts/sac_return",
+    "losses/critic",
+    "losses/actor",
+    "losses/alpha",
+    "charts/alpha",
+];
+/// Columns of `eval.csv`.
+pub const EVAL_COLUMNS: &[&str] = &[
+    "step",
+    "grid_step",
+    "eval/return",
+    "eval/return_std",
+    "eval/es_mean",
+    "eval/sac",
+];
+
+/// Counters that a checkpoint restores.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+struct Counters {
+    total_steps: u64,
+    generation: u64,
+    episodes: u64,
+    updates: u64,
+    /// Fractional gradient steps owed to the ES candidates' environment steps.
+    update_debt: f64,
+    /// Index of the next evaluation on the step grid.
+    next_eval: u64,
+    /// Index of the next checkpoint on the step grid.
+    next_checkpoint: u64,
+    /// Lengths of the log files at the checkpoint.
+    #[serde(flatten)]
+    offsets: LogOffsets,
+    /// Wall time of the run before this process, seconds.
+    wall_before: f64,
+    /// The policy the last evaluation chose: "sac" or "es_mean".
+    deployed: String,
+    /// Step count of the last evaluation.
+    last_eval_step: Option<u64>,
+}
+
+/// What the caller sees after each generation (for progress bars).
+#[derive(Debug, Clone)]
+pub struct GenerationReport {
+    pub total_steps: u64,
+    pub target_steps: u64,
+    pub generation: u64,
+    pub metrics: Metrics,
+    pub eval: Option<Metrics>,
+    pub steps_per_s: f64,
+}
+
+/// The trainer of one run directory.
+pub struct Trainer {
+    cfg: TrainConfig,
+    dir: RunDir,
+    /// One environment per rollout worker.
+    envs: Vec<Box<dyn Env>>,
+    layout: ActorLayout,
+    det_dim: usize,
+    es: Option<R1es>,
+    sac: Option<Sac>,
+    buffer: Option<ReplayBuffer>,
+    /// SAC's action noise, warm-up actions and replay sampling (one serialised stream).
+    rng: Rng,
+    c: Counters,
+    logs: RunLogs,
+    started: Instant,
+    steps_at_start: u64,
+    /// The `grad_threads` workers SAC's gradient steps may use: the fused
+    /// engine's side-by-side halves, burn-flex's split matmuls (results do
+    /// not depend on its size; tested in rpsa-agents).
+    pool: std::sync::Arc<rayon::ThreadPool>,
+    /// Stop (without error) once a checkpoint has been written at or after
+    /// this many steps: lets tests interrupt a run at a known point.
+    pub stop_after_checkpoint_at: Option<u64>,
+}
+
+fn sub_seed(seed: u64, stream: u64) -> u64 {
+    mix64(seed ^ mix64(stream))
+}
+
+fn episode_seed(seed: u64, path: &[u64]) -> u64 {
+    derive_rng(seed, path).next_u64()
+}
+
+fn mean_std(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len().max(1) as f64;
+    let m = xs.iter().sum::<f64>() / n;
+    let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
+    (m, v.sqrt())
+}
+
+fn json_err(e: serde_json::Error) -> ErlError {
+    ErlError::Data(e.to_string())
+}
+
+impl Trainer {
+    /// Starts a new run in `dir` (created; must not hold a run already).
+    pub fn create(cfg: TrainConfig, dir: &Path) -> Result<Self, ErlError> {
+        cfg.validate()?;
+        let rd = RunDir::new(dir);
+        if rd.holds_run() {
+            return Err(ErlError::Config(format!(
+                "{} already holds a run; use `rpsa resume {}` or choose another --out",
+                dir.display(),
+                dir.display()
+            )));
+        }
+        rd.create()?;
+        rd.write_config(&cfg.to_toml()?)?;
+        rd.write_meta(&serde_json::json!({
+            "program": "rpsa-rl",
+            "version": env!("CARGO_PKG_VERSION"),
+            "algo": cfg.algo.name(),
+            "env": cfg.env,
+            "seed": cfg.seed,
+        }))?;
+        Self::build(cfg, rd, Counters::default())
+    }
+
+    /// Continues the run in `dir` from its checkpoint.
+    pub fn resume(dir: &Path) -> Result<Self, ErlError> {
+        let rd = RunDir::new(dir);
+        let text = rpsa_core::fsio::read(&rd.config())?;
+        let text = String::from_utf8(text)
+            .map_err(|_| ErlError::Config(format!("{}: not UTF-8", rd.config().display())))?;
+        let cfg = TrainConfig::from_toml(&text)?;
+        let path = rd.checkpoint();
+        if !path.exists() {
+            return Err(ErlError::Config(format!(
+                "{} has no checkpoint yet ({} is missing); start it again with `rpsa train`",
+                dir.display(),
+                CHECKPOINT_FILE
+            )));
+        }
+        let ck = Checkpoint::read(&path, CHECKPOINT_KIND)?;
+        let bad = |what: &str, e: String| {
+            ErlError::Data(format!("{}: section {what}: {e}", path.display()))
+        };
+        let c: Counters = serde_json::from_slice(ck.require(&path, "counters")?)
+            .map_err(|e| bad("counters", e.to_string()))?;
+        let mut t = Self::build(cfg, rd, c)?;
+        t.rng = serde_json::from_slice(ck.require(&path, "rng")?)
+            .map_err(|e| bad("rng", e.to_string()))?;
+        if let Some(es) = t.es.as_mut() {
+            let state = serde_json::from_slice(ck.require(&path, "es")?)
+                .map_err(|e| bad("es", e.to_string()))?;
+            es.set_state(state)?;
+        }
+        if t.sac.is_some() {
+            t.sac = Some(Sac::load_state(ck.require(&path, "sac")?)?);
+            t.buffer = Some(ReplayBuffer::from_bytes(ck.require(&path, "buffer")?)?);
+        }
+        Ok(t)
+    }
+
+    fn build(cfg: TrainConfig, dir: RunDir, c: Counters) -> Result<Self, ErlError> {
+        let kwargs = Kwargs(cfg.env_kwargs.clone());
+        let limit = (cfg.max_episode_steps > 0).then_some(cfg.max_episode_steps);
+        let threads = if cfg.threads == 0 {
+            std::thread::available_parallelism()
+                .map(|n| n.get())
+                .unwrap_or(1)
+        } else {
+            cfg.threads
+        };
+        let grad_threads = if cfg.grad_threads == 0 {
+            threads
+        } else {
+            cfg.grad_threads
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(grad_threads)
+            .thread_name(|i| format!("rpsa-grad-{i}"))
+            .build()
+            .map_err(|e| {
+                ErlError::Threads(format!("cannot start {grad_threads} gradient threads: {e}"))
+            })?;
+        let envs = (0..threads)
+            .map(|_| make(&cfg.env, &kwargs, limit))
+            .collect::<Result<Vec<_>, _>>()?;
+        let obs_dim = envs[0].observation_space().dim();
+        let space = envs[0].action_space().clone();
+        // The SAC agent exists for every algorithm at construction: its actor's
+        // initial parameters are the ES's m0, so all four start from the same network.
+        let sac = Sac::new(
+            cfg.sac.clone(),
+            obs_dim,
+            &space.low,
+            &space.high,
+            sub_seed(cfg.seed, streams::NET_INIT),
+        )?;
+        let layout = sac.actor_layout().clone();
+        let det_dim = layout.deterministic_dim();
+        let es = if cfg.algo.uses_es() {
+            let m0 = sac.actor_flat_f64()[..det_dim].to_vec();
+            let mut r1 = cfg.es.r1es.clone();
+            r1.seed = sub_seed(cfg.seed, streams::ES);
+            Some(R1es::new(r1, m0, cfg.es.sigma0)?)
+        } else {
+            None
+        };
+        let (sac, buffer) = if cfg.algo.uses_sac() {
+            let buffer = ReplayBuffer::new(cfg.sac.buffer_size, obs_dim, space.dim())?;
+            (Some(sac), Some(buffer))
+        } else {
+            (None, None)
+        };
+        let logs = dir.open_logs(&c.offsets, METRICS_COLUMNS, EVAL_COLUMNS)?;
+        let rng = derive_rng(cfg.seed, &[streams::REPLAY]);
+        let steps_at_start = c.total_steps;
+        Ok(Self {
+            cfg,
+            dir,
+            envs,
+            layout,
+            det_dim,
+            es,
+            sac,
+            buffer,
+            rng,
+            c,
+            logs,
+            started: Instant::now(),
+            steps_at_start,
+            pool: std::sync::Arc::new(pool),
+            stop_after_checkpoint_at: None,
+        })
+    }
+
+    pub fn config(&self) -> &TrainConfig {
+        &self.cfg
+    }
+
+    pub fn total_steps(&self) -> u64 {
+        self.c.total_steps
+    }
+
+    pub fn dir(&self) -> &Path {
+        self.dir.path()
+    }
+
+    /// Runs until `steps` environment steps, calling `observe` after every generation.
+    pub fn run(&mut self, mut observe: impl FnMut(&GenerationReport)) -> Result<(), ErlError> {
+        let pool = self.pool.clone();
+        while self.c.total_steps < self.cfg.steps {
+            let (metrics, eval) = pool.install(|| self.generation())?;
+            let elapsed = self.started.elapsed().as_secs_f64();
+            let report = GenerationReport {
+                total_steps: self.c.total_steps,
+                target_steps: self.cfg.steps,
+                generation: self.c.generation,
+                metrics,
+                eval,
+                steps_per_s: (self.c.total_steps - self.steps_at_start) as f64 / elapsed.max(1e-9),
+            };
+            observe(&report);
+            let every = self.cfg.checkpoint_every_steps;
+            if every > 0 && self.c.total_steps >= self.c.next_checkpoint.max(1) * every {
+                self.c.next_checkpoint = self.c.total_steps / every + 1;
+                self.checkpoint()?;
+                if self
+                    .stop_after_checkpoint_at
+                    .is_some_and(|s| self.c.total_steps >= s)
+                {
+                    return Ok(());
+                }
+            }
+        }
+        // The end of the run: a last evaluation unless the last generation made one, and a checkpoint.
+        if self.c.last_eval_step != Some(self.c.total_steps) {
+            self.evaluate(self.c.total_steps)?;
+        }
+        self.checkpoint()
+    }
+
+    /// One generation of Algorithm 1 (see the module docs for its phases);
+    /// returns its metrics record and the evaluation record if one ran.
+    fn generation(&mut self) -> Result<(Metrics, Option<Metrics>), ErlError> {
+        let mut g = phases::Generation::new(self.c.generation, self.cfg.hybrid.omega);
+        if self.es.is_some() {
+            let rollouts = self.ask_and_rollouts(&mut g)?;
+            self.tell(&mut g, &rollouts)?;
+            self.inject_es_to_rl(&g, &rollouts)?;
+        }
+        if self.sac.is_some() {
+            self.sac_episode(&mut g)?;
+            self.owed_updates(&mut g)?;
+        }
+        let rec = self.log_generation(g)?;
+        let eval = self.scheduled_evaluation()?;
+        Ok((rec, eval))
+    }
+
+    /// The policy the last evaluation chose (for `rpsa eval`).
+    pub fn deployed_policy(&self) -> Result<(String, FlatPolicy), ErlError> {
+        let name = if self.c.deployed.is_empty() {
+            if self.sac.is_some() { "sac" } else { "es_mean" }
+        } else {
+            self.c.deployed.as_str()
+        };
+        let policy = match (name, &self.es, &self.sac) {
+            ("es_mean", Some(es), _) => FlatPolicy::from_f64(self.layout.clone(), es.mean())?,
+            (_, _, Some(sac)) => sac.flat_policy()?,
+            (_, Some(es), None) => FlatPolicy::from_f64(self.layout.clone(), es.mean())?,
+            _ => return Err(ErlError::Data("no policy to deploy".into())),
+        };
+        Ok((name.to_string(), policy))
+    }
+
+    /// Runs `episodes` deterministic episodes of the deployed policy from
+    /// seeds derived from `seed`; returns their returns.
+    pub fn evaluate_deployed(
+        &mut self,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<(String, Vec<f64>), ErlError> {
+        let (name, policy) = self.deployed_policy()?;
+        let jobs: Vec<Job> = (0..episodes as u64)
+            .map(|e| Job {
+                policy: &policy,
+                seed: episode_seed(seed, &[streams::EVAL, u64::MAX, e]),
+            })
+            .collect();
+        let eps = run_parallel(&mut self.envs, &jobs, false)?;
+        Ok((name, eps.iter().map(|e| e.ret).collect()))
+    }
+
+    /// Writes everything needed to continue bit-exactly, atomically.
+    pub fn checkpoint(&mut self) -> Result<(), ErlError> {
+        self.c.offsets = self.logs.sync()?;
+        let mut c = self.c.clone();
+        c.wall_before += self.started.elapsed().as_secs_f64();
+        let mut ck = Checkpoint::new(CHECKPOINT_KIND);
+        ck.add("counters", serde_json::to_vec(&c).map_err(json_err)?);
+        ck.add("rng", serde_json::to_vec(&self.rng).map_err(json_err)?);
+        if let Some(es) = &self.es {
+            ck.add("es", serde_json::to_vec(es.state()).map_err(json_err)?);
+        }
+        if let (Some(sac), Some(buffer)) = (&self.sac, &self.buffer) {
+            ck.add("sac", sac.save_state()?);
+            ck.add("buffer", buffer.to_bytes());
+        }
+        ck.write(&self.dir.checkpoint())?;
+        Ok(())
+    }
+}
