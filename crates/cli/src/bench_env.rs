@@ -37,8 +37,9 @@ struct BenchSacArgs {
     /// Transitions per gradient step.
     #[arg(long, default_value_t = 256)]
     batch: usize,
-    /// Engines to time, comma-separated (fused, burn).
-    #[arg(long, value_delimiter = ',', default_values_t = vec!["fused".to_string(), "burn".to_string()])]
+    /// Engines to time, comma-separated (fused, burn; burn needs a build with `--features burn`).
+    /// Default: every engine of this build.
+    #[arg(long, value_delimiter = ',', default_values_t = SacEngine::built().into_iter().map(|e| e.name().to_string()).collect::<Vec<_>>())]
     engines: Vec<String>,
     /// Thread counts of the gradient pool, comma-separated.
     #[arg(long, value_delimiter = ',', default_values_t = vec![1, 2])]

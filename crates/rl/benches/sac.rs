@@ -1,14 +1,18 @@
 //! Criterion benchmarks: the batch-1 deterministic action of a flat vector
 //! (17-256-256-6, Humanoid-sized input, Walker/HalfCheetah-sized output), one
 //! SAC gradient step at batch 256 with 256-256 networks on Hopper's shapes
-//! (obs 11, act 3), and the single-core burn-flex GEMM rate at 256×256×256.
+//! (obs 11, act 3), and the single-core `gemm` rate at 256×256×256 (and
+//! burn-flex's, with the cargo feature `burn`).
 //!
-//! `cargo bench -p rpsa-agents --bench sac` (or `--profile dev` to reuse the
-//! dev build of burn; `rpsa-agents` itself is built at opt-level 3 there).
+//! `cargo bench -p rpsa-agents --bench sac [--features burn]` (or
+//! `--profile dev` to reuse the dev build; `rpsa-agents` itself is built at
+//! opt-level 3 there).
 
 use std::hint::black_box;
 
+#[cfg(feature = "burn")]
 use burn::prelude::*;
+#[cfg(feature = "burn")]
 use burn::tensor::TensorData;
 use criterion::{Criterion, criterion_group, criterion_main};
 use rand::Rng as _;
@@ -66,6 +70,9 @@ fn update(c: &mut Criterion) {
             (SacEngine::Fused, 1),
             (SacEngine::Fused, 2),
         ] {
+            if !engine.is_built() {
+                continue;
+            }
             let cfg = SacConfig {
                 engine,
                 ..cfg.clone()
@@ -90,23 +97,23 @@ fn update(c: &mut Criterion) {
 }
 
 fn gemm(c: &mut Criterion) {
-    let dev = Device::flex();
     let n = 256;
-    let mk = |seed: u64| {
+    let mk = |seed: u64| -> Vec<f32> {
         let mut r = derive_rng(seed, &[]);
-        let v: Vec<f32> = (0..n * n).map(|_| r.random_range(-1.0..1.0)).collect();
-        Tensor::<2>::from_data(TensorData::new(v, vec![n, n]), &dev)
+        (0..n * n).map(|_| r.random_range(-1.0..1.0)).collect()
     };
-    let (x, w) = (mk(1), mk(2));
+    let (xv, wv) = (mk(1), mk(2));
     // 2·256³ = 33.6 MFLOP per call.
-    c.bench_function("burn_flex_matmul_256x256x256", |b| {
-        b.iter(|| black_box(x.clone().matmul(w.clone()).into_data()))
-    });
+    #[cfg(feature = "burn")]
+    {
+        let dev = Device::flex();
+        let t = |v: &[f32]| Tensor::<2>::from_data(TensorData::new(v.to_vec(), vec![n, n]), &dev);
+        let (x, w) = (t(&xv), t(&wv));
+        c.bench_function("burn_flex_matmul_256x256x256", |b| {
+            b.iter(|| black_box(x.clone().matmul(w.clone()).into_data()))
+        });
+    }
     // The same product on the `gemm` crate directly, as the fused engine calls it.
-    let (xv, wv) = (
-        x.to_data().try_to_vec::<f32>().unwrap(),
-        w.to_data().try_to_vec::<f32>().unwrap(),
-    );
     let mut y = vec![0.0f32; n * n];
     c.bench_function("gemm_sgemm_256x256x256", |b| {
         b.iter(|| {

@@ -154,23 +154,31 @@ mod tests {
     }
 
     #[test]
-    fn timing_runs_both_engines() {
+    fn timing_runs_every_built_engine() {
         let cfg = SacConfig {
             hidden: vec![16, 16],
             batch_size: 8,
             ..SacConfig::sb3()
         };
-        let cases = [
-            (SacEngine::Fused, 1),
-            (SacEngine::Burn, 1),
-            (SacEngine::Fused, 2),
-        ];
+        let mut cases = vec![(SacEngine::Fused, 1), (SacEngine::Fused, 2)];
+        cases.extend(
+            SacEngine::built()
+                .into_iter()
+                .filter(|&e| e != SacEngine::Fused)
+                .map(|e| (e, 1)),
+        );
         let t = time_updates(&cfg, 3, 1, &cases, 2, 3, 2, 0).unwrap();
-        assert_eq!(t.len(), 3);
+        assert_eq!(t.len(), cases.len());
         assert!(
             t.iter()
                 .all(|x| x.updates == 6 && x.ms_per_update > 0.0 && x.gflops > 0.0)
         );
         assert!(gemm_gflops(8, 8, 8, 10) > 0.0);
+        if !SacEngine::Burn.is_built() {
+            let e = time_updates(&cfg, 3, 1, &[(SacEngine::Burn, 1)], 1, 1, 1, 0)
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("--features burn"), "{e}");
+        }
     }
 }

@@ -10,13 +10,58 @@ use crate::RlError;
 pub enum SacEngine {
     /// burn (Flex backend, autodiff): the networks as burn tensors. The
     /// engine of every run written before `engine` existed, so a config or
-    /// checkpoint without the key resumes bit-exactly with it.
+    /// checkpoint without the key resumes bit-exactly with it. Built only
+    /// with the cargo feature `burn` (of `rpsa-agents`, `rpsa-erl` and
+    /// `rpsa-rl`); without it, a config that names it fails validation.
     Burn,
     /// Hand-derived forward and backward passes over preallocated buffers,
     /// the matmuls on the `gemm` crate, the twin critics on two threads when
     /// the pool has them (`crate::fused`). Same math as `Burn` (checked
     /// against it and against finite differences), not the same bits.
     Fused,
+}
+
+impl SacEngine {
+    /// Every engine, built in or not.
+    pub const ALL: [SacEngine; 2] = [SacEngine::Fused, SacEngine::Burn];
+
+    /// The name a config uses (its serde name).
+    pub fn name(self) -> &'static str {
+        match self {
+            SacEngine::Burn => "burn",
+            SacEngine::Fused => "fused",
+        }
+    }
+
+    /// Whether this build has the engine (`burn` needs the cargo feature `burn`).
+    pub fn is_built(self) -> bool {
+        match self {
+            SacEngine::Burn => cfg!(feature = "burn"),
+            SacEngine::Fused => true,
+        }
+    }
+
+    /// The engines this build has.
+    pub fn built() -> Vec<SacEngine> {
+        Self::ALL.into_iter().filter(|e| e.is_built()).collect()
+    }
+
+    /// `Ok` when this build has the engine, otherwise the error that says
+    /// which cargo feature to rebuild with.
+    pub fn check_built(self) -> Result<(), RlError> {
+        if self.is_built() {
+            Ok(())
+        } else {
+            Err(self.not_built())
+        }
+    }
+
+    pub(crate) fn not_built(self) -> RlError {
+        RlError::EngineNotBuilt {
+            engine: self.name(),
+            feature: self.name(),
+        }
+    }
 }
 
 fn legacy_engine() -> SacEngine {
@@ -70,8 +115,9 @@ pub struct SacConfig {
     pub adam_beta2: f64,
     /// Adam ε (added to the bias-corrected √v, as in PyTorch).
     pub adam_eps: f64,
-    /// Gradient-step engine: `"fused"` (the presets) or `"burn"`; absent
-    /// means `"burn"`, the engine of configs written before this key.
+    /// Gradient-step engine: `"fused"` (the presets) or `"burn"` (cargo
+    /// feature `burn`); absent means `"burn"`, the engine of configs written
+    /// before this key.
     #[serde(default = "legacy_engine")]
     pub engine: SacEngine,
 }
@@ -139,7 +185,8 @@ impl SacConfig {
         }
     }
 
-    /// Checks every field; the error names the field and its allowed range.
+    /// Checks every field; the error names the field and its allowed range,
+    /// or, for an engine this build lacks, the cargo feature to add.
     pub fn validate(&self) -> Result<(), RlError> {
         fn err(
             field: &'static str,
@@ -219,7 +266,7 @@ impl SacConfig {
         if !(self.adam_eps.is_finite() && self.adam_eps > 0.0) {
             return err("adam_eps", self.adam_eps, "finite and > 0");
         }
-        Ok(())
+        self.engine.check_built()
     }
 }
 
@@ -251,6 +298,35 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("numpy") && e.contains("fused"), "{e}");
+    }
+
+    #[test]
+    fn engine_names_are_the_serde_names() {
+        for e in SacEngine::ALL {
+            assert_eq!(serde_json::to_value(e).unwrap(), e.name());
+        }
+        assert!(SacEngine::built().contains(&SacEngine::Fused));
+        assert_eq!(
+            SacEngine::built().contains(&SacEngine::Burn),
+            cfg!(feature = "burn")
+        );
+    }
+
+    #[test]
+    fn an_engine_not_built_is_a_clear_error() {
+        let c = SacConfig {
+            engine: SacEngine::Burn,
+            ..SacConfig::sb3()
+        };
+        if cfg!(feature = "burn") {
+            c.validate().unwrap();
+        } else {
+            let e = c.validate().unwrap_err().to_string();
+            assert!(
+                e.contains("\"burn\"") && e.contains("--features burn"),
+                "{e}"
+            );
+        }
     }
 
     #[test]

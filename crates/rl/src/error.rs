@@ -63,6 +63,15 @@ pub enum RlError {
     /// A checkpoint that cannot be decoded.
     #[error("corrupt or incompatible {what} checkpoint: {reason}")]
     Checkpoint { what: &'static str, reason: String },
+    /// A config or checkpoint names a gradient engine this build leaves out.
+    #[error(
+        "SAC engine \"{engine}\" is not in this build; rebuild with `--features {feature}` \
+         (the cargo feature `{feature}` of rpsa-agents, rpsa-erl and rpsa-rl)"
+    )]
+    EngineNotBuilt {
+        engine: &'static str,
+        feature: &'static str,
+    },
     /// An error reported by an environment.
     #[error("environment: {0}")]
     Env(String),

@@ -16,8 +16,16 @@
 //! Conventions: row-major; a layer is `y = x·W + b` with `W` `[n_in, n_out]`;
 //! `relu'(z) = [h > 0]` read from the stored activation `h = relu(z)`
 //! (PyTorch's rule, gradient 0 at 0). The math is in the doc of each step
-//! and checked against central differences in the tests, and against the
-//! burn engine in `crates/rl/tests/sac.rs` (`fused_engine_agrees_with_burn`).
+//! and checked against central differences in the tests, against PyTorch
+//! running Stable-Baselines3's SAC loss code on a fixed batch
+//! (`crates/rl/tests/torch_reference.rs`), and, with the cargo feature
+//! `burn`, against the burn engine in `crates/rl/tests/sac.rs`
+//! (`fused_engine_agrees_with_burn`).
+//!
+//! The tanh correction is the exact `log(1 − tanh² u)`, in the stable form
+//! `2(ln 2 − u + log σ(2u))`; SB3 computes `log(1 − tanh² u + 1e-6)`. The two
+//! differ by about `1e-6 / (1 − tanh² u)` per action coordinate: nothing at
+//! moderate `|u|`, more where the squashed action saturates.
 
 // The kernels take shapes and strides as plain arguments, and the element-wise
 // loops walk several arrays by one index: both read better so than bundled.
@@ -25,11 +33,9 @@
 
 use gemm::Parallelism;
 
+use crate::RlError;
+use crate::engine::{CriticHalf, GradEngine, HALF_LN_2PI, LN_2, StepBatch};
 use crate::params::ParamSet;
-
-const LN_2: f32 = std::f32::consts::LN_2;
-/// ½ ln(2π)
-const HALF_LN_2PI: f32 = 0.918_938_5;
 
 /// `dst[m, n] (+)= lhs[m, k] · rhs[k, n]`, each operand given by its row and
 /// column strides, so transposes are free. `acc`: add to `dst`'s contents.
@@ -374,17 +380,6 @@ impl Twin {
     }
 }
 
-/// Results of the critic half of an update.
-#[derive(Debug, Clone, Copy)]
-pub(crate) struct CriticHalf {
-    /// Mean `log π(ã|s)` of the actor's sample on `s`.
-    pub logp_mean: f32,
-    /// `½ Σ_k mean (Q_k − y)²`.
-    pub loss: f32,
-    /// Mean of both critics' `Q(s, a)`.
-    pub q_mean: f32,
-}
-
 /// Preallocated state of the fused engine for one batch size and network shape.
 #[derive(Debug, Clone)]
 pub(crate) struct Fused {
@@ -444,11 +439,6 @@ impl Fused {
             g1: vec![0.0; batch * wmax],
             d,
         }
-    }
-
-    /// Whether this engine was built for these shapes.
-    pub fn fits(&self, batch: usize, obs_dim: usize, act_dim: usize, hidden: &[usize]) -> bool {
-        self.d.b == batch && self.d.o == obs_dim && self.d.a == act_dim && self.d.hidden == hidden
     }
 
     fn concat(x: &mut [f32], obs: &[f32], act: &[f32], o: usize, a: usize) {
@@ -639,6 +629,60 @@ impl Fused {
         }
         (self.g0, self.g1) = (g, gn);
         loss / b as f32
+    }
+}
+
+impl GradEngine for Fused {
+    fn critic_grads(
+        &mut self,
+        actor: &ParamSet,
+        critic: &ParamSet,
+        target: &ParamSet,
+        batch: &StepBatch<'_>,
+        alpha: f32,
+        log_std_bounds: (f32, f32),
+        g_critic: &mut Vec<f32>,
+    ) -> Result<CriticHalf, RlError> {
+        g_critic.resize(critic.numel(), 0.0);
+        Ok(self.critic_half(
+            actor,
+            critic,
+            target,
+            batch.obs,
+            batch.next_obs,
+            batch.obs_act,
+            batch.rewards,
+            batch.disc,
+            batch.noise,
+            alpha,
+            log_std_bounds,
+            g_critic,
+        ))
+    }
+
+    fn actor_grads(
+        &mut self,
+        actor: &ParamSet,
+        critic: &ParamSet,
+        batch: &StepBatch<'_>,
+        alpha: f32,
+        log_std_bounds: (f32, f32),
+        g_actor: &mut Vec<f32>,
+    ) -> Result<f32, RlError> {
+        g_actor.resize(actor.numel(), 0.0);
+        Ok(self.actor_half(
+            actor,
+            critic,
+            batch.obs,
+            batch.noise,
+            alpha,
+            log_std_bounds,
+            g_actor,
+        ))
+    }
+
+    fn flush_subnormal(&self) -> bool {
+        true
     }
 }
 

@@ -1,5 +1,6 @@
-//! Off-policy reinforcement learning: a replay buffer, Soft Actor-Critic (a
-//! fused CPU engine on the `gemm` crate, and burn's Flex backend with
+//! Off-policy reinforcement learning: a replay buffer, Soft Actor-Critic (its
+//! gradient engines behind one trait, `engine.rs`: a fused CPU engine on the
+//! `gemm` crate, and, with the cargo feature `burn`, burn's Flex backend with
 //! autodiff), the actor's flat-vector view and a hand-written deterministic
 //! policy over it, and a training loop over a small environment trait.
 //!
@@ -14,8 +15,11 @@
 
 pub mod bench;
 pub mod buffer;
+#[cfg(feature = "burn")]
+mod burn_engine;
 mod codec;
 pub mod config;
+mod engine;
 pub mod error;
 mod fused;
 mod params;

@@ -3,13 +3,14 @@
 //! twin critics with the minimum, Polyak-averaged target critics, automatic
 //! entropy temperature, Adam.
 //!
-//! Two engines compute a gradient step ([`SacEngine`], `sac.engine`); the
-//! parameters live on the host ([`crate::params`]) for both:
+//! The parameters live on the host ([`crate::params`]); a gradient engine
+//! (`engine.rs`, picked by `sac.engine`) computes the losses and
+//! gradients of a step:
 //! - `fused` (the presets): the forward and backward passes written out over
 //!   preallocated buffers, the matmuls on the `gemm` crate, the twin critics
 //!   on two threads when the pool has them ([`crate::fused`]);
-//! - `burn` (Flex CPU backend, autodiff): the twin critics are one batched
-//!   network, weights `[2, n_in, n_out]`, one batched matmul per layer.
+//! - `burn` (cargo feature `burn`; Flex CPU backend, autodiff): the twin
+//!   critics as one batched network.
 //!
 //! In both the actor step treats the critic weights as constants, so no
 //! gradient of theirs is computed there. They agree to rounding (tested); they
@@ -20,9 +21,6 @@
 //! target (eq. 6) with the pre-step α; critic step (eq. 7); actor step (eq. 8)
 //! against the stepped critics; target update (eq. 9).
 
-use burn::prelude::*;
-use burn::tensor::TensorData;
-use burn::tensor::activation::{log_sigmoid, relu};
 use rand_distr::{Distribution, StandardNormal};
 use rpsa_core::rng::streams;
 use rpsa_core::{Metrics, Rng, derive_rng};
@@ -30,15 +28,12 @@ use rpsa_core::{Metrics, Rng, derive_rng};
 use crate::RlError;
 use crate::buffer::{Batch, ReplayBuffer};
 use crate::codec::{Reader, Writer};
-use crate::config::{SacConfig, SacEngine};
-use crate::fused::Fused;
+use crate::config::SacConfig;
+use crate::engine::{self, GradEngine, StepBatch};
 use crate::params::{AdamHp, AdamState, ParamSet, ScalarAdam, all_finite, polyak};
 use crate::policy::{ActorLayout, FlatPolicy, Scratch, actor_heads, check_bounds};
 
 const MAGIC: &[u8; 8] = b"RPSASAC1";
-const LN_2: f32 = std::f32::consts::LN_2;
-/// ½ ln(2π)
-const HALF_LN_2PI: f32 = 0.918_938_5;
 
 /// A SAC learner: actor, twin critics, target critics, temperature, optimisers.
 pub struct Sac {
@@ -56,8 +51,9 @@ pub struct Sac {
     target_entropy: f32,
     updates: u64,
     poisoned: Option<String>,
+    /// Computes the losses and gradients of a step (`config.engine`).
+    engine: Box<dyn GradEngine>,
     // Scratch, not state.
-    device: Device,
     batch: Batch,
     scratch: Scratch,
     obs_act: Vec<f32>,
@@ -66,7 +62,6 @@ pub struct Sac {
     g_critic: Vec<f32>,
     g_actor: Vec<f32>,
     heads: (Vec<f32>, Vec<f32>),
-    fused: Option<Box<Fused>>,
 }
 
 /// The scalars one update reports.
@@ -79,6 +74,30 @@ struct StepMetrics {
     q_mean: f32,
 }
 
+/// Losses and gradients of one batch from the current networks, nothing
+/// stepped ([`Sac::probe`]); a check of the engines against an outside
+/// reference (`crates/rl/tests/torch_reference.rs`), not for training.
+#[doc(hidden)]
+#[derive(Debug, Clone, PartialEq)]
+pub struct Probe {
+    /// `½ Σ_k mean (Q_k(s, a) − y)²`
+    pub critic_loss: f32,
+    /// `mean(α log π(ã|s) − min_k Q_k(s, ã))`, against the unstepped critics.
+    pub actor_loss: f32,
+    /// `−log α · (mean log π + H̄)`
+    pub alpha_loss: f32,
+    /// `∂ alpha_loss / ∂ log α = −(mean log π + H̄)`
+    pub log_alpha_grad: f32,
+    /// Mean `log π(ã|s)`.
+    pub logp_mean: f32,
+    /// Mean of both critics' `Q(s, a)`.
+    pub q_mean: f32,
+    /// In the critics' layout ([`Sac::critic_blocks`]).
+    pub critic_grad: Vec<f32>,
+    /// In the actor's flat layout ([`Sac::actor_layout`]).
+    pub actor_grad: Vec<f32>,
+}
+
 impl std::fmt::Debug for Sac {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.debug_struct("Sac")
@@ -87,113 +106,6 @@ impl std::fmt::Debug for Sac {
             .field("log_alpha", &self.log_alpha)
             .finish_non_exhaustive()
     }
-}
-
-fn upload<const D: usize>(data: &[f32], shape: &[usize], device: &Device) -> Tensor<D> {
-    Tensor::from_data(TensorData::new(data.to_vec(), shape.to_vec()), device)
-}
-
-fn download<const D: usize>(t: Tensor<D>) -> Result<Vec<f32>, RlError> {
-    t.into_data()
-        .try_into_vec::<f32>()
-        .map_err(|e| RlError::Env(format!("burn tensor read-back: {e:?}")))
-}
-
-fn scalar<const D: usize>(t: Tensor<D>) -> Result<f32, RlError> {
-    let v = download(t)?;
-    v.first()
-        .copied()
-        .ok_or_else(|| RlError::Env("burn returned an empty scalar".into()))
-}
-
-/// The gradient of `loss` (when its value `loss_v` is finite: a non-finite
-/// one is refused by the caller) with respect to `params`, tensor by tensor
-/// into `out`.
-fn grads_into<const D: usize>(
-    loss: Tensor<1>,
-    loss_v: f32,
-    params: &[Tensor<D>],
-    out: &mut Vec<f32>,
-    net: &str,
-) -> Result<(), RlError> {
-    out.clear();
-    if loss_v.is_finite() {
-        let grads = loss.backward();
-        for t in params {
-            let g = t
-                .grad(&grads)
-                .ok_or_else(|| RlError::Env(format!("{net} gradient missing")))?;
-            out.extend(download(g)?);
-        }
-    }
-    Ok(())
-}
-
-/// Actor forward: `[batch, obs_dim] -> ([batch, act_dim] mean, [batch, act_dim] clamped log_std)`.
-fn actor_forward(
-    w: &[Tensor<2>],
-    obs: Tensor<2>,
-    n_hidden: usize,
-    ls_min: f32,
-    ls_max: f32,
-) -> (Tensor<2>, Tensor<2>) {
-    let mut x = obs;
-    for l in 0..n_hidden {
-        // [batch, n_in] -> [batch, n_out]
-        x = relu(x.matmul(w[2 * l].clone()).add(w[2 * l + 1].clone()));
-    }
-    let k = 2 * n_hidden;
-    let mean = x.clone().matmul(w[k].clone()).add(w[k + 1].clone());
-    let log_std = x
-        .matmul(w[k + 2].clone())
-        .add(w[k + 3].clone())
-        .clamp(ls_min, ls_max);
-    (mean, log_std)
-}
-
-/// Reparameterised tanh-Gaussian sample and its log-density:
-/// `u = μ + σ ε`, `a = tanh u`,
-/// `log π(a|s) = Σ_j [−ε_j²/2 − log σ_j − ½ln 2π] − Σ_j log(1 − tanh² u_j)`,
-/// with the correction in its stable form `log(1 − tanh² u) = 2(ln 2 − u + log σ(2u))`.
-/// Shapes: `[batch, act_dim]` in, (`[batch, act_dim]`, `[batch, 1]`) out.
-fn squash(mean: Tensor<2>, log_std: Tensor<2>, eps: Tensor<2>) -> (Tensor<2>, Tensor<2>) {
-    let u = mean.add(log_std.clone().exp().mul(eps.clone()));
-    let a = u.clone().tanh();
-    let gauss = eps
-        .square()
-        .mul_scalar(-0.5)
-        .sub(log_std)
-        .sub_scalar(HALF_LN_2PI);
-    let corr = log_sigmoid(u.clone().mul_scalar(2.0))
-        .sub(u)
-        .add_scalar(LN_2)
-        .mul_scalar(2.0);
-    let logp = gauss.sub(corr).sum_dim(1);
-    (a, logp)
-}
-
-/// Twin critic forward: `[batch, obs_dim + act_dim] -> [2, batch, 1]`.
-fn critic_forward(w: &[Tensor<3>], x: Tensor<2>) -> Tensor<3> {
-    let [b, n] = x.dims();
-    // [batch, n] -> [2, batch, n]
-    let mut h: Tensor<3> = x.unsqueeze::<3>().expand([2, b, n]);
-    let layers = w.len() / 2;
-    for l in 0..layers {
-        // [2, batch, n_in] -> [2, batch, n_out]
-        h = h.matmul(w[2 * l].clone()).add(w[2 * l + 1].clone());
-        if l + 1 < layers {
-            h = relu(h);
-        }
-    }
-    h
-}
-
-/// `min(Q1, Q2)`: `[2, batch, 1] -> [batch, 1]`.
-fn twin_min(q: Tensor<3>) -> Tensor<2> {
-    let [_, b, _] = q.dims();
-    let q1 = q.clone().narrow(0, 0, 1);
-    let q2 = q.narrow(0, 1, 1);
-    q1.min_pair(q2).reshape([b, 1])
 }
 
 impl Sac {
@@ -249,6 +161,13 @@ impl Sac {
         }
         let target = critic.clone();
         let target_entropy = config.target_entropy.unwrap_or(-(act_dim as f64)) as f32;
+        let engine = engine::build(
+            config.engine,
+            config.batch_size,
+            obs_dim,
+            act_dim,
+            &config.hidden,
+        )?;
         Ok(Self {
             actor_opt: AdamState::new(&actor),
             critic_opt: AdamState::new(&critic),
@@ -257,7 +176,7 @@ impl Sac {
             target_entropy,
             updates: 0,
             poisoned: None,
-            device: Device::flex(),
+            engine,
             batch: Batch::default(),
             scratch: Scratch::new(&layout),
             obs_act: Vec::new(),
@@ -266,7 +185,6 @@ impl Sac {
             g_critic: Vec::new(),
             g_actor: Vec::new(),
             heads: (vec![0.0; act_dim], vec![0.0; act_dim]),
-            fused: None,
             config,
             layout,
             obs_dim,
@@ -433,8 +351,7 @@ impl Sac {
             beta1: self.config.adam_beta1,
             beta2: self.config.adam_beta2,
             eps: self.config.adam_eps,
-            // The burn engine keeps PyTorch's Adam bit for bit.
-            flush_subnormal: self.config.engine == SacEngine::Fused,
+            flush_subnormal: self.engine.flush_subnormal(),
         }
     }
 
@@ -466,13 +383,55 @@ impl Sac {
             });
         }
         let update = self.updates + 1;
-        let (bs, o, a) = (self.config.batch_size, self.obs_dim, self.act_dim);
+        let (bs, a) = (self.config.batch_size, self.act_dim);
         buffer.sample_into(bs, rng, &mut self.batch)?;
         self.noise.clear();
         for _ in 0..2 * bs * a {
             self.noise.push(StandardNormal.sample(rng));
         }
-        // Stored actions are at env scale: map to [-1, 1] for the critics.
+        self.prepare_batch();
+        let alpha = self.log_alpha.exp();
+        let bounds = self.ls_bounds();
+        let c = self.engine.critic_grads(
+            &self.actor,
+            &self.critic,
+            &self.target,
+            &StepBatch::new(&self.batch, &self.obs_act, &self.disc, &self.noise),
+            alpha,
+            bounds,
+            &mut self.g_critic,
+        )?;
+        let (new_log_alpha, alpha_opt, alpha_loss) = self.temperature(c.logp_mean, update)?;
+        self.commit_critic(c.loss, (new_log_alpha, alpha_opt), update)?;
+        let actor_loss = self.engine.actor_grads(
+            &self.actor,
+            &self.critic,
+            &StepBatch::new(&self.batch, &self.obs_act, &self.disc, &self.noise),
+            alpha,
+            bounds,
+            &mut self.g_actor,
+        );
+        let actor_loss = match actor_loss {
+            Ok(l) => l,
+            // After the critic step: an error here leaves a half-done update.
+            Err(e) => return Err(self.poison(e)),
+        };
+        self.commit_actor(actor_loss, update)?;
+        let m = StepMetrics {
+            critic: c.loss,
+            actor: actor_loss,
+            alpha_loss,
+            alpha,
+            logp_mean: c.logp_mean,
+            q_mean: c.q_mean,
+        };
+        Ok(self.finish(update, m))
+    }
+
+    /// `obs_act` (`[s, a]`, the stored env-scale actions mapped to `[-1, 1]`
+    /// for the critics) and `disc` (`γ (1 − terminated)`) from `self.batch`.
+    fn prepare_batch(&mut self) {
+        let (bs, o, a) = (self.batch.size, self.obs_dim, self.act_dim);
         self.obs_act.clear();
         for r in 0..bs {
             self.obs_act
@@ -487,10 +446,6 @@ impl Sac {
         self.disc.clear();
         self.disc
             .extend(self.batch.terminated.iter().map(|&d| gamma * (1.0 - d)));
-        match self.config.engine {
-            SacEngine::Burn => self.update_burn(update),
-            SacEngine::Fused => self.update_fused(update),
-        }
     }
 
     fn ls_bounds(&self) -> (f32, f32) {
@@ -511,14 +466,10 @@ impl Sac {
                 update,
             });
         }
-        let alpha_loss = -self.log_alpha * (logp_mean + self.target_entropy);
+        let (alpha_loss, grad) = self.alpha_loss(logp_mean);
         let mut alpha_opt = self.alpha_opt;
         let new_log_alpha = if self.config.auto_alpha {
-            alpha_opt.step(
-                self.log_alpha,
-                -(logp_mean + self.target_entropy),
-                self.hp(self.config.alpha_lr),
-            )
+            alpha_opt.step(self.log_alpha, grad, self.hp(self.config.alpha_lr))
         } else {
             self.log_alpha
         };
@@ -530,6 +481,15 @@ impl Sac {
             });
         }
         Ok((new_log_alpha, alpha_opt, alpha_loss))
+    }
+
+    /// The temperature loss `−log α · (mean log π + H̄)` and its gradient
+    /// with respect to `log α`, `−(mean log π + H̄)`.
+    fn alpha_loss(&self, logp_mean: f32) -> (f32, f32) {
+        (
+            -self.log_alpha * (logp_mean + self.target_entropy),
+            -(logp_mean + self.target_entropy),
+        )
     }
 
     /// Checks the critic loss and `self.g_critic`, then commits the
@@ -616,144 +576,134 @@ impl Sac {
         out
     }
 
-    /// The fused engine ([`crate::fused`]) on the sampled batch.
-    fn update_fused(&mut self, update: u64) -> Result<Metrics, RlError> {
+    /// The names and shapes of the critics' tensors, in the order of their
+    /// flat vector: per layer `l`, `critic.{l}.weight` `[2, n_in, n_out]`
+    /// (twin `k`'s `[n_in, n_out]` block at `k · n_in · n_out`, `y = x·W + b`)
+    /// and `critic.{l}.bias` `[2, 1, n_out]`; the input is `[s, a]` with `a`
+    /// in `[-1, 1]`. The target critics have the same layout.
+    #[doc(hidden)]
+    pub fn critic_blocks(&self) -> Vec<(String, Vec<usize>)> {
+        self.critic
+            .names
+            .iter()
+            .cloned()
+            .zip(self.critic.shapes.iter().cloned())
+            .collect()
+    }
+
+    /// Overwrites the critics and the target critics with flat vectors in
+    /// the layout of [`critic_blocks`](Self::critic_blocks). Their Adam
+    /// moments are kept. Wrong lengths or non-finite values are errors and
+    /// change nothing.
+    #[doc(hidden)]
+    pub fn set_critics_flat(&mut self, critic: &[f32], target: &[f32]) -> Result<(), RlError> {
+        for (what, v) in [
+            ("critic flat vector", critic),
+            ("target critic flat vector", target),
+        ] {
+            if v.len() != self.critic.numel() {
+                return Err(RlError::Dim {
+                    what,
+                    expected: self.critic.numel(),
+                    got: v.len(),
+                });
+            }
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(RlError::NonFiniteInput {
+                    what,
+                    index: i,
+                    value: v[i] as f64,
+                });
+            }
+        }
+        self.critic.data.copy_from_slice(critic);
+        self.target.data.copy_from_slice(target);
+        Ok(())
+    }
+
+    /// The losses and gradients of one step on `batch` with the
+    /// reparameterisation noise `noise` (`ε` for the actor on `s`, `[b, a]`,
+    /// then `ε'` on `s'`), computed by this learner's engine through the same
+    /// batch preparation and calls as [`update`](Self::update), with the actor
+    /// loss taken against the critics as they are (no step in between).
+    /// Changes no parameter, optimiser or count. `batch.size` must be the
+    /// configured `batch_size`.
+    #[doc(hidden)]
+    pub fn probe(&mut self, batch: &Batch, noise: &[f32]) -> Result<Probe, RlError> {
+        if let Some(p) = &self.poisoned {
+            return Err(RlError::Poisoned(p.clone()));
+        }
         let (bs, o, a) = (self.config.batch_size, self.obs_dim, self.act_dim);
-        let mut f = match self.fused.take() {
-            Some(f) if f.fits(bs, o, a, &self.config.hidden) => f,
-            _ => Box::new(Fused::new(bs, o, a, &self.config.hidden)),
-        };
+        for (what, got, expected) in [
+            ("probe batch size", batch.size, bs),
+            ("probe batch obs", batch.obs.len(), bs * o),
+            ("probe batch next_obs", batch.next_obs.len(), bs * o),
+            ("probe batch actions", batch.actions.len(), bs * a),
+            ("probe batch rewards", batch.rewards.len(), bs),
+            ("probe batch terminated", batch.terminated.len(), bs),
+            ("probe noise", noise.len(), 2 * bs * a),
+        ] {
+            if got != expected {
+                return Err(RlError::Dim {
+                    what,
+                    expected,
+                    got,
+                });
+            }
+        }
+        for (what, v) in [
+            ("probe batch obs", &batch.obs[..]),
+            ("probe batch next_obs", &batch.next_obs),
+            ("probe batch actions", &batch.actions),
+            ("probe batch rewards", &batch.rewards),
+            ("probe batch terminated", &batch.terminated),
+            ("probe noise", noise),
+        ] {
+            if let Some(i) = v.iter().position(|x| !x.is_finite()) {
+                return Err(RlError::NonFiniteInput {
+                    what,
+                    index: i,
+                    value: v[i] as f64,
+                });
+            }
+        }
+        self.batch.clone_from(batch);
+        self.noise.clear();
+        self.noise.extend_from_slice(noise);
+        self.prepare_batch();
         let alpha = self.log_alpha.exp();
         let bounds = self.ls_bounds();
-        self.g_critic.resize(self.critic.numel(), 0.0);
-        self.g_actor.resize(self.actor.numel(), 0.0);
-        let c = f.critic_half(
+        let step = StepBatch::new(&self.batch, &self.obs_act, &self.disc, &self.noise);
+        let mut critic_grad = Vec::new();
+        let c = self.engine.critic_grads(
             &self.actor,
             &self.critic,
             &self.target,
-            &self.batch.obs,
-            &self.batch.next_obs,
-            &self.obs_act,
-            &self.batch.rewards,
-            &self.disc,
-            &self.noise,
+            &step,
             alpha,
             bounds,
-            &mut self.g_critic,
-        );
-        let result = (|| {
-            let (new_log_alpha, alpha_opt, alpha_loss) = self.temperature(c.logp_mean, update)?;
-            self.commit_critic(c.loss, (new_log_alpha, alpha_opt), update)?;
-            let actor_loss = f.actor_half(
-                &self.actor,
-                &self.critic,
-                &self.batch.obs,
-                &self.noise,
-                alpha,
-                bounds,
-                &mut self.g_actor,
-            );
-            self.commit_actor(actor_loss, update)?;
-            Ok(StepMetrics {
-                critic: c.loss,
-                actor: actor_loss,
-                alpha_loss,
-                alpha,
-                logp_mean: c.logp_mean,
-                q_mean: c.q_mean,
-            })
-        })();
-        self.fused = Some(f);
-        Ok(self.finish(update, result?))
-    }
-
-    /// The burn engine on the sampled batch.
-    fn update_burn(&mut self, update: u64) -> Result<Metrics, RlError> {
-        let (bs, o, a) = (self.config.batch_size, self.obs_dim, self.act_dim);
-        let dev = self.device.clone();
-        let ad = dev.clone().autodiff();
-        let nh = self.config.hidden.len();
-        let (ls_min, ls_max) = self.ls_bounds();
-
-        let actor_ad: Vec<Tensor<2>> = (0..self.actor.len())
-            .map(|k| upload::<2>(self.actor.tensor(k), &self.actor.shapes[k], &ad).require_grad())
-            .collect();
-        // The same buffers without autodiff tracking (no copy).
-        let actor_in: Vec<Tensor<2>> = actor_ad.iter().map(|t| t.clone().inner()).collect();
-        let target_in: Vec<Tensor<3>> = (0..self.target.len())
-            .map(|k| upload::<3>(self.target.tensor(k), &self.target.shapes[k], &dev))
-            .collect();
-
-        // 1. Policy on s (tracked): ã ~ π(·|s), log π(ã|s)   [bs, a], [bs, 1]
-        let obs_t: Tensor<2> = upload(&self.batch.obs, &[bs, o], &ad);
-        let (mean, log_std) = actor_forward(&actor_ad, obs_t.clone(), nh, ls_min, ls_max);
-        let eps_pi: Tensor<2> = upload(&self.noise[..bs * a], &[bs, a], &ad);
-        let (a_pi, logp_pi) = squash(mean, log_std, eps_pi);
-        let logp_mean = scalar(logp_pi.clone().inner().mean())?;
-
-        // 2. Temperature: loss −log α · (log π + H̄), gradient −(mean log π + H̄).
-        let alpha = self.log_alpha.exp();
-        let (new_log_alpha, alpha_opt, alpha_loss) = self.temperature(logp_mean, update)?;
-
-        // 3. Critic target, eq. (6): y = r + γ(1 − d)(min_k Q_targ,k(s', ã') − α log π(ã'|s')).
-        let next_obs_t: Tensor<2> = upload(&self.batch.next_obs, &[bs, o], &dev);
-        let (mean2, log_std2) = actor_forward(&actor_in, next_obs_t.clone(), nh, ls_min, ls_max);
-        let eps_next: Tensor<2> = upload(&self.noise[bs * a..], &[bs, a], &dev);
-        let (a_next, logp_next) = squash(mean2, log_std2, eps_next);
-        let q_next = twin_min(critic_forward(
-            &target_in,
-            Tensor::cat(vec![next_obs_t, a_next], 1),
-        ));
-        let rew: Tensor<2> = upload(&self.batch.rewards, &[bs, 1], &dev);
-        let disc_t: Tensor<2> = upload(&self.disc, &[bs, 1], &dev);
-        let y = q_next.sub(logp_next.mul_scalar(alpha)).mul(disc_t).add(rew);
-
-        // 4. Critic step, eq. (7): ½ Σ_k mean (Q_k(s, a) − y)² = mean over both twins.
-        let critic_ad: Vec<Tensor<3>> = (0..self.critic.len())
-            .map(|k| upload::<3>(self.critic.tensor(k), &self.critic.shapes[k], &ad).require_grad())
-            .collect();
-        let x: Tensor<2> = upload(&self.obs_act, &[bs, o + a], &ad);
-        let q = critic_forward(&critic_ad, x); // [2, bs, 1]
-        let q_mean = scalar(q.clone().inner().mean())?;
-        let critic_loss = q.sub(y.reshape([1, bs, 1])).square().mean();
-        let critic_loss_v = scalar(critic_loss.clone().inner())?;
-        grads_into(
-            critic_loss,
-            critic_loss_v,
-            &critic_ad,
-            &mut self.g_critic,
-            "critic",
+            &mut critic_grad,
         )?;
-        self.commit_critic(critic_loss_v, (new_log_alpha, alpha_opt), update)?;
-
-        // 5. Actor step, eq. (8): mean(α log π(ã|s) − min_k Q_k(s, ã)); critics are constants.
-        let critic_in: Vec<Tensor<3>> = (0..self.critic.len())
-            .map(|k| upload::<3>(self.critic.tensor(k), &self.critic.shapes[k], &dev))
-            .collect();
-        let q_pi = twin_min(critic_forward(
-            &critic_in,
-            Tensor::cat(vec![obs_t, a_pi], 1),
-        ));
-        let actor_loss = logp_pi.mul_scalar(alpha).sub(q_pi).mean();
-        let actor_loss_v = scalar(actor_loss.clone().inner())?;
-        grads_into(
-            actor_loss,
-            actor_loss_v,
-            &actor_ad,
-            &mut self.g_actor,
-            "actor",
-        )?;
-        self.commit_actor(actor_loss_v, update)?;
-
-        let m = StepMetrics {
-            critic: critic_loss_v,
-            actor: actor_loss_v,
-            alpha_loss,
+        let mut actor_grad = Vec::new();
+        let actor_loss = self.engine.actor_grads(
+            &self.actor,
+            &self.critic,
+            &step,
             alpha,
-            logp_mean,
-            q_mean,
-        };
-        Ok(self.finish(update, m))
+            bounds,
+            &mut actor_grad,
+        )?;
+        let (alpha_loss, log_alpha_grad) = self.alpha_loss(c.logp_mean);
+        Ok(Probe {
+            critic_loss: c.loss,
+            actor_loss,
+            alpha_loss,
+            log_alpha_grad,
+            logp_mean: c.logp_mean,
+            q_mean: c.q_mean,
+            critic_grad,
+            actor_grad,
+        })
     }
 
     /// Everything needed to continue training bit-exactly: config, shapes,
@@ -826,70 +776,5 @@ impl Sac {
             return Err(r.err("log_alpha is not finite"));
         }
         Ok(sac)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    /// The stable log-density against the textbook formula
-    /// `log N(u; μ, σ) − log(1 − tanh² u)`, in f64.
-    #[test]
-    #[allow(clippy::needless_range_loop)]
-    fn squash_log_prob_matches_naive() {
-        let dev = Device::flex();
-        let mean = [0.3f32, -1.2, 2.5, 0.0];
-        let log_std = [-0.5f32, 0.2, -1.0, 0.7];
-        let eps = [1.1f32, -0.4, 0.05, -2.0];
-        let t = |v: &[f32]| upload::<2>(v, &[2, 2], &dev);
-        let (a, logp) = squash(t(&mean), t(&log_std), t(&eps));
-        let (a, logp) = (download(a).unwrap(), download(logp).unwrap());
-        for r in 0..2 {
-            let mut want = 0.0f64;
-            for j in 0..2 {
-                let k = 2 * r + j;
-                let (m, s, e) = (mean[k] as f64, (log_std[k] as f64).exp(), eps[k] as f64);
-                let u = m + s * e;
-                want +=
-                    -0.5 * ((u - m) / s).powi(2) - s.ln() - 0.5 * (2.0 * std::f64::consts::PI).ln();
-                want -= (1.0 - u.tanh().powi(2)).ln();
-                approx::assert_relative_eq!(a[k] as f64, u.tanh(), epsilon = 1e-6);
-            }
-            approx::assert_relative_eq!(logp[r] as f64, want, epsilon = 1e-4, max_relative = 1e-5);
-        }
-    }
-
-    #[test]
-    fn twin_critic_halves_are_independent_networks() {
-        // Q of the batched twin equals each half evaluated on its own.
-        let dev = Device::flex();
-        let w0: Vec<f32> = (0..2 * 3 * 4).map(|i| (i as f32 * 0.37).sin()).collect();
-        let b0: Vec<f32> = (0..2 * 4).map(|i| (i as f32 * 0.11).cos()).collect();
-        let w1: Vec<f32> = (0..2 * 4).map(|i| (i as f32 * 0.73).sin()).collect();
-        let b1 = vec![0.5f32, -0.5];
-        let x = [0.2f32, -0.7, 1.3, 0.9, 0.1, -0.4];
-        let ws = vec![
-            upload::<3>(&w0, &[2, 3, 4], &dev),
-            upload::<3>(&b0, &[2, 1, 4], &dev),
-            upload::<3>(&w1, &[2, 4, 1], &dev),
-            upload::<3>(&b1, &[2, 1, 1], &dev),
-        ];
-        let q = download(critic_forward(&ws, upload::<2>(&x, &[2, 3], &dev))).unwrap();
-        for k in 0..2 {
-            for r in 0..2 {
-                let h: Vec<f32> = (0..4)
-                    .map(|j| {
-                        (b0[k * 4 + j]
-                            + (0..3)
-                                .map(|i| x[r * 3 + i] * w0[k * 12 + i * 4 + j])
-                                .sum::<f32>())
-                        .max(0.0)
-                    })
-                    .collect();
-                let want = b1[k] + (0..4).map(|j| h[j] * w1[k * 4 + j]).sum::<f32>();
-                approx::assert_relative_eq!(q[k * 2 + r], want, epsilon = 1e-5);
-            }
-        }
     }
 }

@@ -38,7 +38,10 @@ fn small() -> SacConfig {
     }
 }
 
-const ENGINES: [SacEngine; 2] = [SacEngine::Fused, SacEngine::Burn];
+/// The engines of this build: burn only with the cargo feature `burn`.
+fn engines() -> Vec<SacEngine> {
+    SacEngine::built()
+}
 
 fn small_on(engine: SacEngine) -> SacConfig {
     SacConfig { engine, ..small() }
@@ -74,7 +77,7 @@ fn losses(sac: &mut Sac, buf: &ReplayBuffer, rng: &mut Rng, n: usize) -> Vec<[u6
 
 #[test]
 fn same_seed_same_losses_bitwise() {
-    for engine in ENGINES {
+    for engine in engines() {
         same_seed_same_losses(engine);
     }
 }
@@ -104,7 +107,7 @@ fn same_seed_same_losses(engine: SacEngine) {
 /// losses must not depend on how many there are.
 #[test]
 fn losses_do_not_depend_on_rayon_threads() {
-    for engine in ENGINES {
+    for engine in engines() {
         losses_do_not_depend_on_threads(engine);
     }
 }
@@ -138,7 +141,7 @@ fn losses_do_not_depend_on_threads(engine: SacEngine) {
 
 #[test]
 fn checkpoint_resume_is_bit_exact() {
-    for engine in ENGINES {
+    for engine in engines() {
         checkpoint_resume(engine);
     }
 }
@@ -194,7 +197,7 @@ fn runner_resume_is_bit_exact() {
 
 #[test]
 fn non_finite_parameters_and_losses_are_reported() {
-    for engine in ENGINES {
+    for engine in engines() {
         non_finite_reported(engine);
     }
 }
@@ -263,6 +266,8 @@ fn non_finite_reported(engine: SacEngine) {
 /// (different summation orders), and Adam's step is about `lr · sign(g)`
 /// early on, so a gradient that rounds to the other sign moves that weight
 /// the other way: agreement is loose after the first update by design.
+/// Needs the cargo feature `burn`.
+#[cfg(feature = "burn")]
 #[test]
 fn fused_engine_agrees_with_burn() {
     let buf = filled_buffer(2000, 5);

@@ -1,0 +1,324 @@
+//! The SAC engines against PyTorch running Stable-Baselines3's own SAC
+//! modules and `SAC.train` loss lines on one fixed batch
+//! (`scripts/reference/torch_sac/gen_reference.py` wrote
+//! `tests/data/sac_torch_reference.json`): the critic, actor and temperature
+//! losses and the gradient of each with respect to every parameter, from the
+//! same weights, batch, reparameterisation noise and `log α`.
+//!
+//! Two reference cases: `sb3_epsilon0` is SB3's code with the squashed
+//! Gaussian's `epsilon` at 0, the exact `log(1 − tanh² u)` the engines
+//! compute; `sb3` is SB3 as shipped, `log(1 − tanh² u + 1e-6)`. The batch
+//! keeps `1 − tanh² u ≥ 0.1`, where the 1e-6 moves values by about 1e-5 at
+//! most, so both are held to the same f32 tolerance.
+
+use rpsa_agents::{Batch, Sac, SacConfig, SacEngine};
+use serde_json::Value;
+
+/// An f32 tolerance: `|x − ref| ≤ RTOL·|ref| + ATOL·scale`, `scale` the
+/// largest magnitude of the compared vector (or 1 for a loss).
+const RTOL: f64 = 1e-4;
+const ATOL: f64 = 1e-5;
+
+struct Reference {
+    json: Value,
+}
+
+impl Reference {
+    fn load() -> Self {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/tests/data/sac_torch_reference.json"
+        );
+        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+        Self {
+            json: serde_json::from_str(&text).unwrap(),
+        }
+    }
+
+    fn usize(&self, k: &str) -> usize {
+        self.json[k].as_u64().unwrap_or_else(|| panic!("`{k}`")) as usize
+    }
+
+    fn f64(&self, k: &str) -> f64 {
+        self.json[k].as_f64().unwrap_or_else(|| panic!("`{k}`"))
+    }
+
+    fn hidden(&self) -> Vec<usize> {
+        self.json["hidden"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|v| v.as_u64().unwrap() as usize)
+            .collect()
+    }
+}
+
+fn floats(v: &Value) -> Vec<f32> {
+    v.as_array()
+        .unwrap_or_else(|| panic!("not an array: {v}"))
+        .iter()
+        .map(|x| x.as_f64().unwrap() as f32)
+        .collect()
+}
+
+/// A PyTorch tensor `{shape, data}`.
+fn tensor(t: &Value) -> (Vec<usize>, Vec<f32>) {
+    let shape = t["shape"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap() as usize)
+        .collect();
+    (shape, floats(&t["data"]))
+}
+
+/// `[out, in]` (PyTorch's Linear weight) to `[in, out]` (`y = x·W`).
+fn transpose(w: &[f32], out: usize, inp: usize) -> Vec<f32> {
+    assert_eq!(w.len(), out * inp);
+    let mut t = vec![0.0; w.len()];
+    for o in 0..out {
+        for i in 0..inp {
+            t[i * out + o] = w[o * inp + i];
+        }
+    }
+    t
+}
+
+/// The SB3 actor's parameter names in the order of our flat vector.
+fn actor_names(n_hidden: usize) -> Vec<String> {
+    let mut names = Vec::new();
+    for l in 0..n_hidden {
+        names.push(format!("latent_pi.{}.weight", 2 * l));
+        names.push(format!("latent_pi.{}.bias", 2 * l));
+    }
+    for head in ["mu", "log_std"] {
+        names.push(format!("{head}.weight"));
+        names.push(format!("{head}.bias"));
+    }
+    names
+}
+
+/// `src[name]`: a parameter `{shape, data}` (`param`) or a gradient array.
+fn data(src: &Value, name: &str, param: bool) -> Vec<f32> {
+    if param {
+        tensor(&src[name]).1
+    } else {
+        floats(&src[name])
+    }
+}
+
+/// `data` in our layout, given its PyTorch shape: Linear weights transposed.
+fn ours(shape: &[usize], data: Vec<f32>) -> Vec<f32> {
+    match shape {
+        [out, inp] => transpose(&data, *out, *inp),
+        _ => data,
+    }
+}
+
+/// The actor's flat vector from SB3's tensors (`param`) or gradients.
+fn actor_flat(r: &Reference, src: &Value, param: bool) -> Vec<f32> {
+    let mut flat = Vec::new();
+    for name in actor_names(r.hidden().len()) {
+        let (shape, _) = tensor(&r.json["actor"][&name]);
+        flat.extend(ours(&shape, data(src, &name, param)));
+    }
+    flat
+}
+
+/// The twin critics' flat vector (`[2, in, out]` weights, `[2, 1, out]`
+/// biases per layer) from SB3's `qf{k}.{2l}.weight|bias`.
+fn critic_flat(r: &Reference, src: &Value, param: bool) -> Vec<f32> {
+    let mut flat = Vec::new();
+    for l in 0..r.hidden().len() + 1 {
+        for part in ["weight", "bias"] {
+            for k in 0..2 {
+                let name = format!("qf{k}.{}.{part}", 2 * l);
+                let (shape, _) = tensor(&r.json["critic"][&name]);
+                flat.extend(ours(&shape, data(src, &name, param)));
+            }
+        }
+    }
+    flat
+}
+
+/// Action bounds that are not `[-1, 1]`, so that the mapping of stored
+/// (environment-scale) actions to the critics' `[-1, 1]` is in the check.
+const LOW: [f64; 2] = [-2.0, -0.5];
+const HIGH: [f64; 2] = [2.0, 1.5];
+
+fn learner(r: &Reference, engine: SacEngine) -> Sac {
+    let log_alpha = r.f64("log_alpha");
+    let cfg = SacConfig {
+        hidden: r.hidden(),
+        batch_size: r.usize("batch"),
+        gamma: r.f64("gamma"),
+        init_alpha: log_alpha.exp(),
+        target_entropy: Some(r.f64("target_entropy")),
+        log_std_min: r.f64("log_std_min"),
+        log_std_max: r.f64("log_std_max"),
+        engine,
+        ..SacConfig::sb3()
+    };
+    let (o, a) = (r.usize("obs_dim"), r.usize("act_dim"));
+    assert_eq!(a, LOW.len());
+    let mut sac = Sac::new(cfg, o, &LOW, &HIGH, 0).unwrap();
+    // The learner's log α is the reference's, to the bit.
+    assert_eq!(sac.alpha().ln() as f32, log_alpha as f32);
+    let json = &r.json;
+    sac.set_actor_flat(&actor_flat(r, &json["actor"], true))
+        .unwrap();
+    sac.set_critics_flat(
+        &critic_flat(r, &json["critic"], true),
+        &critic_flat(r, &json["critic_target"], true),
+    )
+    .unwrap();
+    sac
+}
+
+fn batch(r: &Reference) -> (Batch, Vec<f32>) {
+    let json = &r.json;
+    let a = r.usize("act_dim");
+    let unit = floats(&json["actions"]);
+    // Stored actions are at environment scale.
+    let actions = unit
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            let (lo, hi) = (LOW[i % a], HIGH[i % a]);
+            (lo + 0.5 * (x as f64 + 1.0) * (hi - lo)) as f32
+        })
+        .collect();
+    let b = Batch {
+        size: r.usize("batch"),
+        obs: floats(&json["obs"]),
+        actions,
+        rewards: floats(&json["rewards"]),
+        next_obs: floats(&json["next_obs"]),
+        terminated: floats(&json["dones"]),
+    };
+    let mut noise = floats(&json["eps_pi"]);
+    noise.extend(floats(&json["eps_next"]));
+    (b, noise)
+}
+
+/// Failures of `got` against `want` (empty: all agree), and the largest
+/// error relative to the tolerance.
+fn compare(what: &str, got: &[f32], want: &[f32], out: &mut Vec<String>) -> f64 {
+    assert_eq!(got.len(), want.len(), "{what}: lengths");
+    let scale = want
+        .iter()
+        .fold(0.0f64, |m, &x| m.max(x.abs() as f64))
+        .max(1e-3);
+    let mut worst = 0.0f64;
+    for (i, (&g, &w)) in got.iter().zip(want).enumerate() {
+        let tol = RTOL * (w as f64).abs() + ATOL * scale;
+        let err = (g as f64 - w as f64).abs();
+        worst = worst.max(err / tol);
+        if !(err <= tol) {
+            out.push(format!(
+                "{what}[{i}]: engine {g}, PyTorch {w} (tolerance {tol:.2e})"
+            ));
+        }
+    }
+    worst
+}
+
+fn check_case(r: &Reference, engine: SacEngine, case: &str) -> f64 {
+    let c = &r.json["cases"][case];
+    assert!(c.is_object(), "case `{case}` missing");
+    let mut sac = learner(r, engine);
+    let (b, noise) = batch(r);
+    let p = sac.probe(&b, &noise).unwrap();
+    let mut bad = Vec::new();
+    let mut worst = 0.0f64;
+    for (what, got, key) in [
+        ("critic loss", p.critic_loss, "critic_loss"),
+        ("actor loss", p.actor_loss, "actor_loss"),
+        ("alpha loss", p.alpha_loss, "alpha_loss"),
+        ("mean log pi", p.logp_mean, "logp_mean"),
+        ("mean Q", p.q_mean, "q_mean"),
+        (
+            "d alpha loss / d log alpha",
+            p.log_alpha_grad,
+            "log_alpha_grad",
+        ),
+    ] {
+        let want = c[key].as_f64().unwrap() as f32;
+        worst = worst.max(compare(what, &[got], &[want], &mut bad));
+    }
+    let want = critic_flat(r, &c["critic_grad"], false);
+    worst = worst.max(compare("critic gradient", &p.critic_grad, &want, &mut bad));
+    let want = actor_flat(r, &c["actor_grad"], false);
+    worst = worst.max(compare("actor gradient", &p.actor_grad, &want, &mut bad));
+    assert!(
+        bad.is_empty(),
+        "{engine:?} against PyTorch ({case}): {} disagreements:\n{}",
+        bad.len(),
+        bad.join("\n")
+    );
+    eprintln!("{engine:?} vs {case}: largest error {worst:.3} of the tolerance");
+    worst
+}
+
+#[test]
+fn engines_match_pytorch_sb3_losses_and_gradients() {
+    let r = Reference::load();
+    for engine in SacEngine::built() {
+        for case in ["sb3_epsilon0", "sb3"] {
+            check_case(&r, engine, case);
+        }
+    }
+}
+
+/// The reference is not trivially met: its gradients are not near zero, and
+/// a learner that reads the critic where the target belongs (the check's own
+/// negative control) fails it. (That the log-std clamp holds on some rows and
+/// not on others is asserted by the script.)
+#[test]
+fn the_reference_can_fail() {
+    let r = Reference::load();
+    let c = &r.json["cases"]["sb3_epsilon0"];
+    let ga = actor_flat(&r, &c["actor_grad"], false);
+    let gc = critic_flat(&r, &c["critic_grad"], false);
+    for g in [&ga, &gc] {
+        assert!(g.iter().any(|x| x.abs() > 1e-2), "gradient all but zero");
+    }
+    let mut sac = learner(&r, SacEngine::Fused);
+    let (b, noise) = batch(&r);
+
+    // Target := critic: the critic loss and gradient must then disagree.
+    let json = &r.json;
+    let critic = critic_flat(&r, &json["critic"], true);
+    sac.set_critics_flat(&critic, &critic).unwrap();
+    let wrong = sac.probe(&b, &noise).unwrap();
+    let mut bad = Vec::new();
+    compare(
+        "critic loss",
+        &[wrong.critic_loss],
+        &[c["critic_loss"].as_f64().unwrap() as f32],
+        &mut bad,
+    );
+    assert!(!bad.is_empty(), "a wrong target passed the check");
+}
+
+#[test]
+fn probe_refuses_bad_input_and_changes_nothing() {
+    let r = Reference::load();
+    let mut sac = learner(&r, SacEngine::Fused);
+    let before = sac.save_state().unwrap();
+    let (b, noise) = batch(&r);
+    let p1 = sac.probe(&b, &noise).unwrap();
+    assert_eq!(sac.save_state().unwrap(), before);
+    assert_eq!(sac.probe(&b, &noise).unwrap(), p1);
+    let e = sac.probe(&b, &noise[1..]).unwrap_err().to_string();
+    assert!(e.contains("probe noise"), "{e}");
+    let mut nan = b.clone();
+    nan.rewards[3] = f32::NAN;
+    let e = sac.probe(&nan, &noise).unwrap_err().to_string();
+    assert!(e.contains("rewards") && e.contains("index 3"), "{e}");
+    let e = sac
+        .set_critics_flat(&[0.0; 3], &[0.0; 3])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("critic flat vector"), "{e}");
+}
