@@ -100,11 +100,23 @@ pub struct HybridSection {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct EvalSection {
-    /// Evaluate after the first generation that reaches each multiple of this
-    /// many environment steps (and at the end of the run).
+    /// The grid: step 0, every multiple of this many environment steps, and
+    /// the budget `steps`. The evaluation labelled s is made when exactly s
+    /// steps have been taken (in the middle of a generation or an episode if
+    /// that is where s falls), of the policies as they stood then.
     pub every_steps: u64,
-    /// Episodes per evaluation.
+    /// Test episodes per evaluation (per policy): what `eval/return` reports.
     pub episodes: usize,
+    /// Selection episodes per evaluation and policy, for the hybrids only:
+    /// the policy (ES mean or SAC actor) with the higher mean return over
+    /// these is the one reported. Their reset seeds are held out from the
+    /// test episodes'.
+    #[serde(default = "five")]
+    pub select_episodes: usize,
+}
+
+fn five() -> usize {
+    5
 }
 
 fn one() -> usize {
@@ -181,6 +193,7 @@ impl TrainConfig {
             eval: EvalSection {
                 every_steps: 10_000,
                 episodes: 10,
+                select_episodes: 5,
             },
         }
     }
@@ -263,6 +276,13 @@ impl TrainConfig {
         }
         if self.eval.episodes == 0 {
             return bad("eval.episodes", "0".into(), ">= 1");
+        }
+        if self.eval.select_episodes == 0 && matches!(self.algo, Algo::RpsaRl | Algo::R1esRl) {
+            return bad(
+                "eval.select_episodes",
+                "0".into(),
+                ">= 1 (a hybrid chooses its reported policy on them)",
+            );
         }
         if self.eval.every_steps == 0 {
             return bad("eval.every_steps", "0".into(), ">= 1");

@@ -2,38 +2,49 @@
 //!
 //! A generation t is a sequence of phases, each a method of [`Trainer`] named
 //! after the lines of Algorithm 1 it implements (`phases.rs`):
-//! 1. [`Trainer::ask_and_rollouts`] (lines 5-11): R1-ES samples λ_t actors
-//!    (eq. 10) over the *deterministic part* of the SAC actor's flat parameter
-//!    vector (trunk and mean head, see `rpsa_agents::policy`): the log-std
-//!    head does not change a deterministic episode, so searching it would
-//!    only dilute the ES. Each candidate runs one episode with its
-//!    deterministic action; fitness = episode return, maximised. Every
-//!    transition goes into SAC's replay buffer. Episodes run in parallel;
-//!    each one's reset seed is a function of (seed, t, i) only. With
-//!    `rl-to-es` injection (line 29, every ω generations) the SAC actor plays
-//!    one more deterministic episode beside them.
-//! 2. [`Trainer::tell`] (lines 12-21, and line 29 `rl-to-es`): the R1-ES
-//!    update (eqs. 11-15) and RPSA's λ update (eqs. 16-20). The injected SAC
-//!    actor replaces the worst candidate in ranking and recombination; R1-ES
-//!    clips its search step (x − m)/σ in norm (Hansen's injection of external
+//! 1. `ask_and_rollouts` (lines 5-11): R1-ES samples λ_t actors (eq. 10) over
+//!    the *deterministic part* of the SAC actor's flat parameter vector (trunk
+//!    and mean head, see `rpsa_agents::policy`): the log-std head does not
+//!    change a deterministic episode, so searching it would only dilute the
+//!    ES. Each candidate runs one episode with its deterministic action;
+//!    fitness = episode return, maximised. Episodes run in parallel; each
+//!    one's reset seed is a function of (seed, t, i) only. Every transition
+//!    goes into SAC's replay buffer, in job order: the order in which the
+//!    generation's environment steps are counted. With `rl-to-es` injection
+//!    (line 29, every ω generations) the SAC actor plays one more
+//!    deterministic episode beside them.
+//! 2. `tell` (lines 12-21, and line 29 `rl-to-es`): the R1-ES update (eqs.
+//!    11-15) and RPSA's λ update (eqs. 16-20). The injected SAC actor
+//!    replaces the worst candidate in ranking and recombination; R1-ES clips
+//!    its search step (x − m)/σ in norm (Hansen's injection of external
 //!    solutions).
-//! 3. [`Trainer::inject_es_to_rl`] (line 29, `es-to-rl`): the best candidate
-//!    is copied into the SAC actor (its log-std head kept; its Adam moments
-//!    reset).
-//! 4. [`Trainer::sac_episode`] (lines 22-23): the SAC actor runs one
-//!    stochastic episode into the buffer with SAC's own gradient steps
-//!    interleaved (`sac.train_freq`, `sac.gradient_steps`; uniform random
-//!    actions before `sac.learning_starts`).
-//! 5. [`Trainer::owed_updates`] (lines 24-27): gradient steps for the ES
-//!    candidates' environment steps, `hybrid.updates_per_env_step` × those
-//!    steps (fractions carried over). With the defaults the run does one
-//!    gradient step per environment step.
-//! 6. [`Trainer::scheduled_evaluation`]: deterministic episodes of the
-//!    policies the algorithm deploys, on the step grid.
+//! 3. `es_steps_updates_and_evaluations` (lines 24-27 for the ES episodes'
+//!    steps): the gradient steps owed to each of those steps
+//!    (`hybrid.updates_per_env_step` each), taken in step order, each
+//!    sampling only the transitions of the steps before it; and the
+//!    evaluations that fall on the step grid in between.
+//! 4. `inject_es_to_rl` (line 29, `es-to-rl`): the best candidate is copied
+//!    into the SAC actor (its log-std head kept; its Adam moments reset).
+//! 5. `sac_episode` (lines 22-23; all of SAC alone): the SAC actor's
+//!    stochastic episode into the buffer, with SAC's own gradient steps
+//!    after each step as Stable-Baselines3 takes them, and the evaluations
+//!    that fall on the grid.
+//! 6. `log_generation`: one line of `metrics.jsonl` and `timing.jsonl`.
 //!
-//! `r1es` skips 3-5 and keeps no buffer; `sac` has no ES (1-3).
+//! `r1es` keeps no buffer and takes no gradient step; `sac` has no ES (1, 2, 4).
 //! Every environment step counts towards `steps`; evaluation episodes do not.
 //! A generation is never cut: the last one may pass `steps`.
+//!
+//! **Evaluations are honest about their step.** The grid is step 0, every
+//! multiple of `eval.every_steps` and the budget `steps`. The evaluation
+//! labelled s (`step == grid_step == s`) deploys the policies as they stood
+//! after exactly s environment steps: the ES mean after the last generation
+//! whose steps all lie at or before s, and the SAC actor with the gradient
+//! steps owed for the first s steps, none of which saw a later transition.
+//! A hybrid's reported policy is chosen on selection episodes held out from
+//! the test episodes that report it (see `evaluate`). The test
+//! `evaluations_use_nothing_after_their_step` checks this by changing every
+//! reward after step s and comparing.
 
 mod phases;
 
@@ -45,7 +56,7 @@ use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer, Sac};
 use rpsa_core::rng::{derive_rng, mix64, streams};
 use rpsa_core::{Checkpoint, LogOffsets, Metrics, Rng, RunDir, RunLogs};
 use rpsa_envs::{Env, Kwargs, make};
-use rpsa_es::{R1es, Strategy};
+use rpsa_es::{Maximize, R1es, Strategy};
 use serde::{Deserialize, Serialize};
 
 use crate::ErlError;
@@ -53,7 +64,10 @@ use crate::config::TrainConfig;
 use crate::rollout::{Job, run_parallel};
 
 /// Kind tag of the trainer's checkpoints.
-pub const CHECKPOINT_KIND: &str = "rpsa-train-v1";
+pub const CHECKPOINT_KIND: &str = "rpsa-train-v2";
+/// Kind tag of the checkpoints written before the evaluation protocol and
+/// the SB3 collection loop (a clear error: they cannot be continued).
+const OLD_CHECKPOINT_KIND: &str = "rpsa-train-v1";
 /// File names inside a run directory (see [`RunDir`]).
 pub const CONFIG_FILE: &str = RunDir::CONFIG;
 pub const CHECKPOINT_FILE: &str = RunDir::CHECKPOINT;
@@ -88,6 +102,8 @@ pub const EVAL_COLUMNS: &[&str] = &[
     "eval/return_std",
     "eval/es_mean",
     "eval/sac",
+    "select/es_mean",
+    "select/sac",
 ];
 
 /// Counters that a checkpoint restores.
@@ -99,8 +115,6 @@ struct Counters {
     updates: u64,
     /// Fractional gradient steps owed to the ES candidates' environment steps.
     update_debt: f64,
-    /// Index of the next evaluation on the step grid.
-    next_eval: u64,
     /// Index of the next checkpoint on the step grid.
     next_checkpoint: u64,
     /// Lengths of the log files at the checkpoint.
@@ -110,7 +124,7 @@ struct Counters {
     wall_before: f64,
     /// The policy the last evaluation chose: "sac" or "es_mean".
     deployed: String,
-    /// Step count of the last evaluation.
+    /// Step of the last evaluation.
     last_eval_step: Option<u64>,
 }
 
@@ -121,7 +135,10 @@ pub struct GenerationReport {
     pub target_steps: u64,
     pub generation: u64,
     pub metrics: Metrics,
+    /// The last evaluation made during the generation, if any.
     pub eval: Option<Metrics>,
+    /// Every evaluation made during the generation.
+    pub evals: Vec<Metrics>,
     pub steps_per_s: f64,
 }
 
@@ -129,15 +146,22 @@ pub struct GenerationReport {
 pub struct Trainer {
     cfg: TrainConfig,
     dir: RunDir,
-    /// One environment per rollout worker.
+    /// One environment per rollout worker (ES episodes, evaluations).
     envs: Vec<Box<dyn Env>>,
+    /// The SAC actor's training episodes' own environment (an evaluation may
+    /// fall in the middle of one).
+    sac_env: Option<Box<dyn Env>>,
     layout: ActorLayout,
     det_dim: usize,
-    es: Option<R1es>,
+    es: Option<Maximize<R1es>>,
     sac: Option<Sac>,
     buffer: Option<ReplayBuffer>,
-    /// SAC's action noise, warm-up actions and replay sampling (one serialised stream).
-    rng: Rng,
+    /// SAC's warm-up actions (stream `WARMUP`).
+    rng_warmup: Rng,
+    /// The SAC actor's exploration noise (stream `POLICY`).
+    rng_act: Rng,
+    /// Batches and reparameterisation noise of the gradient steps (stream `REPLAY`).
+    rng_update: Rng,
     c: Counters,
     logs: RunLogs,
     started: Instant,
@@ -149,6 +173,11 @@ pub struct Trainer {
     /// Stop (without error) once a checkpoint has been written at or after
     /// this many steps: lets tests interrupt a run at a known point.
     pub stop_after_checkpoint_at: Option<u64>,
+    /// Test hook: adds a large constant to the reward of every environment
+    /// step after this one, so that a test can check that no evaluation at
+    /// or before it used a later step.
+    #[doc(hidden)]
+    pub tamper_after: Option<u64>,
 }
 
 fn sub_seed(seed: u64, stream: u64) -> u64 {
@@ -209,15 +238,31 @@ impl Trainer {
                 CHECKPOINT_FILE
             )));
         }
-        let ck = Checkpoint::read(&path, CHECKPOINT_KIND)?;
+        let ck = match Checkpoint::read(&path, CHECKPOINT_KIND) {
+            Err(e) if Checkpoint::read(&path, OLD_CHECKPOINT_KIND).is_ok() => {
+                return Err(ErlError::Config(format!(
+                    "{}: written by an older rpsa ({OLD_CHECKPOINT_KIND}: evaluations after the \
+                     generation, SAC's old collection rule); this version cannot continue it \
+                     bit-exactly, start the run again ({e})",
+                    path.display()
+                )));
+            }
+            r => r?,
+        };
         let bad = |what: &str, e: String| {
             ErlError::Data(format!("{}: section {what}: {e}", path.display()))
         };
         let c: Counters = serde_json::from_slice(ck.require(&path, "counters")?)
             .map_err(|e| bad("counters", e.to_string()))?;
         let mut t = Self::build(cfg, rd, c)?;
-        t.rng = serde_json::from_slice(ck.require(&path, "rng")?)
-            .map_err(|e| bad("rng", e.to_string()))?;
+        for (name, rng) in [
+            ("rng_warmup", &mut t.rng_warmup),
+            ("rng_act", &mut t.rng_act),
+            ("rng_update", &mut t.rng_update),
+        ] {
+            *rng = serde_json::from_slice(ck.require(&path, name)?)
+                .map_err(|e| bad(name, e.to_string()))?;
+        }
         if let Some(es) = t.es.as_mut() {
             let state = serde_json::from_slice(ck.require(&path, "es")?)
                 .map_err(|e| bad("es", e.to_string()))?;
@@ -272,35 +317,41 @@ impl Trainer {
             let m0 = sac.actor_flat_f64()[..det_dim].to_vec();
             let mut r1 = cfg.es.r1es.clone();
             r1.seed = sub_seed(cfg.seed, streams::ES);
-            Some(R1es::new(r1, m0, cfg.es.sigma0)?)
+            Some(Maximize::new(R1es::new(r1, m0, cfg.es.sigma0)?))
         } else {
             None
         };
-        let (sac, buffer) = if cfg.algo.uses_sac() {
+        let (sac, buffer, sac_env) = if cfg.algo.uses_sac() {
             let buffer = ReplayBuffer::new(cfg.sac.buffer_size, obs_dim, space.dim())?;
-            (Some(sac), Some(buffer))
+            (Some(sac), Some(buffer), Some(make(&cfg.env, &kwargs, limit)?))
         } else {
-            (None, None)
+            (None, None, None)
         };
         let logs = dir.open_logs(&c.offsets, METRICS_COLUMNS, EVAL_COLUMNS)?;
-        let rng = derive_rng(cfg.seed, &[streams::REPLAY]);
+        let rng_warmup = derive_rng(cfg.seed, &[streams::WARMUP]);
+        let rng_act = derive_rng(cfg.seed, &[streams::POLICY]);
+        let rng_update = derive_rng(cfg.seed, &[streams::REPLAY]);
         let steps_at_start = c.total_steps;
         Ok(Self {
             cfg,
             dir,
             envs,
+            sac_env,
             layout,
             det_dim,
             es,
             sac,
             buffer,
-            rng,
+            rng_warmup,
+            rng_act,
+            rng_update,
             c,
             logs,
             started: Instant::now(),
             steps_at_start,
             pool: std::sync::Arc::new(pool),
             stop_after_checkpoint_at: None,
+            tamper_after: None,
         })
     }
 
@@ -319,15 +370,21 @@ impl Trainer {
     /// Runs until `steps` environment steps, calling `observe` after every generation.
     pub fn run(&mut self, mut observe: impl FnMut(&GenerationReport)) -> Result<(), ErlError> {
         let pool = self.pool.clone();
+        if self.c.total_steps == 0 && self.c.last_eval_step.is_none() {
+            // The grid's first point: the initial policies.
+            let mean = self.es.as_ref().map(|es| es.mean().to_vec());
+            pool.install(|| self.evaluate(0, mean.as_deref()))?;
+        }
         while self.c.total_steps < self.cfg.steps {
-            let (metrics, eval) = pool.install(|| self.generation())?;
+            let (metrics, evals) = pool.install(|| self.generation())?;
             let elapsed = self.started.elapsed().as_secs_f64();
             let report = GenerationReport {
                 total_steps: self.c.total_steps,
                 target_steps: self.cfg.steps,
                 generation: self.c.generation,
                 metrics,
-                eval,
+                eval: evals.last().cloned(),
+                evals,
                 steps_per_s: (self.c.total_steps - self.steps_at_start) as f64 / elapsed.max(1e-9),
             };
             observe(&report);
@@ -343,29 +400,35 @@ impl Trainer {
                 }
             }
         }
-        // The end of the run: a last evaluation unless the last generation made one, and a checkpoint.
-        if self.c.last_eval_step != Some(self.c.total_steps) {
-            self.evaluate(self.c.total_steps)?;
-        }
+        // The budget is a grid point: the last generation evaluated it.
         self.checkpoint()
     }
 
     /// One generation of Algorithm 1 (see the module docs for its phases);
-    /// returns its metrics record and the evaluation record if one ran.
-    fn generation(&mut self) -> Result<(Metrics, Option<Metrics>), ErlError> {
-        let mut g = phases::Generation::new(self.c.generation, self.cfg.hybrid.omega);
-        if self.es.is_some() {
-            let rollouts = self.ask_and_rollouts(&mut g)?;
-            self.tell(&mut g, &rollouts)?;
-            self.inject_es_to_rl(&g, &rollouts)?;
+    /// returns its metrics record and the evaluation records it made.
+    fn generation(&mut self) -> Result<(Metrics, Vec<Metrics>), ErlError> {
+        let mut g = phases::Generation::new(
+            self.c.generation,
+            self.cfg.hybrid.omega,
+            self.c.total_steps,
+        );
+        let rollouts = match self.es.is_some() {
+            true => {
+                let r = self.ask_and_rollouts(&mut g)?;
+                self.tell(&mut g, &r)?;
+                Some(r)
+            }
+            false => None,
+        };
+        self.es_steps_updates_and_evaluations(&mut g)?;
+        if let Some(r) = &rollouts {
+            self.inject_es_to_rl(&g, r)?;
         }
         if self.sac.is_some() {
             self.sac_episode(&mut g)?;
-            self.owed_updates(&mut g)?;
         }
-        let rec = self.log_generation(g)?;
-        let eval = self.scheduled_evaluation()?;
-        Ok((rec, eval))
+        let rec = self.log_generation(&mut g)?;
+        Ok((rec, g.evals))
     }
 
     /// The policy the last evaluation chose (for `rpsa eval`).
@@ -409,7 +472,9 @@ impl Trainer {
         c.wall_before += self.started.elapsed().as_secs_f64();
         let mut ck = Checkpoint::new(CHECKPOINT_KIND);
         ck.add("counters", serde_json::to_vec(&c).map_err(json_err)?);
-        ck.add("rng", serde_json::to_vec(&self.rng).map_err(json_err)?);
+        ck.add("rng_warmup", serde_json::to_vec(&self.rng_warmup).map_err(json_err)?);
+        ck.add("rng_act", serde_json::to_vec(&self.rng_act).map_err(json_err)?);
+        ck.add("rng_update", serde_json::to_vec(&self.rng_update).map_err(json_err)?);
         if let Some(es) = &self.es {
             ck.add("es", serde_json::to_vec(es.state()).map_err(json_err)?);
         }
@@ -418,6 +483,29 @@ impl Trainer {
             ck.add("buffer", buffer.to_bytes());
         }
         ck.write(&self.dir.checkpoint())?;
+        Ok(())
+    }
+
+    /// Sets the run's budget to `steps` total environment steps and rewrites
+    /// the run directory's config.toml (atomically) to say so, so that
+    /// `rpsa resume --steps N` can extend a run, finished or not. Nothing in
+    /// training but the stopping rule and the evaluation grid's last point
+    /// depends on the budget: a run extended from a checkpoint continues as a
+    /// run started with `steps` would have, except that an old budget off the
+    /// `eval.every_steps` grid keeps its evaluation. `steps` below the steps
+    /// already taken is an error naming both.
+    pub fn extend_steps(&mut self, steps: u64) -> Result<(), ErlError> {
+        if steps < self.c.total_steps {
+            return Err(ErlError::Config(format!(
+                "steps = {steps} is below the {} steps this run has already taken; allowed: >= {}",
+                self.c.total_steps, self.c.total_steps
+            )));
+        }
+        let mut cfg = self.cfg.clone();
+        cfg.steps = steps;
+        cfg.validate()?;
+        self.dir.write_config(&cfg.to_toml()?)?;
+        self.cfg = cfg;
         Ok(())
     }
 }

@@ -4,7 +4,7 @@
 use std::time::Instant;
 
 use rand::Rng as _;
-use rpsa_agents::{FlatPolicy, ReplayBuffer};
+use rpsa_agents::FlatPolicy;
 use rpsa_core::Metrics;
 use rpsa_core::rng::streams;
 use rpsa_envs::rollout::Episode;
@@ -26,22 +26,32 @@ pub(super) struct Generation {
     pub t: u64,
     /// Whether line 29 (the exchange between ES and SAC) runs in this generation.
     pub sync: bool,
+    /// Environment steps before the generation.
+    pub start_step: u64,
+    /// The ES mean m_t the generation sampled around: what an evaluation
+    /// inside the generation deploys (its `tell` has not happened yet as far
+    /// as the step count is concerned).
+    pub mean_before: Option<Vec<f64>>,
     pub metrics: Metrics,
     /// Environment steps of the ES episodes (candidates and injected actor).
     pub es_steps: u64,
     pub loss_sums: Metrics,
     pub updates: u64,
+    /// Evaluation records made during the generation.
+    pub evals: Vec<Metrics>,
     pub rollout_s: f64,
     pub es_s: f64,
     pub sac_episode_s: f64,
     pub gradient_s: f64,
+    pub eval_s: f64,
 }
 
 impl Generation {
-    pub fn new(t: u64, omega: u64) -> Self {
+    pub fn new(t: u64, omega: u64, start_step: u64) -> Self {
         Self {
             t,
             sync: t.is_multiple_of(omega),
+            start_step,
             ..Self::default()
         }
     }
@@ -73,6 +83,15 @@ impl Rollouts {
     }
 }
 
+/// Which ES mean an evaluation deploys.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) enum EsMean {
+    /// m_t, sampled around by the generation in progress.
+    Before,
+    /// The strategy's current mean (the generation is complete).
+    Current,
+}
+
 impl Trainer {
     fn injection(&self, g: &Generation, mode: InjectionMode) -> bool {
         g.sync && self.cfg.hybrid.injection == mode && self.sac.is_some()
@@ -80,12 +99,14 @@ impl Trainer {
 
     /// Lines 5-11 (and the injected actor's episode of line 29, `rl-to-es`):
     /// λ_t candidates sampled by R1-ES play one deterministic episode each, in
-    /// parallel; their transitions go into the replay buffer in job order.
+    /// parallel; their transitions go into the replay buffer in job order,
+    /// which is the order their environment steps are counted in.
     pub(super) fn ask_and_rollouts(&mut self, g: &mut Generation) -> Result<Rollouts, ErlError> {
         let t0 = Instant::now();
         let es_to_rl = self.injection(g, InjectionMode::EsToRl);
         let rl_to_es = self.injection(g, InjectionMode::RlToEs);
         let es = self.es.as_mut().expect("an ES algorithm");
+        g.mean_before = Some(es.mean().to_vec());
         let pop = es.ask();
         let lambda = pop.len();
         let mut policies = Vec::with_capacity(lambda + 1);
@@ -117,8 +138,11 @@ impl Trainer {
                 }
             })
             .collect();
-        let episodes = run_parallel(&mut self.envs, &jobs, self.buffer.is_some())?;
+        let mut episodes = run_parallel(&mut self.envs, &jobs, self.buffer.is_some())?;
         g.rollout_s += t0.elapsed().as_secs_f64();
+        if let Some(after) = self.tamper_after {
+            tamper(&mut episodes, g.start_step, after);
+        }
         if let Some(buffer) = self.buffer.as_mut() {
             for tr in episodes.iter().filter_map(|e| e.transitions.as_ref()) {
                 push_transitions(tr, buffer)?;
@@ -126,7 +150,6 @@ impl Trainer {
         }
         g.es_steps = episodes.iter().map(|e| e.len as u64).sum();
         self.c.episodes += episodes.len() as u64;
-        self.c.total_steps += g.es_steps;
         Ok(Rollouts {
             episodes,
             lambda,
@@ -136,22 +159,21 @@ impl Trainer {
     }
 
     /// Lines 12-21 (and line 29, `rl-to-es`): the R1-ES update of m, p and σ
-    /// (eqs. 11-15) and RPSA's λ (eqs. 16-20) from the candidates' returns;
-    /// the injected SAC actor takes the place of the worst candidate.
+    /// (eqs. 11-15) and RPSA's λ (eqs. 16-20) from the candidates' returns
+    /// (maximised through [`rpsa_es::Maximize`]); the injected SAC actor takes
+    /// the place of the worst candidate.
     pub(super) fn tell(&mut self, g: &mut Generation, r: &Rollouts) -> Result<(), ErlError> {
         let es = self.es.as_mut().expect("an ES algorithm");
         let returns = r.returns();
-        // The ES minimises: fitness = −return.
-        let fitness: Vec<f64> = returns.iter().map(|r| -r).collect();
         let t1 = Instant::now();
         let es_metrics = match &r.injected {
             Some(x) => {
                 let ret = r.episodes[r.lambda].ret;
-                let inj = Injection { x, fitness: -ret };
+                let inj = Injection { x, fitness: ret };
                 g.metrics.set("charts/injected_return", ret);
-                es.tell_with_injection(&fitness, &[inj])?
+                es.tell_with_injection(&returns, &[inj])?
             }
-            None => es.tell(&fitness)?,
+            None => es.tell(&returns)?,
         };
         g.es_s += t1.elapsed().as_secs_f64();
         let (mean_ret, _) = mean_std(&returns);
@@ -164,6 +186,52 @@ impl Trainer {
             .set("es/sigma", es.sigma());
         g.metrics.extend(&es_metrics);
         g.metrics.set("es/next_lambda", es.lambda() as f64);
+        Ok(())
+    }
+
+    /// Lines 24-27 for the ES episodes' environment steps, taken in the order
+    /// the steps are counted: after step j (j > `sac.learning_starts`),
+    /// `hybrid.updates_per_env_step` gradient steps are owed (fractions
+    /// carried over), and they sample only the transitions of steps up to j.
+    /// Evaluations that fall on the step grid are made in between, so an
+    /// evaluation labelled s has exactly the gradient steps owed for the
+    /// first s steps. Without SAC (`r1es`) only the evaluations remain.
+    pub(super) fn es_steps_updates_and_evaluations(
+        &mut self,
+        g: &mut Generation,
+    ) -> Result<(), ErlError> {
+        let upe = self.cfg.hybrid.updates_per_env_step;
+        let starts = self.cfg.sac.learning_starts as u64;
+        // Without SAC the generation ends with its ES steps.
+        let ends_here = self.sac.is_none();
+        for k in 1..=g.es_steps {
+            let j = g.start_step + k;
+            self.c.total_steps = j;
+            if let (Some(sac), Some(buffer)) = (self.sac.as_mut(), self.buffer.as_mut())
+                && j > starts
+            {
+                self.c.update_debt += upe;
+                if self.c.update_debt >= 1.0 {
+                    let g0 = Instant::now();
+                    buffer.hide_newest((g.es_steps - k) as usize);
+                    while self.c.update_debt >= 1.0 {
+                        let um = sac.update(buffer, &mut self.rng_update)?;
+                        g.add_update(&um);
+                        self.c.update_debt -= 1.0;
+                    }
+                    buffer.hide_newest(0);
+                    g.gradient_s += g0.elapsed().as_secs_f64();
+                }
+            }
+            if self.is_eval_point(j) {
+                let which = if ends_here && k == g.es_steps {
+                    EsMean::Current
+                } else {
+                    EsMean::Before
+                };
+                self.evaluate_into(g, j, which)?;
+            }
+        }
         Ok(())
     }
 
@@ -189,95 +257,103 @@ impl Trainer {
         Ok(())
     }
 
-    /// Lines 22-23: the SAC actor's stochastic episode into the buffer, with
-    /// SAC's own gradient steps interleaved.
+    /// Lines 22-23, and SAC alone: the SAC actor's stochastic episode into the
+    /// buffer, with SAC's own gradient steps. This is the one SAC collection
+    /// loop of the project, and it follows Stable-Baselines3's `SAC`:
+    /// - step j's action is uniform in `[low, high)` while j ≤
+    ///   `sac.learning_starts` (SB3: `num_timesteps < learning_starts`, counted
+    ///   before the step), from its own stream (SB3: the action space's
+    ///   generator), else the stochastic policy's (stream `POLICY`);
+    /// - after step j, when j > `sac.learning_starts` and j is a multiple of
+    ///   `sac.train_freq`, `sac.gradient_steps` updates; batches are drawn
+    ///   with replacement from what the buffer holds (SB3 samples before the
+    ///   buffer holds a batch too), from the update stream (SB3: NumPy's
+    ///   generator for batches, torch's for the reparameterisation noise;
+    ///   here one stream, `REPLAY`, for both);
+    /// - evaluations on the step grid are made right after the updates of
+    ///   their step.
+    ///
+    /// `j` counts every environment step of the run, the ES episodes' too.
     pub(super) fn sac_episode(&mut self, g: &mut Generation) -> Result<(), ErlError> {
         let t0 = Instant::now();
-        let (Some(sac), Some(buffer)) = (self.sac.as_mut(), self.buffer.as_mut()) else {
-            return Ok(());
-        };
-        let env = self.envs[0].as_mut();
-        let cfg = &self.cfg.sac;
-        let mut obs = env.reset(episode_seed(
+        let mut grad_time = 0.0;
+        let mut eval_time = 0.0;
+        let seed = episode_seed(
             self.cfg.seed,
             &[streams::ENV_RESET, g.t, SAC_EPISODE_SLOT],
-        ));
-        let (mut ret, mut len) = (0.0, 0u64);
+        );
+        let env = self.sac_env.as_mut().expect("sac has its own environment");
+        let mut obs = env.reset(seed);
         let space = env.action_space().clone();
-        let mut grad_time = 0.0;
+        let (mut ret, mut len) = (0.0, 0u64);
+        let starts = self.cfg.sac.learning_starts as u64;
+        let train_freq = self.cfg.sac.train_freq.max(1) as u64;
         loop {
-            let action: Vec<f64> = if self.c.total_steps < cfg.learning_starts as u64 {
+            let j = self.c.total_steps + 1;
+            let sac = self.sac.as_mut().expect("sac present");
+            let action: Vec<f64> = if j <= starts {
                 (0..space.dim())
-                    .map(|j| self.rng.random_range(space.low[j]..=space.high[j]))
+                    .map(|d| self.rng_warmup.random_range(space.low[d]..space.high[d]))
                     .collect()
             } else {
-                sac.act(&obs, &mut self.rng)?
+                sac.act(&obs, &mut self.rng_act)?
             };
-            let step = env.step(&action)?;
+            let env = self.sac_env.as_mut().expect("sac has its own environment");
+            let mut step = env.step(&action)?;
             if !step.reward.is_finite() {
                 return Err(ErlError::Data(format!(
-                    "{}: non-finite reward {}",
+                    "{}: non-finite reward {} at step {j}",
                     env.id(),
                     step.reward
                 )));
             }
+            if self.tamper_after.is_some_and(|s| j > s) {
+                step.reward += TAMPER;
+            }
+            let buffer = self.buffer.as_mut().expect("sac has a buffer");
             buffer.push(&obs, &action, step.reward, &step.obs, step.terminated)?;
             ret += step.reward;
             len += 1;
-            self.c.total_steps += 1;
-            if self
-                .c
-                .total_steps
-                .is_multiple_of(cfg.train_freq.max(1) as u64)
-                && ready(buffer, cfg)
-            {
+            self.c.total_steps = j;
+            if j > starts && j.is_multiple_of(train_freq) {
                 let g0 = Instant::now();
-                for _ in 0..cfg.gradient_steps {
-                    let um = sac.update(buffer, &mut self.rng)?;
+                for _ in 0..self.cfg.sac.gradient_steps {
+                    let um = sac.update(buffer, &mut self.rng_update)?;
                     g.add_update(&um);
                 }
                 grad_time += g0.elapsed().as_secs_f64();
             }
-            if step.terminated || step.truncated {
+            let done = step.terminated || step.truncated;
+            if self.is_eval_point(j) {
+                let e0 = Instant::now();
+                let which = if done {
+                    EsMean::Current
+                } else {
+                    EsMean::Before
+                };
+                self.evaluate_into(g, j, which)?;
+                eval_time += e0.elapsed().as_secs_f64();
+            }
+            if done {
                 break;
             }
             obs = step.obs;
         }
         self.c.episodes += 1;
+        let sac = self.sac.as_ref().expect("sac present");
         g.metrics
             .set("charts/sac_return", ret)
-            .set("charts/sac_length", len as f64);
-        g.sac_episode_s += t0.elapsed().as_secs_f64() - grad_time;
+            .set("charts/sac_length", len as f64)
+            .set("charts/alpha", sac.alpha());
+        g.sac_episode_s += t0.elapsed().as_secs_f64() - grad_time - eval_time;
         g.gradient_s += grad_time;
         Ok(())
     }
 
-    /// Lines 24-27: the gradient steps owed to the ES episodes' environment
-    /// steps (`hybrid.updates_per_env_step` each, fractions carried over).
-    pub(super) fn owed_updates(&mut self, g: &mut Generation) -> Result<(), ErlError> {
-        let (Some(sac), Some(buffer)) = (self.sac.as_mut(), self.buffer.as_mut()) else {
-            return Ok(());
-        };
-        let g0 = Instant::now();
-        self.c.update_debt += self.cfg.hybrid.updates_per_env_step * g.es_steps as f64;
-        if ready(buffer, &self.cfg.sac) {
-            while self.c.update_debt >= 1.0 {
-                let um = sac.update(buffer, &mut self.rng)?;
-                g.add_update(&um);
-                self.c.update_debt -= 1.0;
-            }
-        } else {
-            self.c.update_debt = 0.0;
-        }
-        g.gradient_s += g0.elapsed().as_secs_f64();
-        g.metrics.set("charts/alpha", sac.alpha());
-        Ok(())
-    }
-
     /// Writes the generation's metrics and timing records; returns the metrics record.
-    pub(super) fn log_generation(&mut self, g: Generation) -> Result<Metrics, ErlError> {
+    pub(super) fn log_generation(&mut self, g: &mut Generation) -> Result<Metrics, ErlError> {
         self.c.updates += g.updates;
-        let mut m = g.metrics;
+        let mut m = std::mem::take(&mut g.metrics);
         if g.updates > 0 {
             for (k, v) in &g.loss_sums.entries {
                 if k.starts_with("losses/") {
@@ -300,63 +376,273 @@ impl Trainer {
             .set("time/rollout_s", g.rollout_s)
             .set("time/es_update_s", g.es_s)
             .set("time/sac_episode_s", g.sac_episode_s)
-            .set("time/gradient_s", g.gradient_s);
+            .set("time/gradient_s", g.gradient_s)
+            .set("time/eval_s", g.eval_s);
         self.logs.write_timing(&tm)?;
         Ok(rec)
     }
 
-    /// Evaluation on the step grid, after the generation that reaches a grid point.
-    pub(super) fn scheduled_evaluation(&mut self) -> Result<Option<Metrics>, ErlError> {
-        let every = self.cfg.eval.every_steps;
-        if self.c.total_steps >= self.c.next_eval * every {
-            let grid = (self.c.total_steps / every) * every;
-            return Ok(Some(self.evaluate(grid)?));
-        }
-        Ok(None)
+    /// Whether step `s` is on the evaluation grid: 0, the multiples of
+    /// `eval.every_steps`, and the budget `steps`.
+    pub(super) fn is_eval_point(&self, s: u64) -> bool {
+        s.is_multiple_of(self.cfg.eval.every_steps) || s == self.cfg.steps
     }
 
-    /// Deterministic evaluation episodes of the policies the algorithm deploys.
-    pub(super) fn evaluate(&mut self, grid_step: u64) -> Result<Metrics, ErlError> {
-        let k = self.c.next_eval;
-        let n = self.cfg.eval.episodes;
-        let seeds: Vec<u64> = (0..n as u64)
-            .map(|e| episode_seed(self.cfg.seed, &[streams::EVAL, k, e]))
-            .collect();
+    fn evaluate_into(&mut self, g: &mut Generation, s: u64, which: EsMean) -> Result<(), ErlError> {
+        let e0 = Instant::now();
+        let es_mean = match (which, &g.mean_before) {
+            (EsMean::Before, Some(m)) => Some(m.clone()),
+            _ => self.es.as_ref().map(|es| es.mean().to_vec()),
+        };
+        let rec = self.evaluate(s, es_mean.as_deref())?;
+        g.evals.push(rec);
+        g.eval_s += e0.elapsed().as_secs_f64();
+        Ok(())
+    }
+
+    /// The evaluation labelled `s`: deterministic episodes of the policies the
+    /// algorithm deploys as they stand after exactly `s` environment steps
+    /// (`es_mean`: the ES mean to deploy; the SAC actor as it is now).
+    ///
+    /// - Each policy plays `eval.episodes` **test** episodes, from reset seeds
+    ///   of the stream `(EVAL, s)`: `eval/es_mean`, `eval/sac` and their `_std`.
+    /// - A hybrid deploys one of its two policies: the one with the higher
+    ///   mean return over `eval.select_episodes` **selection** episodes, from
+    ///   the stream `(EVAL_SELECT, s)`, held out from the test episodes
+    ///   (`select/es_mean`, `select/sac`; ties go to SAC). `eval/return` is the
+    ///   chosen policy's test return, `eval/chose_sac` says which.
+    /// - With one policy, `eval/return` is its test return.
+    pub(super) fn evaluate(&mut self, s: u64, es_mean: Option<&[f64]>) -> Result<Metrics, ErlError> {
         let mut candidates: Vec<(&str, FlatPolicy)> = Vec::new();
-        if let Some(es) = &self.es {
-            candidates.push((
-                "es_mean",
-                FlatPolicy::from_f64(self.layout.clone(), es.mean())?,
-            ));
+        if let Some(m) = es_mean {
+            candidates.push(("es_mean", FlatPolicy::from_f64(self.layout.clone(), m)?));
         }
         if let Some(sac) = &self.sac {
             candidates.push(("sac", sac.flat_policy()?));
         }
+        let seeds = |stream: u64, n: usize| -> Vec<u64> {
+            (0..n as u64)
+                .map(|e| episode_seed(self.cfg.seed, &[stream, s, e]))
+                .collect()
+        };
+        let test_seeds = seeds(streams::EVAL, self.cfg.eval.episodes);
+        let select_seeds = seeds(streams::EVAL_SELECT, self.cfg.eval.select_episodes);
         let mut rec = Metrics::new();
-        rec.set("step", self.c.total_steps as f64)
-            .set("grid_step", grid_step as f64);
-        let mut best: Option<(&str, f64, f64)> = None;
+        rec.set("step", s as f64).set("grid_step", s as f64);
+        let mut tested: Vec<(&str, f64, f64)> = Vec::new();
         for (name, policy) in &candidates {
-            let jobs: Vec<Job> = seeds.iter().map(|&s| Job { policy, seed: s }).collect();
-            let eps = run_parallel(&mut self.envs, &jobs, false)?;
-            let rets: Vec<f64> = eps.iter().map(|e| e.ret).collect();
-            let (mean, std) = mean_std(&rets);
+            let (mean, std) = self.episodes_mean(policy, &test_seeds)?;
             rec.set(format!("eval/{name}"), mean)
                 .set(format!("eval/{name}_std"), std);
-            if best.is_none_or(|b| mean > b.1) {
-                best = Some((name, mean, std));
-            }
+            tested.push((name, mean, std));
         }
-        let (name, mean, std) = best.expect("every algorithm deploys a policy");
+        let chosen = if candidates.len() == 2 {
+            let (es_sel, _) = self.episodes_mean(&candidates[0].1, &select_seeds)?;
+            let (sac_sel, _) = self.episodes_mean(&candidates[1].1, &select_seeds)?;
+            rec.set("select/es_mean", es_sel).set("select/sac", sac_sel);
+            let es_wins = es_sel > sac_sel;
+            rec.set("eval/chose_sac", if es_wins { 0.0 } else { 1.0 });
+            if es_wins { 0 } else { 1 }
+        } else {
+            0
+        };
+        let (name, mean, std) = tested[chosen];
         rec.set("eval/return", mean).set("eval/return_std", std);
         self.c.deployed = name.to_string();
-        self.c.last_eval_step = Some(self.c.total_steps);
+        self.c.last_eval_step = Some(s);
         self.logs.write_eval(&rec)?;
-        self.c.next_eval = self.c.total_steps / self.cfg.eval.every_steps + 1;
         Ok(rec)
+    }
+
+    /// Mean and standard deviation of the returns of deterministic episodes
+    /// of `policy` from `seeds`.
+    fn episodes_mean(&mut self, policy: &FlatPolicy, seeds: &[u64]) -> Result<(f64, f64), ErlError> {
+        let jobs: Vec<Job> = seeds.iter().map(|&seed| Job { policy, seed }).collect();
+        let eps = run_parallel(&mut self.envs, &jobs, false)?;
+        let rets: Vec<f64> = eps.iter().map(|e| e.ret).collect();
+        Ok(mean_std(&rets))
     }
 }
 
-fn ready(buffer: &ReplayBuffer, cfg: &rpsa_agents::SacConfig) -> bool {
-    buffer.len() >= cfg.learning_starts.max(cfg.batch_size)
+/// What [`Trainer::tamper_after`] adds to the reward of every step after its
+/// bound: far more than any task's reward, so that any use of such a step
+/// shows.
+pub(super) const TAMPER: f64 = 1000.0;
+
+/// Adds [`TAMPER`] to the reward of every transition counted after step
+/// `after` (the episodes' steps are counted in job order from `start`).
+fn tamper(episodes: &mut [Episode], start: u64, after: u64) {
+    let mut j = start;
+    for ep in episodes.iter_mut() {
+        let n = ep.len as u64;
+        let first = j + 1;
+        j += n;
+        if j <= after {
+            continue;
+        }
+        // Steps first..=j; those > after are tampered.
+        let from = after.saturating_sub(first - 1).min(n) as usize;
+        let hit = ep.len - from;
+        ep.ret += TAMPER * hit as f64;
+        if let Some(tr) = ep.transitions.as_mut() {
+            for r in &mut tr.rewards[from..] {
+                *r += TAMPER;
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::TrainConfig;
+    use crate::{Algo, InjectionMode};
+
+    fn trainer(algo: Algo, sets: &[&str]) -> (tempfile::TempDir, Trainer) {
+        let mut all: Vec<String> = [
+            "sac.hidden=[8, 8]",
+            "sac.batch_size=16",
+            "sac.learning_starts=100",
+            "sac.buffer_size=5000",
+            "eval.every_steps=100000",
+            "eval.episodes=1",
+            "es.r1es.lambda=4",
+            "threads=2",
+        ]
+        .iter()
+        .map(|s| s.to_string())
+        .collect();
+        all.extend(sets.iter().map(|s| s.to_string()));
+        let cfg = TrainConfig::resolve(
+            TrainConfig::preset(algo, "Pendulum-v1", 100_000, 3),
+            None,
+            &all,
+        )
+        .unwrap();
+        let tmp = tempfile::tempdir().unwrap();
+        let t = Trainer::create(cfg, &tmp.path().join("run")).unwrap();
+        (tmp, t)
+    }
+
+    #[test]
+    fn ask_and_rollouts_plays_lambda_candidates_and_the_injected_actor() {
+        let (_d, mut t) = trainer(Algo::R1esRl, &[]);
+        let mut g = Generation::new(0, 1, 0);
+        let r = t.ask_and_rollouts(&mut g).unwrap();
+        assert_eq!(r.lambda, 4);
+        assert_eq!(r.episodes.len(), 5, "4 candidates + the injected SAC actor");
+        assert!(r.injected.is_some());
+        assert_eq!(g.es_steps, 1000);
+        let buffer = t.buffer.as_ref().unwrap();
+        assert_eq!(buffer.len(), 1000, "every ES transition is in the buffer");
+        assert_eq!(g.mean_before.as_deref(), Some(t.es.as_ref().unwrap().mean()));
+        // Steps are counted by the phase that takes the owed updates.
+        assert_eq!(t.c.total_steps, 0);
+        // Not a sync generation (ω = 2, t = 1): no injected actor.
+        let (_d, mut t) = trainer(Algo::R1esRl, &["hybrid.omega=2"]);
+        let mut g = Generation::new(1, 2, 0);
+        assert_eq!(t.ask_and_rollouts(&mut g).unwrap().episodes.len(), 4);
+    }
+
+    #[test]
+    fn tell_updates_the_es_and_logs_the_injection() {
+        let (_d, mut t) = trainer(Algo::RpsaRl, &[]);
+        let mut g = Generation::new(0, 1, 0);
+        let r = t.ask_and_rollouts(&mut g).unwrap();
+        let before = t.es.as_ref().unwrap().mean().to_vec();
+        t.tell(&mut g, &r).unwrap();
+        let es = t.es.as_ref().unwrap();
+        assert_eq!(es.generation(), 1);
+        assert_ne!(es.mean(), &before[..]);
+        assert_eq!(g.metrics.get("es/lambda"), Some(4.0));
+        assert_eq!(
+            g.metrics.get("charts/injected_return"),
+            Some(r.episodes[4].ret)
+        );
+        let best = r.returns().into_iter().fold(f64::MIN, f64::max);
+        assert_eq!(g.metrics.get("charts/best_return"), Some(best));
+        // Through Maximize, es/best_f is the best return in the caller's sign.
+        assert!(g.metrics.get("es/best_f").unwrap() >= best);
+    }
+
+    #[test]
+    fn owed_updates_follow_the_es_steps_after_learning_starts() {
+        let (_d, mut t) = trainer(Algo::R1esRl, &["hybrid.updates_per_env_step=0.5"]);
+        let mut g = Generation::new(0, 1, 0);
+        let r = t.ask_and_rollouts(&mut g).unwrap();
+        t.tell(&mut g, &r).unwrap();
+        t.es_steps_updates_and_evaluations(&mut g).unwrap();
+        assert_eq!(t.c.total_steps, 1000);
+        // Steps 101..=1000 owe 0.5 each: 450 gradient steps.
+        assert_eq!(g.updates, 450);
+        assert_eq!(t.buffer.as_ref().unwrap().visible_len(), 1000);
+        // R1-ES alone: no buffer, no update, the steps are counted all the same.
+        let (_d, mut t) = trainer(Algo::R1es, &[]);
+        let mut g = Generation::new(0, 1, 0);
+        let r = t.ask_and_rollouts(&mut g).unwrap();
+        t.tell(&mut g, &r).unwrap();
+        t.es_steps_updates_and_evaluations(&mut g).unwrap();
+        assert_eq!((t.c.total_steps, g.updates), (800, 0));
+    }
+
+    #[test]
+    fn es_to_rl_copies_the_best_candidate_into_the_actor() {
+        let (_d, mut t) = trainer(Algo::R1esRl, &["hybrid.injection=es-to-rl"]);
+        assert_eq!(t.cfg.hybrid.injection, InjectionMode::EsToRl);
+        let mut g = Generation::new(0, 1, 0);
+        let r = t.ask_and_rollouts(&mut g).unwrap();
+        assert_eq!(r.episodes.len(), 4, "es-to-rl plays no extra episode");
+        let log_std_before = t.sac.as_ref().unwrap().actor_flat_f64()[t.det_dim..].to_vec();
+        t.inject_es_to_rl(&g, &r).unwrap();
+        let best = r
+            .returns()
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap()
+            .0;
+        let flat = t.sac.as_ref().unwrap().actor_flat_f64();
+        let det: Vec<f32> = flat[..t.det_dim].iter().map(|&x| x as f32).collect();
+        let want: Vec<f32> = r.candidates[best].iter().map(|&x| x as f32).collect();
+        assert_eq!(det, want);
+        assert_eq!(flat[t.det_dim..], log_std_before[..], "log-std head kept");
+    }
+
+    #[test]
+    fn sac_episode_warms_up_then_updates_after_learning_starts() {
+        let (_d, mut t) = trainer(Algo::Sac, &["sac.learning_starts=150"]);
+        let mut g = Generation::new(0, 1, 0);
+        t.sac_episode(&mut g).unwrap();
+        assert_eq!(t.c.total_steps, 200);
+        // SB3: an update follows step j when j > learning_starts: 151..=200.
+        assert_eq!(g.updates, 50);
+        assert_eq!(g.metrics.get("charts/sac_length"), Some(200.0));
+        // Warm-up actions are uniform in [low, high) = [-2, 2).
+        let b = t.buffer.as_ref().unwrap().sample(2000, &mut rpsa_core::derive_rng(0, &[1])).unwrap();
+        assert!(b.actions.iter().all(|&a| (-2.0..2.0).contains(&a)));
+        // train_freq 4: updates after steps 152, 156, ..., 400 (63 of them, 2 each).
+        let (_d, mut t) = trainer(
+            Algo::Sac,
+            &["sac.learning_starts=150", "sac.train_freq=4", "sac.gradient_steps=2"],
+        );
+        let mut g = Generation::new(0, 1, 0);
+        t.sac_episode(&mut g).unwrap();
+        t.sac_episode(&mut g).unwrap();
+        assert_eq!(g.updates, 2 * ((400 - 152) / 4 + 1));
+    }
+
+    #[test]
+    fn evaluate_labels_the_record_with_its_step() {
+        let (_d, mut t) = trainer(Algo::R1esRl, &["eval.episodes=2", "eval.select_episodes=3"]);
+        let m = t.es.as_ref().unwrap().mean().to_vec();
+        let rec = t.evaluate(1234, Some(&m)).unwrap();
+        assert_eq!(rec.get("step"), Some(1234.0));
+        assert_eq!(rec.get("grid_step"), Some(1234.0));
+        for k in ["eval/es_mean", "eval/sac", "select/es_mean", "select/sac", "eval/return"] {
+            assert!(rec.get(k).is_some_and(f64::is_finite), "{k}");
+        }
+        assert_eq!(t.c.last_eval_step, Some(1234));
+        assert!(t.is_eval_point(0) && t.is_eval_point(200_000) && t.is_eval_point(100_000));
+        assert!(!t.is_eval_point(1234));
+    }
 }
