@@ -214,7 +214,7 @@ fn compare(what: &str, got: &[f32], want: &[f32], out: &mut Vec<String>) -> f64 
         let tol = RTOL * (w as f64).abs() + ATOL * scale;
         let err = (g as f64 - w as f64).abs();
         worst = worst.max(err / tol);
-        if !(err <= tol) {
+        if err.is_nan() || err > tol {
             out.push(format!(
                 "{what}[{i}]: engine {g}, PyTorch {w} (tolerance {tol:.2e})"
             ));

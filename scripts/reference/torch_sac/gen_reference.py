@@ -23,7 +23,13 @@ and gradients by about 1e-6 / (1 - tanh(u)^2), so both cases are compared.
 
 The target critic is SB3's copy of the critic, then moved off it
 (`target = critic + 0.05 * N(0, 1)` per weight, a stand-in for some Polyak
-steps), so that a check can tell the target from the critic.
+steps), so that a check can tell the target from the critic. The log-std
+bias of action 1 is set so that its raw value straddles SB3's upper clamp
+(LOG_STD_MAX = 2) over the batch, putting the clamp's zero gradient in the
+check, and that action's noise is scaled by 0.15 to keep |u| moderate.
+The actor loss is taken against the unstepped critic (`SAC.train` steps the
+critic with Adam first; the check is of one batch's gradients of one set of
+weights, which the loss lines define).
 
 Run from the repository root:
     python3 -m venv /work/.venvs/torch_sac
