@@ -35,7 +35,7 @@ enum Command {
     Es(es::EsArgs),
     /// Train an agent: rpsa-rl, r1es-rl, r1es or sac (writes a resumable run directory).
     Train(train_cmd::TrainArgs),
-    /// Continue a run from its checkpoint.
+    /// Continue a run from its checkpoint (`--steps N`: extend it, finished or not, to N steps).
     Resume(train_cmd::ResumeArgs),
     /// Evaluate a run's saved policy: mean ± std return of deterministic episodes.
     Eval(train_cmd::EvalArgs),

@@ -5,26 +5,43 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use rpsa_erl::trainer::EVAL_FILE;
 use rpsa_erl::{Algo, GenerationReport, TrainConfig, Trainer};
 
+/// Where a setting comes from, each source overriding the ones before it.
+const PRECEDENCE: &str = "\
+Precedence, highest first: a flag (--algo, --env, --steps, --seed, --threads) >
+--set KEY=VALUE (later ones win) > the --config file > the algorithm's preset.
+A flag or file that is not given leaves the layer below in place; with none of
+them: --algo rpsa-rl --env Pendulum-v1 --steps 30000 --seed 0. The preset is
+that of the algorithm finally chosen: --algo rpsa-rl over a fixed-λ file brings
+RPSA's [es.r1es.rpsa] table, --algo r1es-rl over an rpsa-rl file drops it.";
+
+/// Defaults of the flags when neither a flag nor the config file gives them.
+pub const DEFAULT_ALGO: &str = "rpsa-rl";
+pub const DEFAULT_ENV: &str = "Pendulum-v1";
+pub const DEFAULT_STEPS: u64 = 30_000;
+pub const DEFAULT_SEED: u64 = 0;
+
 #[derive(Args)]
+#[command(after_help = PRECEDENCE)]
 pub struct TrainArgs {
-    /// Algorithm: rpsa-rl, r1es-rl, r1es or sac
-    #[arg(long, default_value = "rpsa-rl")]
-    pub algo: String,
-    /// Gymnasium ID of the environment (see `rpsa env list`)
-    #[arg(long, default_value = "Pendulum-v1")]
-    pub env: String,
-    /// Total environment steps (every rollout counts)
-    #[arg(long, default_value_t = 30_000)]
-    pub steps: u64,
-    /// Seed of every random draw
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// TOML file overriding the preset (same keys as the run's config.toml)
+    /// Algorithm: rpsa-rl, r1es-rl, r1es or sac [default: rpsa-rl, or the config file's]
+    #[arg(long)]
+    pub algo: Option<String>,
+    /// Gymnasium ID of the environment (see `rpsa env list`) [default: Pendulum-v1, or the config file's]
+    #[arg(long)]
+    pub env: Option<String>,
+    /// Total environment steps (every rollout counts) [default: 30000, or the config file's]
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Seed of every random draw [default: 0, or the config file's]
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// TOML file overriding the preset (same keys as the run's config.toml); flags and --set override it
     #[arg(long)]
     pub config: Option<PathBuf>,
-    /// Override one key, e.g. --set sac.batch_size=256 --set es.sigma0=0.1 (repeatable)
+    /// Override one key, e.g. --set sac.batch_size=256 --set es.sigma0=0.1 (repeatable; overrides --config, not the flags)
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
     /// Run directory (default runs/<algo>/<env>/seed<seed>)
@@ -51,6 +68,10 @@ pub struct ResumeArgs {
     /// Stop at the first checkpoint at or after STEPS (continue with `rpsa resume` again)
     #[arg(long, value_name = "STEPS")]
     pub pause_at: Option<u64>,
+    /// Set the run's budget to STEPS total environment steps (extends a
+    /// finished run; rewrites its config.toml); not below the steps taken
+    #[arg(long, value_name = "STEPS")]
+    pub steps: Option<u64>,
 }
 
 #[derive(Args)]
@@ -97,8 +118,9 @@ fn drive(mut trainer: Trainer, quiet: bool, pause_at: Option<u64>) -> Result<()>
         trainer.stop_after_checkpoint_at = Some(p);
     }
     let pb = progress(quiet, trainer.config().steps, trainer.total_steps());
-    let mut last_eval = f64::NAN;
     let dir = trainer.dir().to_path_buf();
+    // A resumed run starts from the evaluation its files already hold.
+    let mut last_eval = last_evaluation(&dir)?.map_or(f64::NAN, |(_, r)| r);
     let result = trainer.run(|r: &GenerationReport| {
         if let Some(e) = &r.eval {
             last_eval = e.get("eval/return").unwrap_or(f64::NAN);
@@ -139,8 +161,14 @@ fn drive(mut trainer: Trainer, quiet: bool, pause_at: Option<u64>) -> Result<()>
             dir.display()
         );
     } else {
+        // The file, not this process's reports: a finished run resumed (or
+        // extended by nothing) evaluates nothing new.
+        let last = match last_evaluation(&dir)? {
+            Some((step, ret)) => format!("final eval/return {ret:.2} (at step {step})"),
+            None => "no evaluation".to_string(),
+        };
         println!(
-            "done: {} steps; final eval/return {last_eval:.2}; run directory {}",
+            "done: {} steps; {last}; run directory {}",
             trainer.total_steps(),
             dir.display()
         );
@@ -148,9 +176,46 @@ fn drive(mut trainer: Trainer, quiet: bool, pause_at: Option<u64>) -> Result<()>
     Ok(())
 }
 
-pub fn train(args: &TrainArgs) -> Result<()> {
-    let algo = Algo::parse(&args.algo)?;
-    let base = TrainConfig::preset(algo, &args.env, args.steps, args.seed);
+/// The step and `eval/return` of the last record of the run's eval.jsonl
+/// (`None` when it has none yet).
+fn last_evaluation(dir: &Path) -> Result<Option<(u64, f64)>> {
+    let path = dir.join(EVAL_FILE);
+    let text = match std::fs::read_to_string(&path) {
+        Ok(t) => t,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(e).with_context(|| format!("reading {}", path.display())),
+    };
+    let Some((n, line)) = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty())
+        .last()
+    else {
+        return Ok(None);
+    };
+    let bad = |what: &str| anyhow::anyhow!("{} line {}: {what}", path.display(), n + 1);
+    let v: serde_json::Value =
+        serde_json::from_str(line).map_err(|e| bad(&format!("not JSON: {e}")))?;
+    let step = v["step"]
+        .as_f64()
+        .ok_or_else(|| bad("no numeric \"step\""))?;
+    let ret = v["eval/return"]
+        .as_f64()
+        .ok_or_else(|| bad("no numeric \"eval/return\""))?;
+    Ok(Some((step as u64, ret)))
+}
+
+/// The config of `rpsa train`: preset < `--config` file < `--set`s < flags
+/// (the flags go to [`TrainConfig::resolve`] as `--set`s after the user's).
+pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
+    // The base preset; its algorithm, env, steps and seed are the defaults,
+    // which the file, the `--set`s and the flags override in that order.
+    let base = TrainConfig::preset(
+        Algo::parse(DEFAULT_ALGO)?,
+        DEFAULT_ENV,
+        DEFAULT_STEPS,
+        DEFAULT_SEED,
+    );
     let file = match &args.config {
         Some(p) => {
             Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
@@ -158,10 +223,34 @@ pub fn train(args: &TrainArgs) -> Result<()> {
         None => None,
     };
     let mut sets = args.sets.clone();
+    if let Some(a) = &args.algo {
+        // Checked here so that a bad name is reported as the flag's.
+        let algo = Algo::parse(a).context("--algo")?;
+        sets.push(format!("algo={}", toml_string(algo.name())));
+    }
+    if let Some(e) = &args.env {
+        sets.push(format!("env={}", toml_string(e)));
+    }
+    if let Some(s) = args.steps {
+        sets.push(format!("steps={s}"));
+    }
+    if let Some(s) = args.seed {
+        sets.push(format!("seed={s}"));
+    }
     if let Some(t) = args.threads {
         sets.push(format!("threads={t}"));
     }
     let cfg = TrainConfig::resolve(base, file.as_deref(), &sets)?;
+    Ok(cfg)
+}
+
+/// A TOML basic string (JSON's escapes are TOML's).
+fn toml_string(s: &str) -> String {
+    serde_json::Value::String(s.to_string()).to_string()
+}
+
+pub fn train(args: &TrainArgs) -> Result<()> {
+    let cfg = resolve_config(args)?;
     let out = args.out.clone().unwrap_or_else(|| {
         Path::new("runs")
             .join(cfg.algo.name())
@@ -173,8 +262,13 @@ pub fn train(args: &TrainArgs) -> Result<()> {
 }
 
 pub fn resume(args: &ResumeArgs) -> Result<()> {
-    let trainer =
+    let mut trainer =
         Trainer::resume(&args.dir).with_context(|| format!("resuming {}", args.dir.display()))?;
+    if let Some(n) = args.steps {
+        trainer
+            .extend_steps(n)
+            .with_context(|| format!("--steps {n} for {}", args.dir.display()))?;
+    }
     drive(trainer, args.quiet, args.pause_at)
 }
 

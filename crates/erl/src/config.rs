@@ -185,38 +185,83 @@ impl TrainConfig {
         }
     }
 
-    /// Builds a config: the preset, then `file` (TOML text), then each
-    /// `key=value` of `sets` (dotted keys, TOML values; bare words are strings).
+    /// Builds a config in layers, each overriding the one before: the preset
+    /// `base`, then `file` (TOML text), then each `key=value` of `sets` in
+    /// order (dotted keys, TOML values; bare words are strings). The command
+    /// line appends its flags (`--algo`, `--env`, `--steps`, `--seed`,
+    /// `--threads`) to `sets` after the user's `--set`s, so that a flag wins.
+    ///
+    /// The algorithm is settled first (the last `algo=` of `sets`, else the
+    /// file's `algo`, else `base`'s), and the layers go over that algorithm's
+    /// preset: switching to `rpsa-rl` brings RPSA's `[es.r1es.rpsa]` table
+    /// from the preset, switching to a fixed-λ algorithm drops it. A file's
+    /// own `[es.r1es.rpsa]` table is kept when its `algo` is the final one
+    /// (or it names none), and dropped when `sets` switch to another
+    /// algorithm, which must not have one.
     pub fn resolve(
         base: TrainConfig,
         file: Option<&str>,
         sets: &[String],
     ) -> Result<Self, ErlError> {
-        let mut value =
-            toml::Value::try_from(&base).map_err(|e| ErlError::Config(e.to_string()))?;
-        if let Some(text) = file {
-            let overlay: toml::Table =
-                toml::from_str(text).map_err(|e| ErlError::Config(format!("config file: {e}")))?;
-            // A file may switch the algorithm: start from that preset then.
-            if let Some(algo) = overlay.get("algo").and_then(|v| v.as_str()) {
-                let algo = Algo::parse(algo)?;
-                if algo != base.algo {
-                    let mut b = base.clone();
-                    b.algo = algo;
-                    b.es.r1es.rpsa = matches!(algo, Algo::RpsaRl).then(RpsaConfig::default);
-                    value =
-                        toml::Value::try_from(&b).map_err(|e| ErlError::Config(e.to_string()))?;
-                }
-            }
-            merge(&mut value, toml::Value::Table(overlay));
-        }
+        let to_value =
+            |c: &TrainConfig| toml::Value::try_from(c).map_err(|e| ErlError::Config(e.to_string()));
+        let mut overlay: Option<toml::Table> = match file {
+            Some(text) => Some(
+                toml::from_str(text).map_err(|e| ErlError::Config(format!("config file: {e}")))?,
+            ),
+            None => None,
+        };
+        let mut parsed = Vec::with_capacity(sets.len());
         for set in sets {
             let (key, raw) = set.split_once('=').ok_or_else(|| {
                 ErlError::Config(format!(
                     "--set {set:?}: expected key=value, e.g. sac.batch_size=256"
                 ))
             })?;
-            set_path(&mut value, key.trim(), parse_value(raw.trim()))?;
+            parsed.push((key.trim(), parse_value(raw.trim())));
+        }
+        let algo_of = |v: &toml::Value, from: &str| -> Result<Algo, ErlError> {
+            let name = v.as_str().ok_or_else(|| {
+                ErlError::Config(format!(
+                    "{from}: algo = {v}; allowed: \"rpsa-rl\", \"r1es-rl\", \"r1es\", \"sac\""
+                ))
+            })?;
+            Algo::parse(name)
+        };
+        let file_algo = match overlay.as_ref().and_then(|t| t.get("algo")) {
+            Some(v) => Some(algo_of(v, "config file")?),
+            None => None,
+        };
+        let mut set_algo = None;
+        for (key, v) in &parsed {
+            if *key == "algo" {
+                set_algo = Some(algo_of(v, "--set algo")?);
+            }
+        }
+        let algo = set_algo.or(file_algo).unwrap_or(base.algo);
+        let mut b = base;
+        if algo != b.algo {
+            b.algo = algo;
+            b.es.r1es.rpsa = matches!(algo, Algo::RpsaRl).then(RpsaConfig::default);
+        }
+        // The file's RPSA table belongs to the file's algorithm.
+        if let (Some(t), Some(fa)) = (overlay.as_mut(), file_algo)
+            && fa != algo
+            && !matches!(algo, Algo::RpsaRl)
+            && let Some(r1es) = t
+                .get_mut("es")
+                .and_then(|es| es.as_table_mut())
+                .and_then(|es| es.get_mut("r1es"))
+                .and_then(|r| r.as_table_mut())
+        {
+            r1es.remove("rpsa");
+        }
+        let mut value = to_value(&b)?;
+        if let Some(t) = overlay {
+            merge(&mut value, toml::Value::Table(t));
+        }
+        for (key, v) in parsed {
+            set_path(&mut value, key, v)?;
         }
         let text = toml::to_string(&value).map_err(|e| ErlError::Config(e.to_string()))?;
         let cfg: TrainConfig =
@@ -452,5 +497,70 @@ mod tests {
         let c = TrainConfig::resolve(base(), Some("algo = \"r1es-rl\"\n"), &[]).unwrap();
         assert_eq!(c.algo, Algo::R1esRl);
         assert!(c.es.r1es.rpsa.is_none());
+    }
+
+    #[test]
+    fn later_layers_win() {
+        let file = "steps = 100000\nseed = 5\nenv = \"Hopper-v5\"\n[eval]\nepisodes = 3\n";
+        let c = TrainConfig::resolve(base(), Some(file), &[]).unwrap();
+        assert_eq!((c.steps, c.seed, c.env.as_str()), (100_000, 5, "Hopper-v5"));
+        let sets: Vec<String> = ["steps=10", "seed=3", "steps=20", "env=\"Walker2d-v5\""]
+            .map(String::from)
+            .to_vec();
+        let c = TrainConfig::resolve(base(), Some(file), &sets).unwrap();
+        assert_eq!((c.steps, c.seed, c.env.as_str()), (20, 3, "Walker2d-v5"));
+        // What no layer names comes from the one below.
+        assert_eq!(c.eval.episodes, 3);
+    }
+
+    #[test]
+    fn set_algo_overrides_the_files_and_brings_its_preset() {
+        // A fixed-λ file switched to rpsa-rl gets RPSA's table from the preset.
+        let fixed = TrainConfig::preset(Algo::R1esRl, "Pendulum-v1", 500, 1);
+        let mut text = fixed.to_toml().unwrap();
+        text = text.replace("sigma0 = 0.05", "sigma0 = 0.2");
+        assert!(text.contains("sigma0 = 0.2"), "{text}");
+        let c = TrainConfig::resolve(base(), Some(&text), &["algo=\"rpsa-rl\"".into()]).unwrap();
+        assert_eq!(c.algo, Algo::RpsaRl);
+        assert_eq!(c.es.r1es.rpsa, Some(RpsaConfig::default()));
+        assert_eq!((c.es.sigma0, c.steps, c.seed), (0.2, 500, 1));
+
+        // An rpsa-rl file switched to a fixed-λ algorithm loses its RPSA table.
+        let rpsa = TrainConfig::preset(Algo::RpsaRl, "Pendulum-v1", 500, 1);
+        let text = rpsa.to_toml().unwrap();
+        assert!(text.contains("[es.r1es.rpsa]"), "{text}");
+        for (name, algo) in [
+            ("r1es-rl", Algo::R1esRl),
+            ("r1es", Algo::R1es),
+            ("sac", Algo::Sac),
+        ] {
+            let c = TrainConfig::resolve(base(), Some(&text), &[format!("algo={name}")]).unwrap();
+            assert_eq!(c.algo, algo);
+            assert!(c.es.r1es.rpsa.is_none(), "{name}");
+        }
+        // Switching back to the file's own algorithm keeps the file's table.
+        let custom = text.replace("r_star = 0.1\n", "r_star = 0.25\n");
+        assert_ne!(custom, text, "{text}");
+        let c = TrainConfig::resolve(base(), Some(&custom), &["algo=rpsa-rl".into()]).unwrap();
+        assert_eq!(c.es.r1es.rpsa.map(|r| r.r_star), Some(0.25));
+    }
+
+    #[test]
+    fn a_files_own_inconsistency_is_still_an_error() {
+        // A file that says r1es-rl and carries an RPSA table is refused when
+        // nothing switches it to another algorithm.
+        let rpsa = TrainConfig::preset(Algo::RpsaRl, "Pendulum-v1", 500, 1)
+            .to_toml()
+            .unwrap();
+        let text = rpsa.replace("algo = \"rpsa-rl\"", "algo = \"r1es-rl\"");
+        assert!(text.contains("algo = \"r1es-rl\""), "{text}");
+        let e = TrainConfig::resolve(base(), Some(&text), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("es.r1es.rpsa"), "{e}");
+        let e = TrainConfig::resolve(base(), None, &["algo=3".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("algo") && e.contains("rpsa-rl"), "{e}");
     }
 }

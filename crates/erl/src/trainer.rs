@@ -690,6 +690,27 @@ impl Trainer {
         ck.write(&self.dir.join(CHECKPOINT_FILE))?;
         Ok(())
     }
+
+    /// Sets the run's budget to `steps` total environment steps and rewrites
+    /// the run directory's config.toml (atomically) to say so, so that
+    /// `rpsa resume` of a finished run can extend it. Nothing else in
+    /// training depends on the budget, so a run extended from a checkpoint
+    /// continues as a run started with `steps` would have. `steps` below the
+    /// steps already taken is an error naming both.
+    pub fn extend_steps(&mut self, steps: u64) -> Result<(), ErlError> {
+        if steps < self.c.total_steps {
+            return Err(ErlError::Config(format!(
+                "steps = {steps} is below the {} steps this run has already taken; allowed: >= {}",
+                self.c.total_steps, self.c.total_steps
+            )));
+        }
+        let mut cfg = self.cfg.clone();
+        cfg.steps = steps;
+        cfg.validate()?;
+        rpsa_core::atomic_write(&self.dir.join(CONFIG_FILE), cfg.to_toml()?.as_bytes())?;
+        self.cfg = cfg;
+        Ok(())
+    }
 }
 
 fn ready(buffer: &ReplayBuffer, cfg: &rpsa_agents::SacConfig) -> bool {

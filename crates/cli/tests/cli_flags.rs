@@ -1,0 +1,336 @@
+//! The `rpsa train` and `rpsa resume` command lines as a user drives them:
+//! flags override a `--config` file (flag > `--set` > file > preset),
+//! `rpsa resume DIR --steps N` extends a finished run to what a run trained
+//! straight to N logs, and a finished run reports its last evaluation.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+const BIN: &str = env!("CARGO_BIN_EXE_rpsa");
+
+/// Small networks and a dense evaluation grid: runs of a few thousand
+/// Pendulum-v1 steps take a second or two.
+const SMALL: &[&str] = &[
+    "sac.hidden=[16, 16]",
+    "sac.batch_size=32",
+    "sac.learning_starts=200",
+    "sac.buffer_size=20000",
+    "eval.every_steps=1000",
+    "eval.episodes=2",
+    "checkpoint_every_steps=1000",
+    "es.r1es.lambda=4",
+    "threads=2",
+];
+
+fn rpsa(args: &[&str]) -> Output {
+    Command::new(BIN).args(args).output().unwrap()
+}
+
+fn ok(out: Output) -> String {
+    assert!(
+        out.status.success(),
+        "stdout:\n{}\nstderr:\n{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn fails(out: Output) -> String {
+    assert!(
+        !out.status.success(),
+        "succeeded:\n{}",
+        String::from_utf8_lossy(&out.stdout)
+    );
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// `rpsa train` with the small settings, then `extra`, into `out`.
+fn train(out: &Path, extra: &[&str]) -> Output {
+    let mut c = Command::new(BIN);
+    c.arg("train");
+    for s in SMALL {
+        c.args(["--set", s]);
+    }
+    c.args(extra).arg("--quiet").arg("--out").arg(out);
+    c.output().unwrap()
+}
+
+fn read(dir: &Path, f: &str) -> String {
+    std::fs::read_to_string(dir.join(f))
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.join(f).display()))
+}
+
+/// A top-level key of a run's config.toml, as written (`"sac"`, `3`).
+fn top_key(dir: &Path, key: &str) -> String {
+    let text = read(dir, "config.toml");
+    text.lines()
+        .take_while(|l| !l.starts_with('['))
+        .find_map(|l| {
+            let (k, v) = l.split_once('=')?;
+            (k.trim() == key).then(|| v.trim().to_string())
+        })
+        .unwrap_or_else(|| panic!("no top-level {key} in config.toml:\n{text}"))
+}
+
+fn has_rpsa_table(dir: &Path) -> bool {
+    read(dir, "config.toml")
+        .lines()
+        .any(|l| l.trim() == "[es.r1es.rpsa]")
+}
+
+/// The `step` of the last record of a JSONL file of the run.
+fn last_step(dir: &Path, f: &str) -> u64 {
+    let t = read(dir, f);
+    let v: serde_json::Value = serde_json::from_str(t.lines().last().unwrap()).unwrap();
+    v["step"].as_f64().unwrap() as u64
+}
+
+/// A config file as a user would write one; none of its values is a default.
+fn write_config(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+#[test]
+fn flags_override_the_config_file() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let file = write_config(
+        t,
+        "run.toml",
+        "algo = \"sac\"\nenv = \"MountainCarContinuous-v0\"\nsteps = 600\nseed = 5\n",
+    );
+    let file = file.to_str().unwrap();
+    let pendulum = ["--env", "Pendulum-v1"];
+
+    // No flag: the file's values (not the flags' defaults 30000 and 0).
+    let d = t.join("file");
+    ok(train(&d, &[&["--config", file][..], &pendulum].concat()));
+    assert_eq!(top_key(&d, "steps"), "600");
+    assert_eq!(top_key(&d, "seed"), "5");
+    assert_eq!(top_key(&d, "algo"), "\"sac\"");
+
+    // --env over the file's MountainCarContinuous-v0.
+    assert_eq!(top_key(&d, "env"), "\"Pendulum-v1\"");
+
+    // --seed over the file's 5.
+    let d = t.join("seed");
+    ok(train(
+        &d,
+        &[&["--config", file, "--seed", "3"][..], &pendulum].concat(),
+    ));
+    assert_eq!(top_key(&d, "seed"), "3");
+    assert_eq!(top_key(&d, "steps"), "600");
+
+    // --steps over the file's 600: the run stops at 200 (one SAC episode).
+    let d = t.join("steps");
+    ok(train(
+        &d,
+        &[&["--config", file, "--steps", "200"][..], &pendulum].concat(),
+    ));
+    assert_eq!(top_key(&d, "steps"), "200");
+    assert_eq!(last_step(&d, "metrics.jsonl"), 200);
+
+    // --algo over the file's sac.
+    let d = t.join("algo");
+    ok(train(
+        &d,
+        &[
+            &["--config", file, "--algo", "r1es", "--steps", "200"][..],
+            &pendulum,
+        ]
+        .concat(),
+    ));
+    assert_eq!(top_key(&d, "algo"), "\"r1es\"");
+    assert!(!has_rpsa_table(&d));
+
+    // A flag beats a --set of the same key, which beats the file.
+    let d = t.join("set");
+    ok(train(
+        &d,
+        &[
+            &[
+                "--config",
+                file,
+                "--set",
+                "seed=9",
+                "--seed",
+                "4",
+                "--set",
+                "steps=400",
+            ][..],
+            &pendulum,
+        ]
+        .concat(),
+    ));
+    assert_eq!(top_key(&d, "seed"), "4");
+    assert_eq!(top_key(&d, "steps"), "400");
+    assert_eq!(last_step(&d, "metrics.jsonl"), 400);
+
+    // Neither flag nor file: the documented defaults.
+    let d = t.join("defaults");
+    ok(train(&d, &["--algo", "sac", "--steps", "200"]));
+    assert_eq!(top_key(&d, "seed"), "0");
+    assert_eq!(top_key(&d, "env"), "\"Pendulum-v1\"");
+
+    let help = ok(rpsa(&["train", "--help"]));
+    assert!(
+        help.contains("Precedence") && help.contains("--set KEY=VALUE (later ones win) >"),
+        "{help}"
+    );
+}
+
+#[test]
+fn algo_flag_brings_its_own_preset_over_a_file_of_another_algo() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    // The config.toml of an rpsa-rl run (with its [es.r1es.rpsa] table) ...
+    let rpsa = t.join("rpsa");
+    ok(train(
+        &rpsa,
+        &[
+            "--algo",
+            "rpsa-rl",
+            "--steps",
+            "200",
+            "--set",
+            "es.sigma0=0.2",
+        ],
+    ));
+    assert!(has_rpsa_table(&rpsa));
+    let rpsa_file = rpsa.join("config.toml");
+    // ... run as r1es-rl: the table is gone, the file's other settings stay.
+    let fixed = t.join("fixed");
+    ok(train(
+        &fixed,
+        &["--config", rpsa_file.to_str().unwrap(), "--algo", "r1es-rl"],
+    ));
+    assert_eq!(top_key(&fixed, "algo"), "\"r1es-rl\"");
+    assert!(!has_rpsa_table(&fixed), "{}", read(&fixed, "config.toml"));
+    assert!(read(&fixed, "config.toml").contains("sigma0 = 0.2"));
+    // And back: r1es-rl's config.toml as rpsa-rl gets the preset's table.
+    let back = t.join("back");
+    let fixed_file = fixed.join("config.toml");
+    ok(train(
+        &back,
+        &[
+            "--config",
+            fixed_file.to_str().unwrap(),
+            "--algo",
+            "rpsa-rl",
+        ],
+    ));
+    assert_eq!(top_key(&back, "algo"), "\"rpsa-rl\"");
+    assert!(has_rpsa_table(&back));
+    // A bad name is an error naming the flag and the allowed names.
+    let err = fails(train(&t.join("bad"), &["--algo", "ppo", "--steps", "200"]));
+    assert!(
+        err.contains("--algo") && err.contains("ppo") && err.contains("r1es-rl"),
+        "{err}"
+    );
+}
+
+/// The files that must not depend on how a run got to its budget.
+const LOGS: [&str; 4] = ["metrics.jsonl", "eval.jsonl", "metrics.csv", "eval.csv"];
+
+/// The `eval/return` of the last record of eval.jsonl, printed as `drive` prints it.
+fn last_eval_printed(dir: &Path) -> String {
+    let t = read(dir, "eval.jsonl");
+    let v: serde_json::Value = serde_json::from_str(t.lines().last().unwrap()).unwrap();
+    format!(
+        "final eval/return {:.2}",
+        v["eval/return"].as_f64().unwrap()
+    )
+}
+
+#[test]
+fn resume_steps_extends_a_finished_run_to_a_straight_runs_logs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let run = ["--algo", "rpsa-rl", "--seed", "3"];
+    let straight = t.join("straight");
+    let out = ok(train(&straight, &[&run[..], &["--steps", "4000"]].concat()));
+    assert!(out.contains(&last_eval_printed(&straight)), "{out}");
+
+    let short = t.join("short");
+    ok(train(&short, &[&run[..], &["--steps", "2000"]].concat()));
+    let taken = last_step(&short, "metrics.jsonl");
+    assert!((2000..4000).contains(&taken), "{taken}");
+
+    // A finished run resumed reports the evaluation its eval.jsonl ends with.
+    let out = ok(rpsa(&["resume", short.to_str().unwrap(), "--quiet"]));
+    assert!(
+        out.contains(&last_eval_printed(&short)) && !out.contains("NaN"),
+        "{out}"
+    );
+
+    // Below the steps taken: an error naming both numbers.
+    let err = fails(rpsa(&[
+        "resume",
+        short.to_str().unwrap(),
+        "--steps",
+        "1000",
+        "--quiet",
+    ]));
+    assert!(
+        err.contains("1000") && err.contains(&taken.to_string()),
+        "{err}"
+    );
+    assert_eq!(top_key(&short, "steps"), "2000");
+
+    let out = ok(rpsa(&[
+        "resume",
+        short.to_str().unwrap(),
+        "--steps",
+        "4000",
+        "--quiet",
+    ]));
+    assert!(out.contains(&last_eval_printed(&short)), "{out}");
+    assert_eq!(top_key(&short, "steps"), "4000");
+    assert!(last_step(&short, "metrics.jsonl") >= 4000);
+    assert!(last_step(&short, "eval.jsonl") >= 4000);
+    for f in LOGS {
+        assert_eq!(read(&straight, f), read(&short, f), "{f} differs");
+    }
+}
+
+#[test]
+fn a_run_extended_from_a_budget_off_the_eval_grid_keeps_its_end_evaluation() {
+    // SAC on Pendulum-v1: one 200-step episode per generation, so a 1500-step
+    // budget ends at 1600, between the 1000 and 2000 grid points; the run's
+    // end adds an evaluation at 1600 that a run trained straight to 3000
+    // does not make. Training does not see it: metrics are identical.
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let run = ["--algo", "sac", "--seed", "1"];
+    let straight = t.join("straight");
+    ok(train(&straight, &[&run[..], &["--steps", "3000"]].concat()));
+    let short = t.join("short");
+    ok(train(&short, &[&run[..], &["--steps", "1500"]].concat()));
+    assert_eq!(last_step(&short, "eval.jsonl"), 1600);
+    ok(rpsa(&[
+        "resume",
+        short.to_str().unwrap(),
+        "--steps",
+        "3000",
+        "--quiet",
+    ]));
+    assert_eq!(
+        read(&straight, "metrics.jsonl"),
+        read(&short, "metrics.jsonl")
+    );
+    let s = read(&straight, "eval.jsonl");
+    let e = read(&short, "eval.jsonl");
+    let extra: Vec<&str> = e.lines().filter(|l| !s.lines().any(|x| x == *l)).collect();
+    assert_eq!(extra.len(), 1, "{e}");
+    let v: serde_json::Value = serde_json::from_str(extra[0]).unwrap();
+    assert_eq!(
+        (v["step"].as_f64(), v["grid_step"].as_f64()),
+        (Some(1600.0), Some(1600.0)),
+        "{v}"
+    );
+    let without: Vec<&str> = e.lines().filter(|l| *l != extra[0]).collect();
+    assert_eq!(without, s.lines().collect::<Vec<_>>());
+}
