@@ -698,10 +698,10 @@ impl Trainer {
     /// continues as a run started with `steps` would have. `steps` below the
     /// steps already taken is an error naming both.
     pub fn extend_steps(&mut self, steps: u64) -> Result<(), ErlError> {
-        if steps < self.c.total_steps {
+        let taken = self.total_steps();
+        if steps < taken {
             return Err(ErlError::Config(format!(
-                "steps = {steps} is below the {} steps this run has already taken; allowed: >= {}",
-                self.c.total_steps, self.c.total_steps
+                "steps = {steps} is below the {taken} steps this run has already taken; allowed: >= {taken}"
             )));
         }
         let mut cfg = self.cfg.clone();
