@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::{Context, Result, bail};
 use clap::Args;
-use rpsa_results::experiment::{self, ExperimentSpec};
+use rpsa_grid::{self as experiment, ExperimentSpec};
 
 #[derive(Args)]
 pub struct ExperimentArgs {

@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use rpsa_core::lock::{self, RunLock};
 use rpsa_erl::{Algo, GenerationReport, TrainConfig, Trainer};
 
 #[derive(Args)]
@@ -168,11 +169,14 @@ pub fn train(args: &TrainArgs) -> Result<()> {
             .join(&cfg.env)
             .join(format!("seed{}", cfg.seed))
     });
+    // Held until the run stops; a grid runner parent hands its lock over.
+    let _lock = RunLock::acquire_handed(&out, lock::handed_by_env())?;
     let trainer = Trainer::create(cfg, &out)?;
     drive(trainer, args.quiet, args.pause_at)
 }
 
 pub fn resume(args: &ResumeArgs) -> Result<()> {
+    let _lock = RunLock::acquire_handed(&args.dir, lock::handed_by_env())?;
     let trainer =
         Trainer::resume(&args.dir).with_context(|| format!("resuming {}", args.dir.display()))?;
     drive(trainer, args.quiet, args.pause_at)

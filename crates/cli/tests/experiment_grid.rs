@@ -113,7 +113,7 @@ parallel = 2
                 dir.display()
             );
             assert!(dir.join("checkpoint.bin").exists());
-            assert!(!dir.join("experiment.lock").exists());
+            assert!(!dir.join("run.lock").exists());
             let cfg = std::fs::read_to_string(dir.join("config.toml")).unwrap();
             assert!(
                 cfg.contains("threads = 1") && cfg.contains("batch_size = 32"),

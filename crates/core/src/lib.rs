@@ -4,14 +4,23 @@
 //!   a result never depends on the number of threads that computed it.
 //! - [`fsio`]: atomic file writes (temp file, fsync, rename).
 //! - [`metrics`]: key-value metric records with namespaced keys.
+//! - [`algo`]: the algorithms and their names, defined once.
+//! - [`isa`]: the instruction-set dispatch of the hand-written kernels.
+//! - [`lock`]: the lock on a run directory.
 
+pub mod algo;
 pub mod checkpoint;
 pub mod fsio;
+pub mod isa;
+pub mod lock;
 pub mod metrics;
 pub mod observers;
 pub mod rng;
 
+pub use algo::{Algo, UnknownAlgo};
 pub use checkpoint::{Checkpoint, CheckpointError};
 pub use fsio::{FsError, atomic_write};
+pub use isa::Isa;
+pub use lock::{LockError, RunLock};
 pub use metrics::Metrics;
 pub use rng::{Rng, derive_rng};

@@ -8,52 +8,14 @@ use serde::{Deserialize, Serialize};
 
 use crate::ErlError;
 
-/// The four algorithms of the paper's comparison, as presets of one code path.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-pub enum Algo {
-    /// R1-ES with RPSA population-size control + SAC (the paper's method).
-    #[serde(rename = "rpsa-rl")]
-    RpsaRl,
-    /// R1-ES with fixed λ + SAC.
-    #[serde(rename = "r1es-rl")]
-    R1esRl,
-    /// R1-ES alone: no SAC, no replay buffer, no gradient steps.
-    #[serde(rename = "r1es")]
-    R1es,
-    /// SAC alone: no ES.
-    #[serde(rename = "sac")]
-    Sac,
-}
+/// The four algorithms of the paper's comparison, as presets of one code
+/// path; defined (with their names) in rpsa-core, so that the results
+/// readers and the grid runner share them without linking the trainer.
+pub use rpsa_core::algo::{Algo, UnknownAlgo};
 
-impl Algo {
-    pub const ALL: [Algo; 4] = [Algo::RpsaRl, Algo::R1esRl, Algo::R1es, Algo::Sac];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Algo::RpsaRl => "rpsa-rl",
-            Algo::R1esRl => "r1es-rl",
-            Algo::R1es => "r1es",
-            Algo::Sac => "sac",
-        }
-    }
-
-    pub fn parse(s: &str) -> Result<Self, ErlError> {
-        Self::ALL
-            .into_iter()
-            .find(|a| a.name() == s)
-            .ok_or_else(|| {
-                ErlError::Config(format!(
-                    "unknown algorithm {s:?}; allowed: rpsa-rl, r1es-rl, r1es, sac"
-                ))
-            })
-    }
-
-    pub fn uses_es(self) -> bool {
-        !matches!(self, Algo::Sac)
-    }
-
-    pub fn uses_sac(self) -> bool {
-        !matches!(self, Algo::R1es)
+impl From<UnknownAlgo> for ErlError {
+    fn from(e: UnknownAlgo) -> Self {
+        ErlError::Config(e.to_string())
     }
 }
 
@@ -116,7 +78,7 @@ fn one() -> usize {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct TrainConfig {
-    /// Algorithm preset: rpsa-rl, r1es-rl, r1es or sac.
+    /// Algorithm preset (one of [`Algo::NAMES`]).
     pub algo: Algo,
     /// Gymnasium ID of the environment (`rpsa env list`).
     pub env: String,
@@ -282,14 +244,17 @@ impl TrainConfig {
                 return bad(
                     "es.r1es.rpsa",
                     "absent".into(),
-                    "an [es.r1es.rpsa] table for algo rpsa-rl",
+                    &format!("an [es.r1es.rpsa] table for algo {}", Algo::RpsaRl),
                 );
             }
             Algo::R1esRl | Algo::R1es if self.es.r1es.rpsa.is_some() => {
                 return bad(
                     "es.r1es.rpsa",
                     "present".into(),
-                    "absent for a fixed-λ algorithm (use algo = \"rpsa-rl\")",
+                    &format!(
+                        "absent for a fixed-λ algorithm (use algo = \"{}\")",
+                        Algo::RpsaRl
+                    ),
                 );
             }
             _ => {}

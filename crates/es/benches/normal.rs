@@ -29,10 +29,7 @@ fn normals(c: &mut Criterion) {
             black_box(&out);
         })
     });
-    for isa in [Isa::Baseline, Isa::Avx2, Isa::Avx512] {
-        if !isa.available() {
-            continue;
-        }
+    for isa in Isa::available() {
         let mut st = NormalStream::new(0, &[1]);
         group.bench_function(format!("xoshiro_box_muller_{isa:?}"), |b| {
             b.iter(|| {

@@ -256,78 +256,13 @@ fn run_kernel(k: Kernel<'_>) {
     }
 }
 
-/// Instruction sets a kernel can be compiled for (all give the same bits).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Isa {
-    /// The target's baseline (SSE2 on x86-64).
-    Baseline,
-    /// AVX2 (x86-64).
-    Avx2,
-    /// AVX-512 F/DQ/VL (x86-64).
-    Avx512,
-}
+/// Instruction sets the sampler is compiled for (all give the same bits):
+/// the one dispatch of rpsa-core, re-exported.
+pub use rpsa_core::Isa;
 
-impl Isa {
-    /// The widest available on this CPU.
-    pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::sync::OnceLock;
-            static ISA: OnceLock<Isa> = OnceLock::new();
-            *ISA.get_or_init(|| {
-                if std::arch::is_x86_feature_detected!("avx512f")
-                    && std::arch::is_x86_feature_detected!("avx512dq")
-                    && std::arch::is_x86_feature_detected!("avx512vl")
-                {
-                    Isa::Avx512
-                } else if std::arch::is_x86_feature_detected!("avx2") {
-                    Isa::Avx2
-                } else {
-                    Isa::Baseline
-                }
-            })
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            Isa::Baseline
-        }
-    }
-
-    /// Whether this CPU can run it.
-    pub fn available(self) -> bool {
-        match self {
-            Isa::Baseline => true,
-            Isa::Avx2 => matches!(Self::detect(), Isa::Avx2 | Isa::Avx512),
-            Isa::Avx512 => Self::detect() == Isa::Avx512,
-        }
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn run_avx2(k: Kernel<'_>) {
-    run_kernel(k)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx512dq,avx512vl")]
-fn run_avx512(k: Kernel<'_>) {
-    run_kernel(k)
-}
-
-fn run_on(isa: Isa, k: Kernel<'_>) {
-    assert!(isa.available(), "{isa:?} is not available on this CPU");
-    match isa {
-        Isa::Baseline => run_kernel(k),
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `available` checked that the CPU has the features.
-        Isa::Avx2 => unsafe { run_avx2(k) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: as above.
-        Isa::Avx512 => unsafe { run_avx512(k) },
-        #[cfg(not(target_arch = "x86_64"))]
-        _ => run_kernel(k),
-    }
+rpsa_core::isa_dispatch! {
+    /// [`run_kernel`] compiled for `isa` (panics if the CPU lacks it).
+    fn run_on(k: Kernel<'_>) => run_kernel;
 }
 
 fn dispatch(k: Kernel<'_>) {
@@ -383,7 +318,7 @@ mod tests {
             &mut reference,
         );
         for isa in [Isa::Avx2, Isa::Avx512] {
-            if !isa.available() {
+            if !isa.is_available() {
                 eprintln!("{isa:?} not available, skipped");
                 continue;
             }

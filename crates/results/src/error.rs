@@ -12,7 +12,7 @@ pub enum ResultsError {
     /// A file that exists but does not hold what it should (bad JSON, missing key, ...).
     #[error("{path}: {msg}")]
     Data { path: PathBuf, msg: String },
-    /// An experiment file or command-line choice that cannot be carried out.
+    /// A command-line choice that cannot be carried out.
     #[error("{0}")]
     Config(String),
     /// Nothing to aggregate, or data that cannot be put on a common grid.
@@ -23,13 +23,15 @@ pub enum ResultsError {
 }
 
 impl ResultsError {
-    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+    /// An I/O error on `path`.
+    pub fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Self::Io {
             path: path.into(),
             source,
         }
     }
-    pub(crate) fn data(path: impl Into<PathBuf>, msg: impl Into<String>) -> Self {
+    /// `path` does not hold what it should.
+    pub fn data(path: impl Into<PathBuf>, msg: impl Into<String>) -> Self {
         Self::Data {
             path: path.into(),
             msg: msg.into(),

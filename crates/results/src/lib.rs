@@ -1,16 +1,17 @@
-//! Everything after training: experiment grids over algorithms × environments
-//! × seeds (`experiment`), loading run directories written by `rpsa train`
+//! Everything after training: loading run directories written by `rpsa train`
 //! (`run`), putting seeds on a common step grid (`curves`), statistics
 //! (`stats`: mean ± std, bootstrap CI, Welch's t-test), Figure 2 of the paper
 //! (`plot`) and the final/AUC tables (`report`).
 //!
 //! The crate reads run directories as files (config.toml, eval.jsonl,
 //! metrics.jsonl, timing.jsonl); it does not link the trainer, so it builds
-//! and tests quickly.
+//! and tests quickly. The experiment grids that produce those directories
+//! are the `rpsa-grid` crate.
+
+use rpsa_core::Algo;
 
 pub mod curves;
 pub mod error;
-pub mod experiment;
 pub mod plot;
 pub mod report;
 pub mod run;
@@ -18,11 +19,11 @@ pub mod stats;
 
 pub use curves::{Band, Curve, EnvCurves, build_curves};
 pub use error::{Result, ResultsError};
-pub use experiment::{ExperimentSpec, RunPlan, RunState, RunStatus};
 pub use run::{EvalPoint, RunData, discover_runs, load_runs, load_runs_at};
 
-/// The paper's algorithms in the order of its legend; others follow alphabetically.
-pub const ALGO_ORDER: &[&str] = &["rpsa-rl", "r1es-rl", "r1es", "sac"];
+/// The paper's algorithms in the order of its legend ([`Algo::ALL`]); others
+/// follow alphabetically.
+pub const ALGO_ORDER: &[&str] = &Algo::NAMES;
 /// The paper's six tasks in the order of Figure 2; others follow alphabetically.
 pub const ENV_ORDER: &[&str] = &[
     "HalfCheetah",

@@ -10,6 +10,7 @@ use std::error::Error;
 use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
+use rpsa_core::Algo;
 use plotters::prelude::*;
 
 use crate::curves::{Band, EnvCurves};
@@ -22,12 +23,12 @@ const TITLE_H: u32 = 56;
 
 /// The colour of an algorithm's line (fixed for the paper's four).
 fn color(algo: &str, k: usize) -> RGBColor {
-    match algo {
-        "rpsa-rl" => RGBColor(214, 39, 40),
-        "r1es-rl" => RGBColor(31, 119, 180),
-        "r1es" => RGBColor(44, 160, 44),
-        "sac" => RGBColor(255, 127, 14),
-        _ => [
+    match Algo::parse(algo) {
+        Ok(Algo::RpsaRl) => RGBColor(214, 39, 40),
+        Ok(Algo::R1esRl) => RGBColor(31, 119, 180),
+        Ok(Algo::R1es) => RGBColor(44, 160, 44),
+        Ok(Algo::Sac) => RGBColor(255, 127, 14),
+        Err(_) => [
             RGBColor(148, 103, 189),
             RGBColor(140, 86, 75),
             RGBColor(227, 119, 194),

@@ -16,7 +16,7 @@ use crate::error::{Result, ResultsError};
 use crate::stats::{self, Welch};
 
 /// The algorithm the significance tests compare against.
-pub const BASELINE: &str = "sac";
+pub const BASELINE: &str = rpsa_core::Algo::Sac.name();
 /// Significance level of the mark.
 pub const ALPHA: f64 = 0.05;
 

@@ -1,11 +1,9 @@
 //! Synthetic run directories (hand-written config.toml / eval.jsonl /
-//! metrics.jsonl / timing.jsonl) through loading, curves, report, plots and
-//! experiment status.
+//! metrics.jsonl / timing.jsonl) through loading, curves, report and plots.
 
 use std::path::Path;
 
 use approx::assert_relative_eq;
-use rpsa_results::experiment::{self, ExperimentSpec, LOCK_FILE, RunState};
 use rpsa_results::{Band, RunData, build_curves, load_runs, plot, report};
 
 fn write_run(
@@ -227,65 +225,4 @@ fn bad_files_name_the_file() {
             .to_string()
             .contains("no run directories")
     );
-    let e = ExperimentSpec::load(Path::new("/nonexistent/x.toml"))
-        .unwrap_err()
-        .to_string();
-    assert!(e.contains("/nonexistent/x.toml"), "{e}");
-}
-
-#[test]
-fn experiment_status_classifies_runs() {
-    let tmp = tempfile::tempdir().unwrap();
-    let out = tmp.path().join("grid");
-    let spec = ExperimentSpec::parse(&format!(
-        "name = \"s\"\nout = {:?}\nalgos = [\"sac\"]\nenvs = [\"Pendulum-v1\"]\nseeds = [0, 1, 2, 3, 4]\nsteps = 300\n",
-        out.display().to_string()
-    ))
-    .unwrap();
-    let plan = spec.plan();
-    let full: Vec<(u64, u64, f64)> = vec![(0, 0, 0.0), (150, 100, 1.0), (303, 300, 2.0)];
-    // seed0: done. seed1: partial (checkpoint, not at the end). seed2: running (live lock: this process).
-    // seed3: stale lock of a dead pid and no checkpoint: left. seed4: nothing: left.
-    write_run(&plan[0].dir, "sac", "Pendulum-v1", 0, 300, &full, true);
-    write_run(&plan[1].dir, "sac", "Pendulum-v1", 1, 300, &full[..2], true);
-    write_run(&plan[2].dir, "sac", "Pendulum-v1", 2, 300, &full[..2], true);
-    std::fs::write(
-        plan[2].dir.join(LOCK_FILE),
-        format!("{}\n", std::process::id()),
-    )
-    .unwrap();
-    write_run(
-        &plan[3].dir,
-        "sac",
-        "Pendulum-v1",
-        3,
-        300,
-        &full[..1],
-        false,
-    );
-    std::fs::write(plan[3].dir.join(LOCK_FILE), "4294967\n").unwrap();
-    let st = experiment::status(&spec).unwrap();
-    let states: Vec<RunState> = st.iter().map(|s| s.state).collect();
-    assert_eq!(
-        states,
-        [
-            RunState::Done,
-            RunState::Partial,
-            RunState::Running,
-            RunState::Left,
-            RunState::Left
-        ]
-    );
-    assert_eq!(st[1].steps_done, 150);
-    assert_relative_eq!(st[1].steps_per_s.unwrap(), 50.0);
-    let table = experiment::status_table(&spec, &st, 2);
-    assert!(
-        table.contains("1 done, 0 paused at until = -, 1 running, 1 partial, 2 left")
-            && table.contains("estimated"),
-        "{table}"
-    );
-    // A run directory made with another budget is an error that names its config.
-    write_run(&plan[4].dir, "sac", "Pendulum-v1", 4, 999, &full, true);
-    let e = experiment::status(&spec).unwrap_err().to_string();
-    assert!(e.contains("config.toml") && e.contains("999"), "{e}");
 }

@@ -8,7 +8,7 @@
 use rand::Rng as _;
 use rpsa_core::Rng;
 
-use crate::policy::Isa;
+use rpsa_core::Isa;
 
 /// Named tensors of one network, in a fixed order, stored as one flat vector.
 #[derive(Debug, Clone, PartialEq)]
@@ -177,30 +177,10 @@ fn adam_body(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamK) {
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f")]
-fn adam_avx512(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamK) {
-    adam_body(w, g, m, v, k)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn adam_avx2(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamK) {
-    adam_body(w, g, m, v, k)
-}
-
-/// [`adam_body`] compiled for `isa` (which the caller has checked the CPU
-/// runs): 6.6 % of a fused update with the baseline SSE2 build.
-fn adam_isa(isa: Isa, w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamK) {
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx512` comes from `Isa::detect` on this CPU.
-        Isa::Avx512 => unsafe { adam_avx512(w, g, m, v, k) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx2` comes from `Isa::detect` on this CPU.
-        Isa::Avx2 => unsafe { adam_avx2(w, g, m, v, k) },
-        _ => adam_body(w, g, m, v, k),
-    }
+rpsa_core::isa_dispatch! {
+    /// [`adam_body`] compiled for `isa`: 6.6 % of a fused update with the
+    /// baseline SSE2 build.
+    fn adam_isa(w: &mut [f32], g: &[f32], m: &mut [f32], v: &mut [f32], k: AdamK) => adam_body;
 }
 
 /// `target ← (1 − τ)·target + τ·online` (eq. (9)).
@@ -303,7 +283,7 @@ mod tests {
             adam_isa(isa, &mut w, &g, &mut m, &mut v, k);
             [w, m, v].map(|x| x.iter().map(|f| f.to_bits()).collect::<Vec<_>>())
         };
-        let generic = run(Isa::Generic);
+        let generic = run(Isa::Baseline);
         for isa in Isa::available() {
             assert!(
                 run(isa) == generic,

@@ -17,6 +17,7 @@
 //! it reads blocks 1 and 2 only. [`ActorLayout::blocks`] lists the blocks with
 //! their names, shapes and offsets.
 
+use rpsa_core::Isa;
 use serde::{Deserialize, Serialize};
 
 use crate::RlError;
@@ -284,16 +285,24 @@ fn det_generic(
     m: &mut [f32],
 ) {
     let (h, off) = trunk(layout, params, obs, a, b);
+    head(h, params, off, layout.act_dim, m);
+    scale(layout, m, out);
+}
+
+/// A linear head of `k` outputs on the trunk's output `h`, from the weights
+/// at `off` of `params` (weight `[h.len(), k]`, then bias), into `y`;
+/// returns the offset after it.
+#[inline(always)]
+fn head(h: &[f32], params: &[f32], off: usize, k: usize, y: &mut [f32]) -> usize {
     let n = h.len();
-    let k = layout.act_dim;
     dense(
         h,
         &params[off..],
         &params[off + n * k..off + n * k + k],
-        m,
+        y,
         false,
     );
-    scale(layout, m, out);
+    off + n * k + k
 }
 
 /// Mean and log-std heads (for SAC's stochastic action).
@@ -308,101 +317,8 @@ fn heads_generic(
     log_std: &mut [f32],
 ) {
     let (h, off) = trunk(layout, params, obs, a, b);
-    let n = h.len();
-    let k = layout.act_dim;
-    dense(
-        h,
-        &params[off..],
-        &params[off + n * k..off + n * k + k],
-        mean,
-        false,
-    );
-    let off = off + n * k + k;
-    dense(
-        h,
-        &params[off..],
-        &params[off + n * k..off + n * k + k],
-        log_std,
-        false,
-    );
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn det_avx2(
-    layout: &ActorLayout,
-    params: &[f32],
-    obs: &[f64],
-    out: &mut [f64],
-    a: &mut [f32],
-    b: &mut [f32],
-    m: &mut [f32],
-) {
-    det_generic(layout, params, obs, out, a, b, m)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-unsafe fn heads_avx2(
-    layout: &ActorLayout,
-    params: &[f32],
-    obs: &[f64],
-    a: &mut [f32],
-    b: &mut [f32],
-    mean: &mut [f32],
-    log_std: &mut [f32],
-) {
-    heads_generic(layout, params, obs, a, b, mean, log_std)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn det_avx512(
-    layout: &ActorLayout,
-    params: &[f32],
-    obs: &[f64],
-    out: &mut [f64],
-    a: &mut [f32],
-    b: &mut [f32],
-    m: &mut [f32],
-) {
-    det_generic(layout, params, obs, out, a, b, m)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx512f,avx2,fma")]
-unsafe fn heads_avx512(
-    layout: &ActorLayout,
-    params: &[f32],
-    obs: &[f64],
-    a: &mut [f32],
-    b: &mut [f32],
-    mean: &mut [f32],
-    log_std: &mut [f32],
-) {
-    heads_generic(layout, params, obs, a, b, mean, log_std)
-}
-
-fn has_avx512() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        has_avx2() && std::is_x86_feature_detected!("avx512f")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
+    let off = head(h, params, off, layout.act_dim, mean);
+    head(h, params, off, layout.act_dim, log_std);
 }
 
 /// Scratch memory for one forward pass; reuse it to avoid allocation.
@@ -466,87 +382,34 @@ pub(crate) fn actor_deterministic(
     det_isa(Isa::detect(), layout, params, obs, out, a, b, m)
 }
 
-/// The instruction sets the hand-written passes are compiled for; all give
-/// the same bits (see [`dense`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Isa {
-    Generic,
-    Avx2,
-    Avx512,
+// The hand-written passes compiled for each instruction set of rpsa-core's
+// one dispatch ([`Isa`]); all give the same bits (see [`dense`]).
+rpsa_core::isa_dispatch! {
+    /// [`heads_generic`] compiled for `isa`.
+    #[allow(clippy::too_many_arguments)]
+    fn heads_isa(
+        layout: &ActorLayout,
+        params: &[f32],
+        obs: &[f64],
+        a: &mut [f32],
+        b: &mut [f32],
+        mean: &mut [f32],
+        log_std: &mut [f32],
+    ) => heads_generic;
 }
 
-impl Isa {
-    /// Every build this CPU runs, the generic one first.
-    #[cfg(test)]
-    pub(crate) fn available() -> Vec<Self> {
-        let mut isas = vec![Isa::Generic];
-        if has_avx2() {
-            isas.push(Isa::Avx2);
-        }
-        if has_avx512() {
-            isas.push(Isa::Avx512);
-        }
-        isas
-    }
-
-    /// The widest one this CPU runs.
-    pub(crate) fn detect() -> Self {
-        if has_avx512() {
-            Isa::Avx512
-        } else if has_avx2() {
-            Isa::Avx2
-        } else {
-            Isa::Generic
-        }
-    }
-}
-
-/// [`heads_generic`] compiled for `isa` (which the caller has checked the CPU runs).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn heads_isa(
-    isa: Isa,
-    layout: &ActorLayout,
-    params: &[f32],
-    obs: &[f64],
-    a: &mut [f32],
-    b: &mut [f32],
-    mean: &mut [f32],
-    log_std: &mut [f32],
-) {
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx512` comes from `Isa::detect` on this CPU.
-        Isa::Avx512 => unsafe { heads_avx512(layout, params, obs, a, b, mean, log_std) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx2` comes from `Isa::detect` on this CPU.
-        Isa::Avx2 => unsafe { heads_avx2(layout, params, obs, a, b, mean, log_std) },
-        _ => heads_generic(layout, params, obs, a, b, mean, log_std),
-    }
-}
-
-/// [`det_generic`] compiled for `isa` (which the caller has checked the CPU runs).
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-fn det_isa(
-    isa: Isa,
-    layout: &ActorLayout,
-    params: &[f32],
-    obs: &[f64],
-    out: &mut [f64],
-    a: &mut [f32],
-    b: &mut [f32],
-    m: &mut [f32],
-) {
-    match isa {
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx512` comes from `Isa::detect` on this CPU.
-        Isa::Avx512 => unsafe { det_avx512(layout, params, obs, out, a, b, m) },
-        #[cfg(target_arch = "x86_64")]
-        // SAFETY: `Isa::Avx2` comes from `Isa::detect` on this CPU.
-        Isa::Avx2 => unsafe { det_avx2(layout, params, obs, out, a, b, m) },
-        _ => det_generic(layout, params, obs, out, a, b, m),
-    }
+rpsa_core::isa_dispatch! {
+    /// [`det_generic`] compiled for `isa`.
+    #[allow(clippy::too_many_arguments)]
+    fn det_isa(
+        layout: &ActorLayout,
+        params: &[f32],
+        obs: &[f64],
+        out: &mut [f64],
+        a: &mut [f32],
+        b: &mut [f32],
+        m: &mut [f32],
+    ) => det_generic;
 }
 
 /// The deterministic policy `s ↦ low + (tanh(mean(s)) + 1)/2 · (high − low)`
@@ -705,7 +568,7 @@ mod tests {
             det_isa(isa, &l, &p, &obs, &mut out, a, b, m);
             out
         };
-        let generic = run(Isa::Generic);
+        let generic = run(Isa::Baseline);
         for isa in Isa::available() {
             assert_eq!(run(isa), generic, "{isa:?}");
         }

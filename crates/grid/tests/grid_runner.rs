@@ -6,7 +6,7 @@
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
 
-use rpsa_results::experiment::{self, ExperimentSpec, LOCK_FILE, LOG_FILE, RunState};
+use rpsa_grid::{ExperimentSpec, LOCK_FILE, LOG_FILE, RunState};
 
 fn write(p: &Path, text: &str) {
     std::fs::create_dir_all(p.parent().unwrap()).unwrap();
@@ -64,7 +64,7 @@ fn starts_resumes_skips_and_reports_failures() {
     run_files(&plan[1].dir, 1, 150, true); // partial: resume
     run_files(&plan[2].dir, 2, 100, false); // killed before its first checkpoint: files removed, started again
     let mut lines = Vec::new();
-    let o = experiment::run_grid(&spec, &exe, 2, |l| lines.push(l.to_string())).unwrap();
+    let o = rpsa_grid::run_grid(&spec, &exe, 2, |l| lines.push(l.to_string())).unwrap();
     assert_eq!(
         (o.skipped_done, o.resumed, o.started, o.finished),
         (1, 1, 2, 2),
@@ -97,7 +97,7 @@ fn starts_resumes_skips_and_reports_failures() {
     // The log of each child starts with its command line.
     let log = std::fs::read_to_string(plan[1].dir.join(LOG_FILE)).unwrap();
     assert!(log.starts_with("$ rpsa resume"), "{log}");
-    let st = experiment::status(&spec).unwrap();
+    let st = rpsa_grid::status(&spec).unwrap();
     assert_eq!(st[0].state, RunState::Done);
     assert_eq!(st[1].state, RunState::Partial); // the stand-in trained nothing
 }
@@ -134,7 +134,7 @@ fn a_run_taken_meanwhile_by_another_process_is_not_touched() {
     );
     std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
     let mut lines = Vec::new();
-    let o = experiment::run_grid(&spec, &exe, 1, |l| lines.push(l.to_string())).unwrap();
+    let o = rpsa_grid::run_grid(&spec, &exe, 1, |l| lines.push(l.to_string())).unwrap();
     assert_eq!((o.started, o.skipped_running), (1, 1), "{lines:?}");
     assert!(
         lines.iter().any(|l| l.contains("taken by another process")),
@@ -171,7 +171,7 @@ fn a_dead_process_lock_is_replaced() {
         &format!("#!/bin/sh\necho \"$@\" >> {}\nexit 0\n", calls.display()),
     );
     std::fs::set_permissions(&exe, std::fs::Permissions::from_mode(0o755)).unwrap();
-    let o = experiment::run_grid(&spec, &exe, 1, |_| {}).unwrap();
+    let o = rpsa_grid::run_grid(&spec, &exe, 1, |_| {}).unwrap();
     assert_eq!((o.started, o.finished), (1, 1));
     assert!(
         std::fs::read_to_string(&calls)
@@ -197,7 +197,7 @@ fn until_trains_breadth_first() {
     run_files(&plan[0].dir, 0, 303, true); // done
     run_files(&plan[1].dir, 1, 160, true); // paused at 160 >= 150
     run_files(&plan[2].dir, 2, 100, true); // partial below until: resume to 150
-    let st = experiment::status(&spec).unwrap();
+    let st = rpsa_grid::status(&spec).unwrap();
     let states: Vec<RunState> = st.iter().map(|s| s.state).collect();
     assert_eq!(
         states,
@@ -208,13 +208,13 @@ fn until_trains_breadth_first() {
             RunState::Left
         ]
     );
-    let table = experiment::status_table(&spec, &st, 2);
+    let table = rpsa_grid::status_table(&spec, &st, 2);
     assert!(
         table.contains("1 done, 1 paused at until = 150") && table.contains("160/150"),
         "{table}"
     );
     let mut lines = Vec::new();
-    let o = experiment::run_grid(&spec, &exe, 2, |l| lines.push(l.to_string())).unwrap();
+    let o = rpsa_grid::run_grid(&spec, &exe, 2, |l| lines.push(l.to_string())).unwrap();
     assert_eq!(
         (o.skipped_done, o.skipped_paused, o.resumed, o.started),
         (1, 1, 1, 1),

@@ -1,0 +1,144 @@
+//! The algorithms of the paper's comparison: the one place their names are
+//! written. The trainer's presets, the config files, the experiment grids,
+//! the plots and the reports all take the names from [`Algo`].
+
+use serde::{Deserialize, Serialize};
+
+/// The four algorithms of the paper's comparison, as presets of one code
+/// path. Serialised (config files, experiment grids) by [`Algo::name`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
+#[serde(into = "&'static str", try_from = "String")]
+pub enum Algo {
+    /// R1-ES with RPSA population-size control + SAC (the paper's method).
+    RpsaRl,
+    /// R1-ES with fixed λ + SAC.
+    R1esRl,
+    /// R1-ES alone: no SAC, no replay buffer, no gradient steps.
+    R1es,
+    /// SAC alone: no ES.
+    Sac,
+}
+
+/// A name that is not one of [`Algo::ALL`]'s.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("unknown algorithm {given:?}; allowed: {}", Algo::NAMES.join(", "))]
+pub struct UnknownAlgo {
+    pub given: String,
+}
+
+impl Algo {
+    /// Every algorithm, in the order of the paper's legend.
+    pub const ALL: [Algo; 4] = [Algo::RpsaRl, Algo::R1esRl, Algo::R1es, Algo::Sac];
+
+    /// [`Algo::ALL`]'s names, in the same order.
+    pub const NAMES: [&'static str; Self::ALL.len()] = {
+        let mut n = [""; Self::ALL.len()];
+        let mut i = 0;
+        while i < n.len() {
+            n[i] = Self::ALL[i].name();
+            i += 1;
+        }
+        n
+    };
+
+    /// The name used on the command line, in config files and in run paths.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Algo::RpsaRl => "rpsa-rl",
+            Algo::R1esRl => "r1es-rl",
+            Algo::R1es => "r1es",
+            Algo::Sac => "sac",
+        }
+    }
+
+    /// The algorithm named `s`; the error lists the allowed names.
+    pub fn parse(s: &str) -> Result<Self, UnknownAlgo> {
+        Self::ALL
+            .into_iter()
+            .find(|a| a.name() == s)
+            .ok_or_else(|| UnknownAlgo { given: s.into() })
+    }
+
+    /// Whether it runs the ES half.
+    pub const fn uses_es(self) -> bool {
+        !matches!(self, Algo::Sac)
+    }
+
+    /// Whether it runs the SAC half (replay buffer, gradient steps).
+    pub const fn uses_sac(self) -> bool {
+        !matches!(self, Algo::R1es)
+    }
+}
+
+impl std::fmt::Display for Algo {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.pad(self.name())
+    }
+}
+
+impl std::str::FromStr for Algo {
+    type Err = UnknownAlgo;
+    fn from_str(s: &str) -> Result<Self, UnknownAlgo> {
+        Self::parse(s)
+    }
+}
+
+impl From<Algo> for &'static str {
+    fn from(a: Algo) -> Self {
+        a.name()
+    }
+}
+
+impl TryFrom<String> for Algo {
+    type Error = UnknownAlgo;
+    fn try_from(s: String) -> Result<Self, UnknownAlgo> {
+        Self::parse(&s)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_round_trip_and_are_distinct() {
+        for a in Algo::ALL {
+            assert_eq!(Algo::parse(a.name()), Ok(a));
+            assert_eq!(a.to_string(), a.name());
+        }
+        let mut n = Algo::NAMES.to_vec();
+        n.sort();
+        n.dedup();
+        assert_eq!(n.len(), Algo::ALL.len());
+        assert_eq!(Algo::NAMES[0], Algo::RpsaRl.name());
+    }
+
+    #[test]
+    fn unknown_names_list_every_allowed_one() {
+        let e = Algo::parse("ppo").unwrap_err().to_string();
+        assert!(e.contains("\"ppo\""), "{e}");
+        for n in Algo::NAMES {
+            assert!(e.contains(n), "{e} lacks {n}");
+        }
+    }
+
+    #[test]
+    fn serde_uses_the_names() {
+        #[derive(Serialize, Deserialize, PartialEq, Debug)]
+        struct W {
+            algo: Algo,
+        }
+        let j = serde_json::to_string(&W { algo: Algo::R1esRl }).unwrap();
+        assert_eq!(j, r#"{"algo":"r1es-rl"}"#);
+        assert_eq!(
+            serde_json::from_str::<W>(&j).unwrap(),
+            W { algo: Algo::R1esRl }
+        );
+        let e = serde_json::from_str::<W>(r#"{"algo":"td3"}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("td3") && e.contains("rpsa-rl"), "{e}");
+        assert!(Algo::Sac.uses_sac() && !Algo::Sac.uses_es());
+        assert!(Algo::R1es.uses_es() && !Algo::R1es.uses_sac());
+    }
+}
