@@ -17,8 +17,16 @@ const DEAD_PID: &str = "4194305";
 fn paused_run(dir: &Path) {
     let mut c = Command::new(BIN);
     c.args([
-        "train", "--algo", "sac", "--env", "Pendulum-v1", "--steps", "10000000", "--quiet",
-        "--pause-at", "400",
+        "train",
+        "--algo",
+        "sac",
+        "--env",
+        "Pendulum-v1",
+        "--steps",
+        "10000000",
+        "--quiet",
+        "--pause-at",
+        "400",
     ]);
     for s in [
         "sac.hidden=[8, 8]",
@@ -54,9 +62,8 @@ fn a_second_resume_of_a_run_in_progress_fails_naming_the_holder() {
     let mut first = resume(&dir, &[]).spawn().unwrap();
     let pid = first.id().to_string();
     let start = Instant::now();
-    let lock_names_first = || {
-        std::fs::read_to_string(dir.join(LOCK)).is_ok_and(|t| t.trim() == pid)
-    };
+    let lock_names_first =
+        || std::fs::read_to_string(dir.join(LOCK)).is_ok_and(|t| t.trim() == pid);
     while !lock_names_first() && start.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(5));
     }
@@ -65,7 +72,10 @@ fn a_second_resume_of_a_run_in_progress_fails_naming_the_holder() {
     let still_running = first.try_wait().unwrap().is_none();
     first.kill().unwrap();
     first.wait().unwrap();
-    assert!(still_running, "the first resume ended before the second tried");
+    assert!(
+        still_running,
+        "the first resume ended before the second tried"
+    );
     assert!(!second.status.success(), "the second resume ran too");
     let e = stderr(&second);
     assert!(
@@ -89,11 +99,16 @@ fn a_dead_process_lock_is_taken_over_and_a_live_one_refuses_train() {
     std::fs::create_dir_all(&other).unwrap();
     std::fs::write(other.join(LOCK), "1\n").unwrap();
     let o = Command::new(BIN)
-        .args(["train", "--algo", "r1es", "--steps", "100", "--quiet", "--out"])
+        .args([
+            "train", "--algo", "r1es", "--steps", "100", "--quiet", "--out",
+        ])
         .arg(&other)
         .output()
         .unwrap();
     assert!(!o.status.success());
     assert!(stderr(&o).contains("in use by process 1"), "{}", stderr(&o));
-    assert!(!other.join("config.toml").exists(), "train wrote into a locked run");
+    assert!(
+        !other.join("config.toml").exists(),
+        "train wrote into a locked run"
+    );
 }

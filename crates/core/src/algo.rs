@@ -31,8 +31,8 @@ impl Algo {
     pub const ALL: [Algo; 4] = [Algo::RpsaRl, Algo::R1esRl, Algo::R1es, Algo::Sac];
 
     /// [`Algo::ALL`]'s names, in the same order.
-    pub const NAMES: [&'static str; Self::ALL.len()] = {
-        let mut n = [""; Self::ALL.len()];
+    pub const NAMES: [&'static str; Algo::ALL.len()] = {
+        let mut n = [""; Algo::ALL.len()];
         let mut i = 0;
         while i < n.len() {
             n[i] = Self::ALL[i].name();

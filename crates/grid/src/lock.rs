@@ -8,8 +8,8 @@
 
 use std::path::Path;
 
-pub use rpsa_core::lock::{HANDOFF_ENV, LOCK_FILE, RunLock};
 use rpsa_core::LockError;
+pub use rpsa_core::lock::{HANDOFF_ENV, LOCK_FILE, RunLock};
 
 use crate::error::Result;
 

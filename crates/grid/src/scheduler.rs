@@ -219,9 +219,7 @@ fn spawn(plan: &RunPlan, resume: bool, exe: &Path) -> Result<Child> {
         .append(true)
         .open(&log_path)
         .map_err(|e| GridError::io(&log_path, e))?;
-    let log2 = log
-        .try_clone()
-        .map_err(|e| GridError::io(&log_path, e))?;
+    let log2 = log.try_clone().map_err(|e| GridError::io(&log_path, e))?;
     let args = if resume {
         plan.resume_args()
     } else {
@@ -242,4 +240,3 @@ fn spawn(plan: &RunPlan, resume: bool, exe: &Path) -> Result<Child> {
         .map_err(|e| GridError::io(exe, e))?;
     Ok(child)
 }
-

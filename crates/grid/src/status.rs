@@ -249,5 +249,4 @@ mod tests {
         assert!((eta_s(&s, 2).unwrap() - want).abs() < 1e-9);
         assert_eq!(fmt_duration(3725.0), "1h02m");
     }
-
 }

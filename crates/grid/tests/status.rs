@@ -13,9 +13,8 @@ fn write_run(dir: &Path, seed: u64, steps: u64, steps_seen: &[u64], checkpoint: 
         format!("algo = \"sac\"\nenv = \"Pendulum-v1\"\nsteps = {steps}\nseed = {seed}\n"),
     )
     .unwrap();
-    let lines = |f: &dyn Fn(u64) -> String| -> String {
-        steps_seen.iter().map(|&s| f(s) + "\n").collect()
-    };
+    let lines =
+        |f: &dyn Fn(u64) -> String| -> String { steps_seen.iter().map(|&s| f(s) + "\n").collect() };
     let eval = lines(&|s| format!("{{\"step\":{s},\"grid_step\":{s},\"eval/return\":1.0}}"));
     let metrics = lines(&|s| format!("{{\"step\":{s}}}"));
     let timing = lines(&|s| format!("{{\"step\":{s},\"time/wall_s\":{}}}", s as f64 / 50.0));

@@ -10,8 +10,8 @@ use std::error::Error;
 use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
-use rpsa_core::Algo;
 use plotters::prelude::*;
+use rpsa_core::Algo;
 
 use crate::curves::{Band, EnvCurves};
 use crate::error::{Result, ResultsError};
