@@ -14,11 +14,14 @@ use serde_json::{Map, Value};
 
 use crate::error::{Result, ResultsError};
 
-pub const CONFIG_FILE: &str = "config.toml";
-pub const EVAL_FILE: &str = "eval.jsonl";
-pub const METRICS_FILE: &str = "metrics.jsonl";
-pub const TIMING_FILE: &str = "timing.jsonl";
-pub const CHECKPOINT_FILE: &str = "checkpoint.bin";
+use rpsa_core::RunDir;
+
+// The run directory's file names, from the one place that defines them.
+pub const CONFIG_FILE: &str = RunDir::CONFIG;
+pub const EVAL_FILE: &str = RunDir::EVAL;
+pub const METRICS_FILE: &str = RunDir::METRICS;
+pub const TIMING_FILE: &str = RunDir::TIMING;
+pub const CHECKPOINT_FILE: &str = RunDir::CHECKPOINT;
 
 /// One evaluation of a run.
 #[derive(Debug, Clone, PartialEq)]
