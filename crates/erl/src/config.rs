@@ -201,7 +201,7 @@ impl TrainConfig {
                     "{from}: algo = {v}; allowed: \"rpsa-rl\", \"r1es-rl\", \"r1es\", \"sac\""
                 ))
             })?;
-            Algo::parse(name)
+            Ok(Algo::parse(name)?)
         };
         let file_algo = match overlay.as_ref().and_then(|t| t.get("algo")) {
             Some(v) => Some(algo_of(v, "config file")?),

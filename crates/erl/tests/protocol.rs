@@ -64,7 +64,10 @@ fn every_evaluation_is_at_its_grid_step() {
         // evaluated too), each exactly once.
         let want: Vec<u64> = (0..steps.len() as u64).map(|k| 300 * k).collect();
         assert_eq!(steps, want, "{algo:?}");
-        assert!(steps.contains(&2100), "{algo:?}: the budget is a grid point");
+        assert!(
+            steps.contains(&2100),
+            "{algo:?}: the budget is a grid point"
+        );
         for r in &recs {
             assert_eq!(r["step"], r["grid_step"], "{algo:?}: {r}");
         }
@@ -87,7 +90,10 @@ fn evaluations_use_nothing_after_their_step() {
             for (a, b) in clean.iter().zip(&dirty) {
                 let step = a["step"].as_f64().unwrap() as u64;
                 if step <= s {
-                    assert_eq!(a, b, "{algo:?}: the evaluation at {step} saw a step after {s}");
+                    assert_eq!(
+                        a, b,
+                        "{algo:?}: the evaluation at {step} saw a step after {s}"
+                    );
                 } else {
                     changed |= a != b;
                 }

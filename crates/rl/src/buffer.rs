@@ -194,7 +194,11 @@ impl ReplayBuffer {
             });
         }
         // Slot of the oldest transition (the ring is in push order from there).
-        let oldest = if self.len < self.capacity { 0 } else { self.pos };
+        let oldest = if self.len < self.capacity {
+            0
+        } else {
+            self.pos
+        };
         let (o, a) = (self.obs_dim, self.act_dim);
         batch.size = size;
         batch.obs.clear();
@@ -300,7 +304,12 @@ mod tests {
             let batch = b.sample(500, &mut rng).unwrap();
             let newest_visible = (pushes - 3) as f32;
             let oldest = (pushes - b.len()) as f32;
-            assert!(batch.rewards.iter().all(|&r| r <= newest_visible && r >= oldest));
+            assert!(
+                batch
+                    .rewards
+                    .iter()
+                    .all(|&r| r <= newest_visible && r >= oldest)
+            );
             assert!(batch.rewards.contains(&newest_visible), "{capacity}");
             b.hide_newest(0);
             let batch = b.sample(500, &mut rng).unwrap();

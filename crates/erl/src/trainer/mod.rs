@@ -323,7 +323,11 @@ impl Trainer {
         };
         let (sac, buffer, sac_env) = if cfg.algo.uses_sac() {
             let buffer = ReplayBuffer::new(cfg.sac.buffer_size, obs_dim, space.dim())?;
-            (Some(sac), Some(buffer), Some(make(&cfg.env, &kwargs, limit)?))
+            (
+                Some(sac),
+                Some(buffer),
+                Some(make(&cfg.env, &kwargs, limit)?),
+            )
         } else {
             (None, None, None)
         };
@@ -407,11 +411,8 @@ impl Trainer {
     /// One generation of Algorithm 1 (see the module docs for its phases);
     /// returns its metrics record and the evaluation records it made.
     fn generation(&mut self) -> Result<(Metrics, Vec<Metrics>), ErlError> {
-        let mut g = phases::Generation::new(
-            self.c.generation,
-            self.cfg.hybrid.omega,
-            self.c.total_steps,
-        );
+        let mut g =
+            phases::Generation::new(self.c.generation, self.cfg.hybrid.omega, self.c.total_steps);
         let rollouts = match self.es.is_some() {
             true => {
                 let r = self.ask_and_rollouts(&mut g)?;
@@ -472,9 +473,18 @@ impl Trainer {
         c.wall_before += self.started.elapsed().as_secs_f64();
         let mut ck = Checkpoint::new(CHECKPOINT_KIND);
         ck.add("counters", serde_json::to_vec(&c).map_err(json_err)?);
-        ck.add("rng_warmup", serde_json::to_vec(&self.rng_warmup).map_err(json_err)?);
-        ck.add("rng_act", serde_json::to_vec(&self.rng_act).map_err(json_err)?);
-        ck.add("rng_update", serde_json::to_vec(&self.rng_update).map_err(json_err)?);
+        ck.add(
+            "rng_warmup",
+            serde_json::to_vec(&self.rng_warmup).map_err(json_err)?,
+        );
+        ck.add(
+            "rng_act",
+            serde_json::to_vec(&self.rng_act).map_err(json_err)?,
+        );
+        ck.add(
+            "rng_update",
+            serde_json::to_vec(&self.rng_update).map_err(json_err)?,
+        );
         if let Some(es) = &self.es {
             ck.add("es", serde_json::to_vec(es.state()).map_err(json_err)?);
         }

@@ -278,10 +278,7 @@ impl Trainer {
         let t0 = Instant::now();
         let mut grad_time = 0.0;
         let mut eval_time = 0.0;
-        let seed = episode_seed(
-            self.cfg.seed,
-            &[streams::ENV_RESET, g.t, SAC_EPISODE_SLOT],
-        );
+        let seed = episode_seed(self.cfg.seed, &[streams::ENV_RESET, g.t, SAC_EPISODE_SLOT]);
         let env = self.sac_env.as_mut().expect("sac has its own environment");
         let mut obs = env.reset(seed);
         let space = env.action_space().clone();
@@ -412,7 +409,11 @@ impl Trainer {
     ///   (`select/es_mean`, `select/sac`; ties go to SAC). `eval/return` is the
     ///   chosen policy's test return, `eval/chose_sac` says which.
     /// - With one policy, `eval/return` is its test return.
-    pub(super) fn evaluate(&mut self, s: u64, es_mean: Option<&[f64]>) -> Result<Metrics, ErlError> {
+    pub(super) fn evaluate(
+        &mut self,
+        s: u64,
+        es_mean: Option<&[f64]>,
+    ) -> Result<Metrics, ErlError> {
         let mut candidates: Vec<(&str, FlatPolicy)> = Vec::new();
         if let Some(m) = es_mean {
             candidates.push(("es_mean", FlatPolicy::from_f64(self.layout.clone(), m)?));
@@ -456,7 +457,11 @@ impl Trainer {
 
     /// Mean and standard deviation of the returns of deterministic episodes
     /// of `policy` from `seeds`.
-    fn episodes_mean(&mut self, policy: &FlatPolicy, seeds: &[u64]) -> Result<(f64, f64), ErlError> {
+    fn episodes_mean(
+        &mut self,
+        policy: &FlatPolicy,
+        seeds: &[u64],
+    ) -> Result<(f64, f64), ErlError> {
         let jobs: Vec<Job> = seeds.iter().map(|&seed| Job { policy, seed }).collect();
         let eps = run_parallel(&mut self.envs, &jobs, false)?;
         let rets: Vec<f64> = eps.iter().map(|e| e.ret).collect();
@@ -535,7 +540,10 @@ mod tests {
         assert_eq!(g.es_steps, 1000);
         let buffer = t.buffer.as_ref().unwrap();
         assert_eq!(buffer.len(), 1000, "every ES transition is in the buffer");
-        assert_eq!(g.mean_before.as_deref(), Some(t.es.as_ref().unwrap().mean()));
+        assert_eq!(
+            g.mean_before.as_deref(),
+            Some(t.es.as_ref().unwrap().mean())
+        );
         // Steps are counted by the phase that takes the owed updates.
         assert_eq!(t.c.total_steps, 0);
         // Not a sync generation (ω = 2, t = 1): no injected actor.
@@ -618,12 +626,21 @@ mod tests {
         assert_eq!(g.updates, 50);
         assert_eq!(g.metrics.get("charts/sac_length"), Some(200.0));
         // Warm-up actions are uniform in [low, high) = [-2, 2).
-        let b = t.buffer.as_ref().unwrap().sample(2000, &mut rpsa_core::derive_rng(0, &[1])).unwrap();
+        let b = t
+            .buffer
+            .as_ref()
+            .unwrap()
+            .sample(2000, &mut rpsa_core::derive_rng(0, &[1]))
+            .unwrap();
         assert!(b.actions.iter().all(|&a| (-2.0..2.0).contains(&a)));
         // train_freq 4: updates after steps 152, 156, ..., 400 (63 of them, 2 each).
         let (_d, mut t) = trainer(
             Algo::Sac,
-            &["sac.learning_starts=150", "sac.train_freq=4", "sac.gradient_steps=2"],
+            &[
+                "sac.learning_starts=150",
+                "sac.train_freq=4",
+                "sac.gradient_steps=2",
+            ],
         );
         let mut g = Generation::new(0, 1, 0);
         t.sac_episode(&mut g).unwrap();
@@ -638,7 +655,13 @@ mod tests {
         let rec = t.evaluate(1234, Some(&m)).unwrap();
         assert_eq!(rec.get("step"), Some(1234.0));
         assert_eq!(rec.get("grid_step"), Some(1234.0));
-        for k in ["eval/es_mean", "eval/sac", "select/es_mean", "select/sac", "eval/return"] {
+        for k in [
+            "eval/es_mean",
+            "eval/sac",
+            "select/es_mean",
+            "select/sac",
+            "eval/return",
+        ] {
             assert!(rec.get(k).is_some_and(f64::is_finite), "{k}");
         }
         assert_eq!(t.c.last_eval_step, Some(1234));
