@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use rpsa_results::{Band, build_curves, load_runs_at, plot};
+use rpsa_results::{Band, Policy, build_curves, load_runs_of, plot};
 
 #[derive(Args)]
 pub struct PlotArgs {
@@ -26,11 +26,18 @@ pub struct PlotArgs {
     /// runs of a breadth-first grid (`rpsa experiment --until`)
     #[arg(long, value_name = "STEPS")]
     pub steps: Option<u64>,
+    /// Which policy's test returns: `reported` (eval/return: for a hybrid the
+    /// policy chosen on held-out selection episodes), `es_mean` or `sac`
+    /// (runs without that policy are left out)
+    #[arg(long, default_value = "reported")]
+    pub policy: String,
 }
 
 pub fn run(args: &PlotArgs) -> Result<()> {
     let band = Band::parse(&args.band)?;
-    let (runs, dropped) = load_runs_at(&args.dirs, args.include_partial, args.steps)?;
+    let policy = Policy::parse(&args.policy)?;
+    eprintln!("showing {}", policy.describe());
+    let (runs, dropped) = load_runs_of(&args.dirs, args.include_partial, args.steps, policy)?;
     for d in &dropped {
         eprintln!(
             "skipping unfinished run {} (use --include-partial to plot it)",
@@ -38,7 +45,12 @@ pub fn run(args: &PlotArgs) -> Result<()> {
         );
     }
     let envs = build_curves(&runs, band)?;
-    let out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());
+    let mut out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());
+    if policy != Policy::Reported {
+        // Not the reported policy: its own folder, so that it never stands
+        // in for the reported figures.
+        out = out.join(format!("policy_{}", args.policy));
+    }
     for p in plot::figure2(&envs, band, &out)? {
         println!("wrote {}", p.display());
     }

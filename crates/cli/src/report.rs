@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use rpsa_results::{Band, build_curves, load_runs_at, report};
+use rpsa_results::{Band, Policy, build_curves, load_runs_of, report};
 
 #[derive(Args)]
 pub struct ReportArgs {
@@ -23,10 +23,17 @@ pub struct ReportArgs {
     /// runs of a breadth-first grid (`rpsa experiment --until`)
     #[arg(long, value_name = "STEPS")]
     pub steps: Option<u64>,
+    /// Which policy's test returns: `reported` (eval/return: for a hybrid the
+    /// policy chosen on held-out selection episodes), `es_mean` or `sac`
+    /// (runs without that policy are left out)
+    #[arg(long, default_value = "reported")]
+    pub policy: String,
 }
 
 pub fn run(args: &ReportArgs) -> Result<()> {
-    let (runs, dropped) = load_runs_at(&args.dirs, args.include_partial, args.steps)?;
+    let policy = Policy::parse(&args.policy)?;
+    eprintln!("showing {}", policy.describe());
+    let (runs, dropped) = load_runs_of(&args.dirs, args.include_partial, args.steps, policy)?;
     for d in &dropped {
         eprintln!(
             "skipping unfinished run {} (use --include-partial to include it)",
@@ -35,7 +42,13 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     }
     let envs = build_curves(&runs, Band::Std)?;
     let rows = report::rows(&envs);
-    let out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());
+    let mut out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());
+    if policy != Policy::Reported {
+        // Not the reported policy: its own folder, so that it never stands
+        // in for the reported figures.
+        out = out.join(format!("policy_{}", args.policy));
+    }
+    println!("Test returns of {}.\n", policy.describe());
     print!("{}", report::markdown(&rows, &args.dirs));
     for p in report::write(&rows, &args.dirs, &out)? {
         println!("wrote {}", p.display());

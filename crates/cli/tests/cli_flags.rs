@@ -299,9 +299,10 @@ fn resume_steps_extends_a_finished_run_to_a_straight_runs_logs() {
 #[test]
 fn a_run_extended_from_a_budget_off_the_eval_grid_keeps_its_end_evaluation() {
     // SAC on Pendulum-v1: one 200-step episode per generation, so a 1500-step
-    // budget ends at 1600, between the 1000 and 2000 grid points; the run's
-    // end adds an evaluation at 1600 that a run trained straight to 3000
-    // does not make. Training does not see it: metrics are identical.
+    // budget ends at 1600, between the 1000 and 2000 grid points. The budget
+    // is a point of the evaluation grid: an evaluation at exactly 1500 that a
+    // run trained straight to 3000 does not make. Training does not see it:
+    // metrics are identical.
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
     let run = ["--algo", "sac", "--seed", "1"];
@@ -309,7 +310,8 @@ fn a_run_extended_from_a_budget_off_the_eval_grid_keeps_its_end_evaluation() {
     ok(train(&straight, &[&run[..], &["--steps", "3000"]].concat()));
     let short = t.join("short");
     ok(train(&short, &[&run[..], &["--steps", "1500"]].concat()));
-    assert_eq!(last_step(&short, "eval.jsonl"), 1600);
+    assert_eq!(last_step(&short, "metrics.jsonl"), 1600);
+    assert_eq!(last_step(&short, "eval.jsonl"), 1500);
     ok(rpsa(&[
         "resume",
         short.to_str().unwrap(),
@@ -328,7 +330,7 @@ fn a_run_extended_from_a_budget_off_the_eval_grid_keeps_its_end_evaluation() {
     let v: serde_json::Value = serde_json::from_str(extra[0]).unwrap();
     assert_eq!(
         (v["step"].as_f64(), v["grid_step"].as_f64()),
-        (Some(1600.0), Some(1600.0)),
+        (Some(1500.0), Some(1500.0)),
         "{v}"
     );
     let without: Vec<&str> = e.lines().filter(|l| *l != extra[0]).collect();

@@ -23,6 +23,55 @@ pub const METRICS_FILE: &str = RunDir::METRICS;
 pub const TIMING_FILE: &str = RunDir::TIMING;
 pub const CHECKPOINT_FILE: &str = RunDir::CHECKPOINT;
 
+/// Which policy's evaluations a figure or table shows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Policy {
+    /// `eval/return`: the policy the algorithm reports (for a hybrid, the
+    /// one chosen on its held-out selection episodes).
+    #[default]
+    Reported,
+    /// `eval/es_mean`: the ES mean (runs without one are left out).
+    EsMean,
+    /// `eval/sac`: the SAC actor (runs without one are left out).
+    Sac,
+}
+
+impl Policy {
+    pub const NAMES: [&'static str; 3] = ["reported", "es_mean", "sac"];
+
+    pub fn parse(s: &str) -> Result<Self> {
+        match s {
+            "reported" | "return" => Ok(Self::Reported),
+            "es_mean" => Ok(Self::EsMean),
+            "sac" => Ok(Self::Sac),
+            _ => Err(ResultsError::Empty(format!(
+                "--policy {s:?}: allowed: {}",
+                Self::NAMES.join(", ")
+            ))),
+        }
+    }
+
+    /// The `eval.jsonl` keys of the mean and the standard deviation.
+    pub fn keys(self) -> (&'static str, &'static str) {
+        match self {
+            Self::Reported => ("eval/return", "eval/return_std"),
+            Self::EsMean => ("eval/es_mean", "eval/es_mean_std"),
+            Self::Sac => ("eval/sac", "eval/sac_std"),
+        }
+    }
+
+    /// What a figure or table says it shows.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Self::Reported => {
+                "the reported policy (hybrids: chosen on held-out selection episodes)"
+            }
+            Self::EsMean => "the ES mean",
+            Self::Sac => "the SAC actor",
+        }
+    }
+}
+
 /// One evaluation of a run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct EvalPoint {
@@ -51,8 +100,16 @@ pub struct RunData {
 }
 
 impl RunData {
-    /// Loads `dir/config.toml` and `dir/eval.jsonl`.
+    /// Loads `dir/config.toml` and `dir/eval.jsonl` (the reported policy).
     pub fn load(dir: &Path) -> Result<Self> {
+        Self::load_policy(dir, Policy::Reported)
+            .map(|r| r.expect("every record has eval/return or is an error"))
+    }
+
+    /// Loads the evaluations of `policy`; `None` if the run has none of it
+    /// (an ES mean in a SAC-alone run).
+    pub fn load_policy(dir: &Path, policy: Policy) -> Result<Option<Self>> {
+        let (mean_key, std_key) = policy.keys();
         let cfg = RunConfig::load(dir)?;
         let path = dir.join(EVAL_FILE);
         let mut evals = Vec::new();
@@ -68,11 +125,11 @@ impl RunData {
             let step = num("step")?;
             // `grid_step` is absent from hand-written or older files: fall back to `step`.
             let grid_step = obj.get("grid_step").and_then(Value::as_f64).unwrap_or(step);
-            let ret = num("eval/return")?;
-            let ret_std = obj
-                .get("eval/return_std")
-                .and_then(Value::as_f64)
-                .unwrap_or(0.0);
+            if policy != Policy::Reported && !obj.contains_key(mean_key) {
+                return Ok(None);
+            }
+            let ret = num(mean_key)?;
+            let ret_std = obj.get(std_key).and_then(Value::as_f64).unwrap_or(0.0);
             if step < 0.0 || grid_step < 0.0 {
                 return Err(ResultsError::data(
                     &path,
@@ -95,14 +152,14 @@ impl RunData {
                 ),
             ));
         }
-        Ok(Self {
+        Ok(Some(Self {
             dir: dir.to_path_buf(),
             algo: cfg.algo,
             env: cfg.env,
             seed: cfg.seed,
             steps: cfg.steps,
             evals,
-        })
+        }))
     }
 
     /// The run as if its budget were `steps` (when that is below its own):
@@ -275,6 +332,17 @@ pub fn load_runs_at(
     include_partial: bool,
     at: Option<u64>,
 ) -> Result<(Vec<RunData>, Vec<RunData>)> {
+    load_runs_of(roots, include_partial, at, Policy::Reported)
+}
+
+/// [`load_runs_at`] for the evaluations of `policy`; runs without that
+/// policy (an ES mean in SAC alone, a SAC actor in R1-ES alone) are left out.
+pub fn load_runs_of(
+    roots: &[PathBuf],
+    include_partial: bool,
+    at: Option<u64>,
+    policy: Policy,
+) -> Result<(Vec<RunData>, Vec<RunData>)> {
     let dirs = discover_runs(roots)?;
     if dirs.is_empty() {
         let list: Vec<String> = roots.iter().map(|r| r.display().to_string()).collect();
@@ -285,7 +353,9 @@ pub fn load_runs_at(
     }
     let (mut kept, mut dropped) = (Vec::new(), Vec::new());
     for d in dirs {
-        let mut run = RunData::load(&d)?;
+        let Some(mut run) = RunData::load_policy(&d, policy)? else {
+            continue;
+        };
         if let Some(a) = at {
             run.cut_at(a);
         }

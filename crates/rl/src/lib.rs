@@ -10,8 +10,10 @@
 //! - [`Sac`]: `act`, `act_deterministic`, `update`, `actor_flat`/`set_actor_flat`,
 //!   `save_state`/`load_state`.
 //! - [`FlatPolicy`], [`ActorLayout`]: the flat-vector layout (see [`policy`]).
-//! - [`runner`]: the SAC-alone loop (random warm-up, one update per step,
-//!   deterministic evaluation), resumable at episode boundaries.
+//!
+//! The SAC collection loop (warm-up, when updates start, evaluations) is the
+//! trainer's, in `rpsa-erl` (`Trainer::sac_episode`): one loop for `rpsa
+//! train --algo sac`, the hybrids' SAC episode and the learning tests.
 
 pub mod bench;
 pub mod buffer;
@@ -24,7 +26,6 @@ pub mod error;
 mod fused;
 mod params;
 pub mod policy;
-pub mod runner;
 pub mod sac;
 
 pub use buffer::{Batch, ReplayBuffer};

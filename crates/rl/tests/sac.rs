@@ -1,33 +1,13 @@
 //! SAC integration tests: determinism, checkpoint resume, NaN robustness,
-//! flat-vector round trips, and a short Pendulum-v1 learning run.
+//! flat-vector round trips. The learning test runs the trainer's SAC loop
+//! (crates/erl/tests/learning.rs).
 
-use rpsa_agents::runner::{EnvStep, Runner, TrainEnv, evaluate};
 use rpsa_agents::{FlatPolicy, ReplayBuffer, RlError, Sac, SacConfig, SacEngine};
 use rpsa_core::{Rng, derive_rng};
 use rpsa_envs::{Env, Kwargs};
 
-struct Gym(Box<dyn Env>);
-
-impl TrainEnv for Gym {
-    fn reset(&mut self, rng: &mut Rng) -> Result<Vec<f64>, RlError> {
-        Ok(self.0.reset_with(rng))
-    }
-    fn step(&mut self, action: &[f64]) -> Result<EnvStep, RlError> {
-        let s = self
-            .0
-            .step(action)
-            .map_err(|e| RlError::Env(e.to_string()))?;
-        Ok(EnvStep {
-            obs: s.obs,
-            reward: s.reward,
-            terminated: s.terminated,
-            truncated: s.truncated,
-        })
-    }
-}
-
-fn pendulum() -> Gym {
-    Gym(rpsa_envs::make("Pendulum-v1", &Kwargs::default(), None).unwrap())
+fn pendulum() -> Box<dyn Env> {
+    rpsa_envs::make("Pendulum-v1", &Kwargs::default(), None).unwrap()
 }
 
 fn small() -> SacConfig {
@@ -52,13 +32,13 @@ fn filled_buffer(n: usize, seed: u64) -> ReplayBuffer {
     let mut env = pendulum();
     let mut rng = derive_rng(seed, &[99]);
     let mut buf = ReplayBuffer::new(10_000, 3, 1).unwrap();
-    let mut obs = env.reset(&mut rng).unwrap();
+    let mut obs = env.reset_with(&mut rng);
     for t in 0..n {
         let a = [((t * 7919) % 400) as f64 / 100.0 - 2.0];
         let s = env.step(&a).unwrap();
         buf.push(&obs, &a, s.reward, &s.obs, s.terminated).unwrap();
         obs = if s.truncated || s.terminated {
-            env.reset(&mut rng).unwrap()
+            env.reset_with(&mut rng)
         } else {
             s.obs
         };
@@ -171,28 +151,6 @@ fn checkpoint_resume(engine: SacEngine) {
     for cut in [0, 10, bytes.len() / 2, bytes.len() - 1] {
         assert!(Sac::load_state(&bytes[..cut]).is_err());
     }
-}
-
-#[test]
-fn runner_resume_is_bit_exact() {
-    let cfg = SacConfig {
-        learning_starts: 150,
-        ..small()
-    };
-    let run = |split: bool| -> Vec<u8> {
-        let mut r = Runner::new(Sac::new(cfg.clone(), 3, &[-2.0], &[2.0], 5).unwrap(), 5).unwrap();
-        let (mut env, mut ev) = (pendulum(), pendulum());
-        for ep in 0..3 {
-            if split && ep == 2 {
-                r = Runner::load(&r.save().unwrap()).unwrap();
-                env = pendulum();
-            }
-            let rep = r.run_episode(&mut env, &mut ev, 10_000, 400, 1).unwrap();
-            assert!(rep.finished && rep.length == 200);
-        }
-        r.save().unwrap()
-    };
-    assert_eq!(run(false), run(true));
 }
 
 #[test]
@@ -390,37 +348,4 @@ fn flat_vector_round_trip_and_policy_agreement() {
         .offset] += 1.0;
     other.set_actor_flat(&f2).unwrap();
     assert_ne!(out.to_vec(), other.act_deterministic(&obs).unwrap());
-}
-
-/// Pendulum-v1 with the SB3 preset: a mean evaluation return (10 deterministic
-/// episodes, every 1000 steps) ≥ −200 within 15k steps; stops at the first.
-/// Slow (minutes); run with `--ignored`, seed from `SEED`.
-#[test]
-#[ignore]
-fn pendulum_learns() {
-    let seed: u64 = std::env::var("SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
-    let mut r = Runner::new(
-        Sac::new(SacConfig::sb3(), 3, &[-2.0], &[2.0], seed).unwrap(),
-        seed,
-    )
-    .unwrap();
-    let (mut env, mut ev) = (pendulum(), pendulum());
-    let mut best = f64::NEG_INFINITY;
-    while r.state.step < 15_000 {
-        let rep = r.run_episode(&mut env, &mut ev, 15_000, 1000, 10).unwrap();
-        for (step, mean, _) in &rep.evals {
-            eprintln!("seed {seed} step {step} eval {mean:.1}");
-            best = best.max(*mean);
-        }
-        if best >= -200.0 {
-            break;
-        }
-    }
-    let last = evaluate(&r.sac, &mut ev, 10, seed, 999).unwrap();
-    let mean = last.iter().sum::<f64>() / 10.0;
-    eprintln!("seed {seed}: final eval {mean:.1}, best {best:.1}");
-    assert!(best >= -200.0, "best eval {best}");
 }

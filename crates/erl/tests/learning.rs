@@ -1,0 +1,35 @@
+//! SAC learns, through the trainer's SAC loop (the code `rpsa train --algo sac`
+//! ships): Pendulum-v1 with the SB3 preset reaches a mean evaluation return
+//! (10 deterministic test episodes, every 1000 steps) >= -200 within 15k
+//! steps. Slow (minutes in a debug build); run it with
+//!   SEED=s cargo test --release -p rpsa-erl --test learning -- --ignored --nocapture
+
+use rpsa_agents::SacConfig;
+use rpsa_erl::{Algo, TrainConfig, Trainer};
+
+#[test]
+#[ignore]
+fn pendulum_learns() {
+    let seed: u64 = std::env::var("SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let mut cfg = TrainConfig::preset(Algo::Sac, "Pendulum-v1", 15_000, seed);
+    cfg.sac = SacConfig::sb3();
+    cfg.eval.every_steps = 1000;
+    cfg.eval.episodes = 10;
+    cfg.threads = 1;
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(cfg, tmp.path()).unwrap();
+    let mut best = f64::NEG_INFINITY;
+    t.run(|r| {
+        for e in &r.evals {
+            let ret = e.get("eval/return").unwrap();
+            eprintln!("seed {seed} step {} eval {ret:.1}", e.get("step").unwrap());
+            best = best.max(ret);
+        }
+    })
+    .unwrap();
+    eprintln!("seed {seed}: best eval {best:.1}");
+    assert!(best >= -200.0, "best eval {best}");
+}
