@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """The alpha ablation's table (issue #13): SAC alone, paper preset, alpha_lr 5e-5 vs 5e-4,
 on HalfCheetah-v5 and Hopper-v5, 3 seeds. Per arm and task: the mean test return (10 deterministic
-episodes) at the last common evaluation step, its mean over the last 5 evaluations (<= that step),
+episodes) at the last evaluation step that every run of the task (both arms) has reached, its mean over the last 5 evaluations (<= that step),
 the area under the curve (trapezoid over the evaluation grid, divided by the steps), each as the
 mean over seeds with the seeds' values, and the final entropy temperature alpha.
   python3 results/alpha_ablation/table.py [results/alpha_ablation] > results/alpha_ablation/table.md"""
@@ -21,20 +21,33 @@ def load(path):
 
 
 arms = sorted(d for d in os.listdir(root) if d.startswith("alpha_lr_"))
+
+
+def runs_of(arm, task):
+    out = []
+    for seed in range(3):
+        d = os.path.join(root, arm, task, "sac", f"seed{seed}")
+        ev = load(os.path.join(d, "eval.jsonl"))
+        if ev:
+            out.append((seed, ev, load(os.path.join(d, "metrics.jsonl"))))
+    return out
+
+
+# Every arm of a task is read at the same step: the last evaluation step all
+# its runs (of every arm) have reached.
+common = {}
+for task in TASKS:
+    tops = [max(r["grid_step"] for r in ev) for arm in arms for _, ev, _ in runs_of(arm, task)]
+    if tops:
+        common[task] = min(tops)
 print("| task | alpha_lr | seeds | step | return at step (seeds) | mean of last 5 evals | AUC / steps | final alpha |")
 print("|---|---|---:|---:|---|---:|---:|---:|")
 for task in TASKS:
     for arm in arms:
-        runs = []
-        for seed in range(3):
-            d = os.path.join(root, arm, task, "sac", f"seed{seed}")
-            ev = load(os.path.join(d, "eval.jsonl"))
-            me = load(os.path.join(d, "metrics.jsonl"))
-            if ev:
-                runs.append((seed, ev, me))
+        runs = runs_of(arm, task)
         if not runs:
             continue
-        top = min(max(r["grid_step"] for r in ev) for _, ev, _ in runs)
+        top = common[task]
         finals, last5, aucs, alphas = [], [], [], []
         for seed, ev, me in runs:
             pts = [(r["grid_step"], r["eval/return"]) for r in ev if r["grid_step"] <= top]
