@@ -136,11 +136,11 @@ impl SacConfig {
         Self {
             actor_lr: 5e-5,
             critic_lr: 5e-4,
-            // Not in the paper. 5e-5 (the actor's lr, used until issue #13)
-            // throttles SAC: alpha stays high and SAC alone reached -8.6 on
-            // HalfCheetah at 40k. The ablation (results/alpha_ablation/) gave
-            // 3167 at 100k on HalfCheetah with 5e-4, the critic's lr, as
-            // CleanRL ties alpha's lr to the critic's.
+            // Not in the paper; the critic's lr, as CleanRL ties alpha's lr
+            // to the critic's. 5e-5 (the actor's lr, used until issue #13)
+            // left SAC alone near 0 on HalfCheetah for 40k steps, then
+            // caught up by 100k: results/alpha_ablation/, REPORT.md §1.1
+            // (a provisional choice, with the criterion for the final one).
             alpha_lr: 5e-4,
             batch_size: 128,
             ..Self::sb3()
