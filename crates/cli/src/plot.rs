@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use rpsa_results::{Band, Policy, build_curves, load_runs_of, plot};
+use rpsa_results::{Band, Policy, build_curves, load_runs_metric, load_runs_of, plot};
 
 #[derive(Args)]
 pub struct PlotArgs {
@@ -31,13 +31,27 @@ pub struct PlotArgs {
     /// (runs without that policy are left out)
     #[arg(long, default_value = "reported")]
     pub policy: String,
+    /// Plot a per-generation key of metrics.jsonl instead of the evaluation
+    /// return, e.g. `es/lambda` or `es/sigma` (RPSA's population size and the
+    /// step size, mean and band over seeds per algorithm); written to
+    /// OUT/metric_<key>/
+    #[arg(long, value_name = "KEY")]
+    pub metric: Option<String>,
 }
 
 pub fn run(args: &PlotArgs) -> Result<()> {
     let band = Band::parse(&args.band)?;
     let policy = Policy::parse(&args.policy)?;
-    eprintln!("showing {}", policy.describe());
-    let (runs, dropped) = load_runs_of(&args.dirs, args.include_partial, args.steps, policy)?;
+    let (runs, dropped) = match &args.metric {
+        Some(key) => {
+            eprintln!("showing {key} from metrics.jsonl");
+            load_runs_metric(&args.dirs, args.include_partial, args.steps, key)?
+        }
+        None => {
+            eprintln!("showing {}", policy.describe());
+            load_runs_of(&args.dirs, args.include_partial, args.steps, policy)?
+        }
+    };
     for d in &dropped {
         eprintln!(
             "skipping unfinished run {} (use --include-partial to plot it)",
@@ -51,7 +65,17 @@ pub fn run(args: &PlotArgs) -> Result<()> {
         // in for the reported figures.
         out = out.join(format!("policy_{}", args.policy));
     }
-    for p in plot::figure2(&envs, band, &out)? {
+    let written = match &args.metric {
+        Some(key) => {
+            let stem: String = key
+                .chars()
+                .map(|c| if c.is_ascii_alphanumeric() { c } else { '_' })
+                .collect();
+            plot::figure_of(&envs, band, &out.join(format!("metric_{stem}")), key)?
+        }
+        None => plot::figure2(&envs, band, &out)?,
+    };
+    for p in written {
         println!("wrote {}", p.display());
     }
     Ok(())

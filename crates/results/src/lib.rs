@@ -19,7 +19,10 @@ pub mod stats;
 
 pub use curves::{Band, Curve, EnvCurves, build_curves};
 pub use error::{Result, ResultsError};
-pub use run::{EvalPoint, Policy, RunData, discover_runs, load_runs, load_runs_at, load_runs_of};
+pub use run::{
+    EvalPoint, Policy, RunData, discover_runs, load_runs, load_runs_at, load_runs_metric,
+    load_runs_of,
+};
 
 /// The paper's algorithms in the order of its legend ([`Algo::ALL`]); others
 /// follow alphabetically.

@@ -128,6 +128,7 @@ fn draw_panel<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     e: &EnvCurves,
     font_scale: f64,
+    y_label: &str,
 ) -> Result<(), Box<dyn Error>>
 where
     DB::ErrorType: 'static,
@@ -172,7 +173,7 @@ where
     chart
         .configure_mesh()
         .x_desc("environment steps")
-        .y_desc("evaluation return")
+        .y_desc(y_label)
         .x_labels(6)
         .y_labels(6)
         .x_label_formatter(&|x| fmt_steps(*x))
@@ -222,29 +223,36 @@ fn draw_figure<DB: DrawingBackend>(
     envs: &[EnvCurves],
     band: Band,
     single: bool,
+    y_label: &str,
 ) -> Result<(), Box<dyn Error>>
 where
     DB::ErrorType: 'static,
 {
     root.fill(&WHITE)?;
     let n = seeds_text(envs);
-    let title = if single {
-        format!("Learning curve ({})", band_text(band, &n))
+    let what = if y_label == RETURN_LABEL {
+        if single {
+            "Learning curve"
+        } else {
+            "Learning curves"
+        }
+        .to_string()
     } else {
-        format!("Learning curves ({})", band_text(band, &n))
+        y_label.to_string()
     };
+    let title = format!("{what} ({})", band_text(band, &n));
     // A title that fits the width (DejaVu Sans averages ~0.55 em a character).
     let width = root.dim_in_pixel().0 as f64;
     let size = (width / (title.chars().count() as f64 * 0.56))
         .clamp(10.0, if single { 18.0 } else { 24.0 });
     let body = root.titled(&title, (FONT, size))?;
     if single {
-        draw_panel(&body, &envs[0], 1.15)?;
+        draw_panel(&body, &envs[0], 1.15, y_label)?;
     } else {
         let cols = envs.len().clamp(1, 3);
         let rows = envs.len().div_ceil(cols);
         for (area, e) in body.split_evenly((rows, cols)).iter().zip(envs) {
-            draw_panel(area, e, 1.0)?;
+            draw_panel(area, e, 1.0, y_label)?;
         }
     }
     root.present()?;
@@ -257,6 +265,7 @@ fn render(
     envs: &[EnvCurves],
     band: Band,
     single: bool,
+    y_label: &str,
 ) -> Result<()> {
     let svg = path.extension().is_some_and(|x| x == "svg");
     let res = if svg {
@@ -265,6 +274,7 @@ fn render(
             envs,
             band,
             single,
+            y_label,
         )
     } else {
         draw_figure(
@@ -272,6 +282,7 @@ fn render(
             envs,
             band,
             single,
+            y_label,
         )
     };
     res.map_err(|e| {
@@ -307,9 +318,23 @@ fn file_stem(env: &str) -> String {
         .collect()
 }
 
+/// The y axis of the learning curves.
+const RETURN_LABEL: &str = "evaluation return";
+
 /// Writes `figure2.png`/`.svg` (all tasks, 3 panels a row) and
 /// `<env>.png`/`.svg` per task into `out`; returns the paths written.
 pub fn figure2(envs: &[EnvCurves], band: Band, out: &Path) -> Result<Vec<PathBuf>> {
+    figure_of(envs, band, out, RETURN_LABEL)
+}
+
+/// [`figure2`] with another quantity on the y axis (and in the title), e.g.
+/// a metric of `metrics.jsonl` such as `es/lambda`.
+pub fn figure_of(
+    envs: &[EnvCurves],
+    band: Band,
+    out: &Path,
+    y_label: &str,
+) -> Result<Vec<PathBuf>> {
     if envs.is_empty() {
         return Err(ResultsError::Empty("nothing to plot".into()));
     }
@@ -320,13 +345,13 @@ pub fn figure2(envs: &[EnvCurves], band: Band, out: &Path) -> Result<Vec<PathBuf
     let mut written = Vec::new();
     for ext in ["png", "svg"] {
         let p = out.join(format!("figure2.{ext}"));
-        render(&p, size, envs, band, false)?;
+        render(&p, size, envs, band, false, y_label)?;
         written.push(p);
     }
     for e in envs {
         for ext in ["png", "svg"] {
             let p = out.join(format!("{}.{ext}", file_stem(&e.env)));
-            render(&p, SINGLE, std::slice::from_ref(e), band, true)?;
+            render(&p, SINGLE, std::slice::from_ref(e), band, true, y_label)?;
             written.push(p);
         }
     }

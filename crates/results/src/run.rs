@@ -106,6 +106,53 @@ impl RunData {
             .map(|r| r.expect("every record has eval/return or is an error"))
     }
 
+    /// Loads the per-generation values of `key` from `metrics.jsonl` (e.g.
+    /// `es/lambda`, `es/sigma`) as the points of a curve over steps; `None`
+    /// if no record has the key (λ of SAC alone).
+    pub fn load_metric(dir: &Path, key: &str) -> Result<Option<Self>> {
+        let cfg = RunConfig::load(dir)?;
+        let path = dir.join(METRICS_FILE);
+        let mut evals: Vec<EvalPoint> = Vec::new();
+        for (line, obj) in read_jsonl(&path)? {
+            let (Some(step), Some(v)) = (
+                obj.get("step").and_then(Value::as_f64),
+                obj.get(key).and_then(Value::as_f64),
+            ) else {
+                continue;
+            };
+            if step < 0.0 {
+                return Err(ResultsError::data(
+                    &path,
+                    format!("line {line}: negative step"),
+                ));
+            }
+            let step = step as u64;
+            if evals.last().is_some_and(|e| e.grid_step >= step) {
+                return Err(ResultsError::data(
+                    &path,
+                    format!("line {line}: step {step} does not increase"),
+                ));
+            }
+            evals.push(EvalPoint {
+                step,
+                grid_step: step,
+                ret: v,
+                ret_std: 0.0,
+            });
+        }
+        if evals.is_empty() {
+            return Ok(None);
+        }
+        Ok(Some(Self {
+            dir: dir.to_path_buf(),
+            algo: cfg.algo,
+            env: cfg.env,
+            seed: cfg.seed,
+            steps: cfg.steps,
+            evals,
+        }))
+    }
+
     /// Loads the evaluations of `policy`; `None` if the run has none of it
     /// (an ES mean in a SAC-alone run).
     pub fn load_policy(dir: &Path, policy: Policy) -> Result<Option<Self>> {
@@ -333,6 +380,36 @@ pub fn load_runs_at(
     at: Option<u64>,
 ) -> Result<(Vec<RunData>, Vec<RunData>)> {
     load_runs_of(roots, include_partial, at, Policy::Reported)
+}
+
+/// [`load_runs_at`] for the per-generation values of a `metrics.jsonl` key
+/// ([`RunData::load_metric`]); runs without it are left out.
+pub fn load_runs_metric(
+    roots: &[PathBuf],
+    include_partial: bool,
+    at: Option<u64>,
+    key: &str,
+) -> Result<(Vec<RunData>, Vec<RunData>)> {
+    let (mut kept, mut dropped) = (Vec::new(), Vec::new());
+    for d in discover_runs(roots)? {
+        let Some(mut run) = RunData::load_metric(&d, key)? else {
+            continue;
+        };
+        if let Some(a) = at {
+            run.cut_at(a);
+        }
+        if run.evals.is_empty() || (!include_partial && !run.finished()) {
+            dropped.push(run);
+        } else {
+            kept.push(run);
+        }
+    }
+    if kept.is_empty() && dropped.is_empty() {
+        return Err(ResultsError::Empty(format!(
+            "no run logs {key:?} in metrics.jsonl"
+        )));
+    }
+    Ok((kept, dropped))
 }
 
 /// [`load_runs_at`] for the evaluations of `policy`; runs without that

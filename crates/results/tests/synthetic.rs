@@ -4,7 +4,7 @@
 use std::path::Path;
 
 use approx::assert_relative_eq;
-use rpsa_results::{Band, RunData, build_curves, load_runs, plot, report};
+use rpsa_results::{Band, Policy, RunData, build_curves, load_runs, plot, report};
 
 fn write_run(
     dir: &Path,
@@ -224,5 +224,69 @@ fn bad_files_name_the_file() {
             .unwrap_err()
             .to_string()
             .contains("no run directories")
+    );
+}
+
+#[test]
+fn metric_curves_and_policies_come_from_their_keys() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("runs");
+    let evals = [(0, 0, 1.0), (100, 100, 2.0), (200, 200, 3.0)];
+    write_run(
+        &root.join("a"),
+        "rpsa-rl",
+        "Hopper-v5",
+        0,
+        200,
+        &evals,
+        true,
+    );
+    // es/lambda from metrics.jsonl: one point per generation, at its step.
+    let r = RunData::load_metric(&root.join("a"), "es/lambda")
+        .unwrap()
+        .unwrap();
+    assert_eq!(
+        r.evals.iter().map(|e| e.step).collect::<Vec<_>>(),
+        vec![0, 100, 200]
+    );
+    assert!(
+        r.evals
+            .iter()
+            .all(|e| e.ret == 10.0 && e.step == e.grid_step)
+    );
+    // A key no record has: no curve, not an error.
+    assert!(
+        RunData::load_metric(&root.join("a"), "es/nope")
+            .unwrap()
+            .is_none()
+    );
+    // The SAC actor's test returns; no ES mean in this run's records.
+    let sac = RunData::load_policy(&root.join("a"), Policy::Sac)
+        .unwrap()
+        .unwrap();
+    assert_eq!(sac.evals[2].ret, 3.0);
+    assert!(
+        RunData::load_policy(&root.join("a"), Policy::EsMean)
+            .unwrap()
+            .is_none()
+    );
+    assert!(
+        Policy::parse("best")
+            .unwrap_err()
+            .to_string()
+            .contains("es_mean")
+    );
+    // Steps that do not increase are an error naming the file.
+    std::fs::write(
+        root.join("a/metrics.jsonl"),
+        "{\"step\":100,\"es/lambda\":10}\n{\"step\":100,\"es/lambda\":11}\n",
+    )
+    .unwrap();
+    let e = RunData::load_metric(&root.join("a"), "es/lambda")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("metrics.jsonl") && e.contains("does not increase"),
+        "{e}"
     );
 }
