@@ -136,12 +136,12 @@ impl SacConfig {
         Self {
             actor_lr: 5e-5,
             critic_lr: 5e-4,
-            // Not in the paper; the critic's lr, as CleanRL ties alpha's lr
-            // to the critic's. 5e-5 (the actor's lr, used until issue #13)
-            // left SAC alone near 0 on HalfCheetah for 40k steps, then
-            // caught up by 100k: results/alpha_ablation/, REPORT.md §1.1
-            // (a provisional choice, with the criterion for the final one).
-            alpha_lr: 5e-4,
+            // Not in the paper. The ablation (results/alpha_ablation/,
+            // REPORT.md §1.1) against 5e-4 (the critic's lr, CleanRL's tie):
+            // 5e-5 leaves SAC alone near 0 on HalfCheetah for 40k steps but
+            // ends ahead at 100k on HalfCheetah and Hopper, which the
+            // criterion fixed before the last runs were read picks.
+            alpha_lr: 5e-5,
             batch_size: 128,
             ..Self::sb3()
         }
