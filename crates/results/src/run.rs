@@ -390,20 +390,9 @@ pub fn load_runs_metric(
     at: Option<u64>,
     key: &str,
 ) -> Result<(Vec<RunData>, Vec<RunData>)> {
-    let (mut kept, mut dropped) = (Vec::new(), Vec::new());
-    for d in discover_runs(roots)? {
-        let Some(mut run) = RunData::load_metric(&d, key)? else {
-            continue;
-        };
-        if let Some(a) = at {
-            run.cut_at(a);
-        }
-        if run.evals.is_empty() || (!include_partial && !run.finished()) {
-            dropped.push(run);
-        } else {
-            kept.push(run);
-        }
-    }
+    let (kept, dropped) = load_each(discover_runs(roots)?, include_partial, at, |d| {
+        RunData::load_metric(d, key)
+    })?;
     if kept.is_empty() && dropped.is_empty() {
         return Err(ResultsError::Empty(format!(
             "no run logs {key:?} in metrics.jsonl"
@@ -428,9 +417,23 @@ pub fn load_runs_of(
             list.join(", ")
         )));
     }
+    load_each(dirs, include_partial, at, |d| {
+        RunData::load_policy(d, policy)
+    })
+}
+
+/// Loads each of `dirs` with `load` (a run it gives `None` for is left out),
+/// cuts it at `at`, and splits kept from dropped (no points, or unfinished
+/// unless `include_partial`).
+fn load_each(
+    dirs: Vec<PathBuf>,
+    include_partial: bool,
+    at: Option<u64>,
+    load: impl Fn(&Path) -> Result<Option<RunData>>,
+) -> Result<(Vec<RunData>, Vec<RunData>)> {
     let (mut kept, mut dropped) = (Vec::new(), Vec::new());
     for d in dirs {
-        let Some(mut run) = RunData::load_policy(&d, policy)? else {
+        let Some(mut run) = load(&d)? else {
             continue;
         };
         if let Some(a) = at {
