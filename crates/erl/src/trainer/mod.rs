@@ -49,6 +49,8 @@
 mod phases;
 
 use std::path::Path;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rand::RngCore;
@@ -142,6 +144,18 @@ pub struct GenerationReport {
     pub steps_per_s: f64,
 }
 
+/// How [`Trainer::run`] ended (an error aside).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum RunEnd {
+    /// The budget `steps` was reached.
+    Finished,
+    /// `stop_after_checkpoint_at` was reached; a checkpoint is written.
+    Paused,
+    /// The stop flag was set; a checkpoint is written after the last
+    /// complete generation.
+    Stopped,
+}
+
 /// The trainer of one run directory.
 pub struct Trainer {
     cfg: TrainConfig,
@@ -173,6 +187,12 @@ pub struct Trainer {
     /// Stop (without error) once a checkpoint has been written at or after
     /// this many steps: lets tests interrupt a run at a known point.
     pub stop_after_checkpoint_at: Option<u64>,
+    /// A request to stop at the next safe point: when the flag is set (by a
+    /// signal handler, Ctrl-C in Python, a batch system's warning signal),
+    /// `run` finishes the generation in progress, writes a checkpoint and
+    /// returns [`RunEnd::Stopped`]. `rpsa resume` then continues the run
+    /// bit-exactly.
+    pub stop_flag: Option<Arc<AtomicBool>>,
     /// Test hook: adds a large constant to the reward of every environment
     /// step after this one, so that a test can check that no evaluation at
     /// or before it used a later step.
@@ -355,6 +375,7 @@ impl Trainer {
             steps_at_start,
             pool: std::sync::Arc::new(pool),
             stop_after_checkpoint_at: None,
+            stop_flag: None,
             tamper_after: None,
         })
     }
@@ -371,8 +392,17 @@ impl Trainer {
         self.dir.path()
     }
 
-    /// Runs until `steps` environment steps, calling `observe` after every generation.
-    pub fn run(&mut self, mut observe: impl FnMut(&GenerationReport)) -> Result<(), ErlError> {
+    /// Whether a stop has been requested through [`Trainer::stop_flag`].
+    pub fn stop_requested(&self) -> bool {
+        self.stop_flag
+            .as_ref()
+            .is_some_and(|f| f.load(Ordering::SeqCst))
+    }
+
+    /// Runs until `steps` environment steps, calling `observe` after every
+    /// generation; stops early (with a checkpoint) at a pause point or on a
+    /// stop request, as the returned [`RunEnd`] says.
+    pub fn run(&mut self, mut observe: impl FnMut(&GenerationReport)) -> Result<RunEnd, ErlError> {
         let pool = self.pool.clone();
         if self.c.total_steps == 0 && self.c.last_eval_step.is_none() {
             // The grid's first point: the initial policies.
@@ -400,12 +430,19 @@ impl Trainer {
                     .stop_after_checkpoint_at
                     .is_some_and(|s| self.c.total_steps >= s)
                 {
-                    return Ok(());
+                    return Ok(RunEnd::Paused);
                 }
+            }
+            if self.stop_requested() && self.c.total_steps < self.cfg.steps {
+                // A checkpoint between the grid's: the next one stays where it
+                // was, so a stopped and resumed run writes the same files.
+                self.checkpoint()?;
+                return Ok(RunEnd::Stopped);
             }
         }
         // The budget is a grid point: the last generation evaluated it.
-        self.checkpoint()
+        self.checkpoint()?;
+        Ok(RunEnd::Finished)
     }
 
     /// One generation of Algorithm 1 (see the module docs for its phases);
