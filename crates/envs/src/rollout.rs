@@ -108,7 +108,7 @@ where
 }
 
 /// The transitions of one episode, flat (struct of arrays), ready for a replay buffer.
-#[derive(Debug, Clone, Default, PartialEq)]
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Transitions {
     pub obs_dim: usize,
     pub act_dim: usize,
@@ -136,7 +136,7 @@ impl Transitions {
 }
 
 /// The outcome of one episode.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Episode {
     /// Sum of rewards (the undiscounted return).
     pub ret: f64,

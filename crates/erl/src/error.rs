@@ -17,4 +17,8 @@ pub enum ErlError {
     Data(String),
     #[error("threads: {0}")]
     Threads(String),
+    /// A run across processes (MPI ranks): a message that cannot be read, a
+    /// rank out of step, a rank's error.
+    #[error("distributed run: {0}")]
+    Dist(String),
 }

@@ -6,6 +6,7 @@
 //! decisions this crate makes where the paper is silent.
 
 pub mod config;
+pub mod dist;
 pub mod error;
 pub mod rollout;
 pub mod trainer;

@@ -72,6 +72,10 @@ pub fn run_episode(
 pub struct Job<'a> {
     pub policy: &'a FlatPolicy,
     pub seed: u64,
+    /// Candidate i of the ES generation being played, when it is one: other
+    /// ranks rebuild it from their ES replica instead of receiving it
+    /// ([`crate::dist`]).
+    pub candidate: Option<usize>,
 }
 
 /// Runs `jobs` on the environments in `envs` (one worker thread each),
@@ -159,6 +163,7 @@ mod tests {
             .map(|(i, p)| Job {
                 policy: p,
                 seed: 100 + i as u64,
+                candidate: None,
             })
             .collect();
         let one = run_parallel(&mut envs(1), &jobs, true).unwrap();

@@ -459,6 +459,12 @@ impl FlatPolicy {
         &self.layout
     }
 
+    /// The deterministic parameters it acts with ([`ActorLayout::deterministic_dim`]
+    /// long): `FlatPolicy::new(layout, policy.params())` is the same policy.
+    pub fn params(&self) -> &[f32] {
+        &self.params
+    }
+
     /// The action for `obs`, written into `out` (environment scale), with
     /// caller-owned scratch. Wrong lengths are errors.
     pub fn act_with(

@@ -63,6 +63,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::ErlError;
 use crate::config::TrainConfig;
+use crate::dist::{Coordinator, Transport};
 use crate::rollout::{Job, run_parallel};
 
 /// Kind tag of the trainer's checkpoints.
@@ -193,6 +194,8 @@ pub struct Trainer {
     /// returns [`RunEnd::Stopped`]. `rpsa resume` then continues the run
     /// bit-exactly.
     pub stop_flag: Option<Arc<AtomicBool>>,
+    /// The other ranks of a run across processes ([`Trainer::distribute`]).
+    dist: Option<Coordinator>,
     /// Test hook: adds a large constant to the reward of every environment
     /// step after this one, so that a test can check that no evaluation at
     /// or before it used a later step.
@@ -200,7 +203,7 @@ pub struct Trainer {
     pub tamper_after: Option<u64>,
 }
 
-fn sub_seed(seed: u64, stream: u64) -> u64 {
+pub(crate) fn sub_seed(seed: u64, stream: u64) -> u64 {
     mix64(seed ^ mix64(stream))
 }
 
@@ -213,6 +216,43 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
     let m = xs.iter().sum::<f64>() / n;
     let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
     (m, v.sqrt())
+}
+
+/// Rollout worker threads of a run (`threads = 0`: all cores).
+fn rollout_threads(cfg: &TrainConfig) -> usize {
+    if cfg.threads == 0 {
+        std::thread::available_parallelism()
+            .map(|n| n.get())
+            .unwrap_or(1)
+    } else {
+        cfg.threads
+    }
+}
+
+/// One environment per rollout thread.
+fn rollout_envs(cfg: &TrainConfig, threads: usize) -> Result<Vec<Box<dyn Env>>, ErlError> {
+    let kwargs = Kwargs(cfg.env_kwargs.clone());
+    let limit = (cfg.max_episode_steps > 0).then_some(cfg.max_episode_steps);
+    Ok((0..threads)
+        .map(|_| make(&cfg.env, &kwargs, limit))
+        .collect::<Result<Vec<_>, _>>()?)
+}
+
+/// What a rank that only plays episodes needs of a run: its rollout
+/// environments and the actor's layout (as [`Trainer`] builds them).
+pub(crate) fn rollout_envs_and_layout(
+    cfg: &TrainConfig,
+) -> Result<(Vec<Box<dyn Env>>, ActorLayout), ErlError> {
+    cfg.validate()?;
+    let envs = rollout_envs(cfg, rollout_threads(cfg))?;
+    let space = envs[0].action_space().clone();
+    let layout = ActorLayout::new(
+        envs[0].observation_space().dim(),
+        cfg.sac.hidden.clone(),
+        space.low.clone(),
+        space.high.clone(),
+    )?;
+    Ok((envs, layout))
 }
 
 fn json_err(e: serde_json::Error) -> ErlError {
@@ -298,13 +338,7 @@ impl Trainer {
     fn build(cfg: TrainConfig, dir: RunDir, c: Counters) -> Result<Self, ErlError> {
         let kwargs = Kwargs(cfg.env_kwargs.clone());
         let limit = (cfg.max_episode_steps > 0).then_some(cfg.max_episode_steps);
-        let threads = if cfg.threads == 0 {
-            std::thread::available_parallelism()
-                .map(|n| n.get())
-                .unwrap_or(1)
-        } else {
-            cfg.threads
-        };
+        let threads = rollout_threads(&cfg);
         let grad_threads = if cfg.grad_threads == 0 {
             threads
         } else {
@@ -317,9 +351,7 @@ impl Trainer {
             .map_err(|e| {
                 ErlError::Threads(format!("cannot start {grad_threads} gradient threads: {e}"))
             })?;
-        let envs = (0..threads)
-            .map(|_| make(&cfg.env, &kwargs, limit))
-            .collect::<Result<Vec<_>, _>>()?;
+        let envs = rollout_envs(&cfg, threads)?;
         let obs_dim = envs[0].observation_space().dim();
         let space = envs[0].action_space().clone();
         // The SAC agent exists for every algorithm at construction: its actor's
@@ -335,9 +367,7 @@ impl Trainer {
         let det_dim = layout.deterministic_dim();
         let es = if cfg.algo.uses_es() {
             let m0 = sac.actor_flat_f64()[..det_dim].to_vec();
-            let mut r1 = cfg.es.r1es.clone();
-            r1.seed = sub_seed(cfg.seed, streams::ES);
-            Some(Maximize::new(R1es::new(r1, m0, cfg.es.sigma0)?))
+            Some(crate::dist::build_es(&cfg, m0)?)
         } else {
             None
         };
@@ -376,6 +406,7 @@ impl Trainer {
             pool: std::sync::Arc::new(pool),
             stop_after_checkpoint_at: None,
             stop_flag: None,
+            dist: None,
             tamper_after: None,
         })
     }
@@ -497,6 +528,7 @@ impl Trainer {
             .map(|e| Job {
                 policy: &policy,
                 seed: episode_seed(seed, &[streams::EVAL, u64::MAX, e]),
+                candidate: None,
             })
             .collect();
         let eps = run_parallel(&mut self.envs, &jobs, false)?;
@@ -531,6 +563,41 @@ impl Trainer {
         }
         ck.write(&self.dir.checkpoint())?;
         Ok(())
+    }
+
+    /// Plays this run's episodes across the ranks of `transport` (this
+    /// process is rank 0; the others run [`crate::dist::serve`]) from now on.
+    /// The run's files are the same bytes as without it.
+    pub fn distribute(&mut self, transport: Box<dyn Transport>) -> Result<(), ErlError> {
+        let es_state = match &self.es {
+            Some(es) => Some(serde_json::to_string(es.state()).map_err(json_err)?),
+            None => None,
+        };
+        self.dist = Some(Coordinator::start(
+            transport,
+            self.cfg.to_toml()?,
+            es_state,
+        )?);
+        Ok(())
+    }
+
+    /// Traffic and remote episodes of a distributed run so far.
+    pub fn dist_stats(&self) -> Option<crate::dist::DistStats> {
+        self.dist.as_ref().map(Coordinator::stats)
+    }
+
+    /// Plays `jobs` (in parallel, on this process's threads and, when
+    /// distributed, on the other ranks); the episodes in job order.
+    fn play(
+        &mut self,
+        jobs: &[Job<'_>],
+        record: bool,
+        generation: Option<u64>,
+    ) -> Result<Vec<rpsa_envs::rollout::Episode>, ErlError> {
+        match self.dist.as_mut() {
+            Some(d) => d.run(&mut self.envs, jobs, record, generation),
+            None => run_parallel(&mut self.envs, jobs, record),
+        }
     }
 
     /// Sets the run's budget to `steps` total environment steps and rewrites

@@ -13,7 +13,7 @@ use rpsa_es::{Injection, Strategy};
 use super::{Trainer, episode_seed, mean_std};
 use crate::ErlError;
 use crate::config::InjectionMode;
-use crate::rollout::{Job, push_transitions, run_parallel};
+use crate::rollout::{Job, push_transitions};
 
 /// Reset-seed slot of the SAC actor's stochastic episode in a generation.
 const SAC_EPISODE_SLOT: u64 = u64::MAX;
@@ -107,6 +107,7 @@ impl Trainer {
         let rl_to_es = self.injection(g, InjectionMode::RlToEs);
         let es = self.es.as_mut().expect("an ES algorithm");
         g.mean_before = Some(es.mean().to_vec());
+        let generation = es.generation();
         let pop = es.ask();
         let lambda = pop.len();
         let mut policies = Vec::with_capacity(lambda + 1);
@@ -135,10 +136,12 @@ impl Trainer {
                 Job {
                     policy: p,
                     seed: episode_seed(seed, &[streams::ENV_RESET, g.t, slot]),
+                    candidate: (i < lambda).then_some(i),
                 }
             })
             .collect();
-        let mut episodes = run_parallel(&mut self.envs, &jobs, self.buffer.is_some())?;
+        let record = self.buffer.is_some();
+        let mut episodes = self.play(&jobs, record, Some(generation))?;
         g.rollout_s += t0.elapsed().as_secs_f64();
         if let Some(after) = self.tamper_after {
             tamper(&mut episodes, g.start_step, after);
@@ -176,6 +179,12 @@ impl Trainer {
             None => es.tell(&returns)?,
         };
         g.es_s += t1.elapsed().as_secs_f64();
+        if let Some(d) = self.dist.as_mut() {
+            d.es_told(crate::dist::EsTell {
+                returns: returns.clone(),
+                injection: r.injected.clone().map(|x| (x, r.episodes[r.lambda].ret)),
+            });
+        }
         let (mean_ret, _) = mean_std(&returns);
         let best = returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         g.metrics
@@ -462,8 +471,15 @@ impl Trainer {
         policy: &FlatPolicy,
         seeds: &[u64],
     ) -> Result<(f64, f64), ErlError> {
-        let jobs: Vec<Job> = seeds.iter().map(|&seed| Job { policy, seed }).collect();
-        let eps = run_parallel(&mut self.envs, &jobs, false)?;
+        let jobs: Vec<Job> = seeds
+            .iter()
+            .map(|&seed| Job {
+                policy,
+                seed,
+                candidate: None,
+            })
+            .collect();
+        let eps = self.play(&jobs, false, None)?;
         let rets: Vec<f64> = eps.iter().map(|e| e.ret).collect();
         Ok(mean_std(&rets))
     }

@@ -1,0 +1,728 @@
+//! A run's episodes played by several processes (the ranks of an MPI job),
+//! with results that do not depend on how many there are.
+//!
+//! Rank 0 owns the run: the ES, SAC, the replay buffer and the run directory
+//! ([`crate::Trainer`] with a [`Coordinator`]). The other ranks [`serve`]:
+//! they play episodes that rank 0 hands out and send back their returns and,
+//! for the hybrids, their transitions.
+//!
+//! - **Candidates are rebuilt, not sent.** Each serving rank keeps a replica
+//!   of the ES, built from the run's config and rank 0's ES state when the run
+//!   starts or resumes. A candidate is a function of the ES state, the seed, t
+//!   and i, so a batch names candidate i of generation t, and rank 0 sends
+//!   the returns of every `tell` (and the injected SAC actor's parameters,
+//!   with `rl-to-es`), which each replica applies in the same order. For
+//!   R1-ES alone, only reset seeds and returns cross the wire. Any policy
+//!   that is not a candidate (the injected SAC actor, the evaluated ES mean
+//!   and SAC actor) is sent once per batch as its `f32` parameters.
+//! - **Work is handed out as ranks become free**, not in fixed slices:
+//!   episodes end at termination and have unequal lengths. Rank 0's own
+//!   threads take episodes from the same counter, and each serving rank holds
+//!   one episode per thread plus one in flight.
+//! - **Results come back in job order.** An episode depends only on its
+//!   policy and its reset seed, so the episodes, the buffer's contents, the
+//!   ES updates and every file of the run are the same bytes for any number
+//!   of ranks and threads (tested in `tests/dist.rs` through
+//!   [`local_ranks`], and under `mpirun` by the CLI's tests).
+//!
+//! A rank that waits polls with short sleeps, so that it leaves the cores to
+//! the threads at work (MPI's blocking calls spin).
+//!
+//! The [`Transport`] is all this module asks of MPI: point-to-point messages
+//! of bytes. The binary's `mpi` feature implements it over rsmpi;
+//! [`local_ranks`] over channels, for tests.
+
+use std::collections::VecDeque;
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::{Mutex, mpsc};
+use std::time::Duration;
+
+use rpsa_agents::{ActorLayout, FlatPolicy, Scratch};
+use rpsa_envs::Env;
+use rpsa_envs::rollout::Episode;
+use rpsa_es::{Injection, Maximize, R1es, Strategy};
+use serde::{Deserialize, Serialize};
+
+use crate::ErlError;
+use crate::config::TrainConfig;
+use crate::rollout::{Job, run_episode};
+
+/// Point-to-point messages of bytes between the ranks of a job.
+pub trait Transport: Send {
+    /// This process's rank, 0 ≤ rank < size.
+    fn rank(&self) -> usize;
+    /// Number of ranks.
+    fn size(&self) -> usize;
+    /// Sends `bytes` to rank `to` (messages from one rank to another arrive in order).
+    fn send(&mut self, to: usize, bytes: &[u8]) -> Result<(), ErlError>;
+    /// A message from any rank, if one has arrived: (source, bytes).
+    fn try_recv(&mut self) -> Result<Option<(usize, Vec<u8>)>, ErlError>;
+}
+
+/// What rank 0 tells the ES replicas after a generation's `tell`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EsTell {
+    /// The candidates' returns, in ask order.
+    pub returns: Vec<f64>,
+    /// The injected SAC actor's deterministic parameters and return (`rl-to-es`).
+    pub injection: Option<(Vec<f64>, f64)>,
+}
+
+impl EsTell {
+    /// Applies the tell to an ES replica exactly as the trainer applied it.
+    fn apply(&self, es: &mut Maximize<R1es>) -> Result<(), ErlError> {
+        match &self.injection {
+            Some((x, fitness)) => {
+                let inj = Injection {
+                    x,
+                    fitness: *fitness,
+                };
+                es.tell_with_injection(&self.returns, &[inj])?;
+            }
+            None => {
+                es.tell(&self.returns)?;
+            }
+        }
+        Ok(())
+    }
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+enum WireJob {
+    /// Candidate `index` of the generation the batch names.
+    Candidate { index: u32, seed: u64 },
+    /// The batch's policy `index`.
+    Policy { index: u32, seed: u64 },
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+struct Batch {
+    id: u64,
+    /// Tells since the last batch, oldest first.
+    tells: Vec<EsTell>,
+    /// The ES generation the candidate jobs belong to.
+    generation: Option<u64>,
+    /// Deterministic parameters of the non-candidate policies.
+    policies: Vec<Vec<f32>>,
+    jobs: Vec<WireJob>,
+    record: bool,
+}
+
+#[derive(Debug, Serialize, Deserialize)]
+enum Msg {
+    /// Rank 0 → all, once: the run's config (TOML) and ES state (JSON).
+    Init {
+        config: String,
+        es_state: Option<String>,
+    },
+    /// Rank 0 → all: the episodes of one call.
+    Batch(Batch),
+    /// Serving rank → 0: ready for `slots` jobs of the batch.
+    Ready { batch: u64, slots: u32 },
+    /// Rank 0 → serving rank: play job `job`.
+    Assign { batch: u64, job: u32 },
+    /// Serving rank → 0: job `job`'s episode (or its error).
+    Done {
+        batch: u64,
+        job: u32,
+        episode: Result<Episode, String>,
+    },
+    /// Rank 0 → serving rank: no more jobs of this batch for you.
+    BatchDone { batch: u64 },
+    /// Rank 0 → all: the run is over.
+    Shutdown,
+}
+
+fn encode(m: &Msg) -> Result<Vec<u8>, ErlError> {
+    bincode::serialize(m).map_err(|e| ErlError::Dist(format!("cannot encode a message: {e}")))
+}
+
+fn decode(from: usize, bytes: &[u8]) -> Result<Msg, ErlError> {
+    bincode::deserialize(bytes).map_err(|e| {
+        ErlError::Dist(format!(
+            "unreadable message of {} bytes from rank {from}: {e} (are all ranks the same rpsa build?)",
+            bytes.len()
+        ))
+    })
+}
+
+/// Waits for the next message, sleeping between polls (up to `max_wait`).
+fn recv(t: &mut dyn Transport, max_wait: Duration) -> Result<(usize, Msg), ErlError> {
+    let mut wait = Duration::from_micros(2);
+    loop {
+        if let Some((from, bytes)) = t.try_recv()? {
+            return Ok((from, decode(from, &bytes)?));
+        }
+        std::thread::sleep(wait);
+        wait = (wait * 2).min(max_wait);
+    }
+}
+
+/// How long rank 0's dispatcher sleeps at most between polls.
+const DISPATCH_WAIT: Duration = Duration::from_micros(100);
+/// How long a serving rank sleeps at most between polls.
+const SERVE_WAIT: Duration = Duration::from_millis(1);
+
+/// Builds the ES of a run exactly as the trainer does (its seed from the
+/// run's seed, maximising).
+pub(crate) fn build_es(cfg: &TrainConfig, m0: Vec<f64>) -> Result<Maximize<R1es>, ErlError> {
+    let mut r1 = cfg.es.r1es.clone();
+    r1.seed = crate::trainer::sub_seed(cfg.seed, rpsa_core::rng::streams::ES);
+    Ok(Maximize::new(R1es::new(r1, m0, cfg.es.sigma0)?))
+}
+
+/// Rank 0's side: hands a call's episodes to its own threads and to the
+/// serving ranks, and keeps their ES replicas in step.
+pub struct Coordinator {
+    t: Box<dyn Transport>,
+    tells: Vec<EsTell>,
+    next_batch: u64,
+    bytes_sent: u64,
+    bytes_received: u64,
+    remote_episodes: u64,
+    shut: bool,
+}
+
+/// What a distributed run has sent and received so far (all of it through rank 0).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct DistStats {
+    pub ranks: usize,
+    pub bytes_sent: u64,
+    pub bytes_received: u64,
+    /// Episodes played by the other ranks.
+    pub remote_episodes: u64,
+}
+
+impl Coordinator {
+    /// Starts the serving ranks on a run: sends them its config (TOML) and
+    /// its ES state (JSON), as they stand now.
+    pub fn start(
+        mut t: Box<dyn Transport>,
+        config: String,
+        es_state: Option<String>,
+    ) -> Result<Self, ErlError> {
+        if t.rank() != 0 {
+            return Err(ErlError::Dist(format!(
+                "the coordinator runs on rank 0, not rank {}",
+                t.rank()
+            )));
+        }
+        let msg = encode(&Msg::Init { config, es_state })?;
+        let mut sent = 0;
+        for r in 1..t.size() {
+            t.send(r, &msg)?;
+            sent += msg.len() as u64;
+        }
+        Ok(Self {
+            t,
+            tells: Vec::new(),
+            next_batch: 0,
+            bytes_sent: sent,
+            bytes_received: 0,
+            remote_episodes: 0,
+            shut: false,
+        })
+    }
+
+    /// Number of ranks.
+    pub fn size(&self) -> usize {
+        self.t.size()
+    }
+
+    /// Traffic and remote work so far.
+    pub fn stats(&self) -> DistStats {
+        DistStats {
+            ranks: self.t.size(),
+            bytes_sent: self.bytes_sent,
+            bytes_received: self.bytes_received,
+            remote_episodes: self.remote_episodes,
+        }
+    }
+
+    /// Queues a `tell` for the replicas (sent with the next batch).
+    pub fn es_told(&mut self, tell: EsTell) {
+        self.tells.push(tell);
+    }
+
+    /// Plays `jobs` on this rank's `envs` and on the serving ranks; returns
+    /// the episodes in job order. Jobs with a `candidate` index belong to ES
+    /// generation `generation`.
+    pub fn run(
+        &mut self,
+        envs: &mut [Box<dyn Env>],
+        jobs: &[Job<'_>],
+        record: bool,
+        generation: Option<u64>,
+    ) -> Result<Vec<Episode>, ErlError> {
+        if jobs.is_empty() {
+            return Ok(Vec::new());
+        }
+        if envs.is_empty() {
+            return Err(ErlError::Data("no environments on rank 0".into()));
+        }
+        let id = self.next_batch;
+        self.next_batch += 1;
+        let mut policies: Vec<Vec<f32>> = Vec::new();
+        let mut seen: Vec<*const FlatPolicy> = Vec::new();
+        let wire: Vec<WireJob> = jobs
+            .iter()
+            .map(|j| match j.candidate {
+                Some(i) => WireJob::Candidate {
+                    index: i as u32,
+                    seed: j.seed,
+                },
+                None => {
+                    let p = j.policy as *const FlatPolicy;
+                    let index = seen.iter().position(|&q| q == p).unwrap_or_else(|| {
+                        seen.push(p);
+                        policies.push(j.policy.params().to_vec());
+                        seen.len() - 1
+                    });
+                    WireJob::Policy {
+                        index: index as u32,
+                        seed: j.seed,
+                    }
+                }
+            })
+            .collect();
+        let msg = encode(&Msg::Batch(Batch {
+            id,
+            tells: std::mem::take(&mut self.tells),
+            generation,
+            policies,
+            jobs: wire,
+            record,
+        }))?;
+        for r in 1..self.t.size() {
+            self.t.send(r, &msg)?;
+            self.bytes_sent += msg.len() as u64;
+        }
+        let next = AtomicUsize::new(0);
+        let results: Vec<Mutex<Option<Result<Episode, ErlError>>>> =
+            (0..jobs.len()).map(|_| Mutex::new(None)).collect();
+        let workers = envs.len().min(jobs.len());
+        let dispatched = std::thread::scope(|s| {
+            for env in envs[..workers].iter_mut() {
+                let (next, results) = (&next, &results);
+                s.spawn(move || {
+                    let mut scratch = Scratch::new(jobs[0].policy.layout());
+                    loop {
+                        let i = next.fetch_add(1, Ordering::Relaxed);
+                        if i >= jobs.len() {
+                            break;
+                        }
+                        let r = play(
+                            env.as_mut(),
+                            jobs[i].policy,
+                            jobs[i].seed,
+                            record,
+                            &mut scratch,
+                        );
+                        *results[i].lock().expect("no poisoned slot") = Some(r);
+                    }
+                });
+            }
+            self.dispatch(id, jobs.len(), &next, &results)
+        });
+        dispatched?;
+        results
+            .into_iter()
+            .enumerate()
+            .map(|(i, m)| {
+                m.into_inner()
+                    .expect("no poisoned slot")
+                    .unwrap_or_else(|| Err(ErlError::Dist(format!("job {i} was never played"))))
+            })
+            .collect()
+    }
+
+    /// Rank 0's main thread during a batch: answers the serving ranks until
+    /// each has been told the batch is done.
+    fn dispatch(
+        &mut self,
+        id: u64,
+        n: usize,
+        next: &AtomicUsize,
+        results: &[Mutex<Option<Result<Episode, ErlError>>>],
+    ) -> Result<(), ErlError> {
+        let size = self.t.size();
+        let mut outstanding = vec![0usize; size];
+        let mut open = size - 1;
+        let mut wait = Duration::from_micros(2);
+        while open > 0 {
+            let Some((from, bytes)) = self.t.try_recv()? else {
+                std::thread::sleep(wait);
+                wait = (wait * 2).min(DISPATCH_WAIT);
+                continue;
+            };
+            wait = Duration::from_micros(2);
+            self.bytes_received += bytes.len() as u64;
+            let slots = match decode(from, &bytes)? {
+                Msg::Ready { batch, slots } if batch == id => slots.max(1) as usize,
+                Msg::Done {
+                    batch,
+                    job,
+                    episode,
+                } if batch == id && (job as usize) < n => {
+                    outstanding[from] = outstanding[from].saturating_sub(1);
+                    self.remote_episodes += 1;
+                    *results[job as usize].lock().expect("no poisoned slot") =
+                        Some(episode.map_err(|e| ErlError::Dist(format!("rank {from}: {e}"))));
+                    1
+                }
+                other => {
+                    return Err(ErlError::Dist(format!(
+                        "rank {from} sent {} during batch {id}",
+                        msg_name(&other)
+                    )));
+                }
+            };
+            for _ in 0..slots {
+                let j = next.fetch_add(1, Ordering::Relaxed);
+                if j < n {
+                    self.send(
+                        from,
+                        &Msg::Assign {
+                            batch: id,
+                            job: j as u32,
+                        },
+                    )?;
+                    outstanding[from] += 1;
+                } else {
+                    if outstanding[from] == 0 {
+                        self.send(from, &Msg::BatchDone { batch: id })?;
+                        open -= 1;
+                    }
+                    break;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    fn send(&mut self, to: usize, m: &Msg) -> Result<(), ErlError> {
+        let bytes = encode(m)?;
+        self.bytes_sent += bytes.len() as u64;
+        self.t.send(to, &bytes)
+    }
+
+    /// Tells the serving ranks the run is over (also done on drop).
+    pub fn shutdown(&mut self) {
+        if self.shut {
+            return;
+        }
+        self.shut = true;
+        if let Ok(bytes) = encode(&Msg::Shutdown) {
+            for r in 1..self.t.size() {
+                let _ = self.t.send(r, &bytes);
+            }
+        }
+    }
+}
+
+impl Drop for Coordinator {
+    fn drop(&mut self) {
+        self.shutdown();
+    }
+}
+
+fn msg_name(m: &Msg) -> &'static str {
+    match m {
+        Msg::Init { .. } => "Init",
+        Msg::Batch(_) => "Batch",
+        Msg::Ready { .. } => "Ready",
+        Msg::Assign { .. } => "Assign",
+        Msg::Done { .. } => "Done",
+        Msg::BatchDone { .. } => "BatchDone",
+        Msg::Shutdown => "Shutdown",
+    }
+}
+
+fn play(
+    env: &mut dyn Env,
+    policy: &FlatPolicy,
+    seed: u64,
+    record: bool,
+    scratch: &mut Scratch,
+) -> Result<Episode, ErlError> {
+    let mut act = |obs: &[f64], out: &mut [f64]| -> Result<(), ErlError> {
+        policy.act_with(obs, out, scratch)?;
+        Ok(())
+    };
+    run_episode(env, seed, record, &mut act)
+}
+
+/// Tells serving ranks that no run is coming (rank 0 failed before it could
+/// start one), so that they exit instead of waiting.
+pub fn cancel(t: &mut dyn Transport) {
+    if let Ok(bytes) = encode(&Msg::Shutdown) {
+        for r in 1..t.size() {
+            let _ = t.send(r, &bytes);
+        }
+    }
+}
+
+/// What a serving rank keeps between batches.
+struct Server {
+    envs: Vec<Box<dyn Env>>,
+    layout: ActorLayout,
+    es: Option<Maximize<R1es>>,
+}
+
+/// A serving rank (rank ≥ 1): waits for rank 0's run, then plays the
+/// episodes it is handed until rank 0 shuts the run down.
+pub fn serve(t: &mut dyn Transport) -> Result<(), ErlError> {
+    let (from, first) = recv(t, SERVE_WAIT)?;
+    let (config, es_state) = match first {
+        Msg::Init { config, es_state } => (config, es_state),
+        Msg::Shutdown => return Ok(()),
+        other => {
+            return Err(ErlError::Dist(format!(
+                "rank {from} sent {} before the run's Init",
+                msg_name(&other)
+            )));
+        }
+    };
+    let mut server = Server::new(&config, es_state.as_deref())?;
+    loop {
+        match recv(t, SERVE_WAIT)? {
+            (_, Msg::Shutdown) => return Ok(()),
+            (_, Msg::Batch(b)) => server.batch(t, b)?,
+            (from, other) => {
+                return Err(ErlError::Dist(format!(
+                    "rank {from} sent {} between batches",
+                    msg_name(&other)
+                )));
+            }
+        }
+    }
+}
+
+impl Server {
+    fn new(config: &str, es_state: Option<&str>) -> Result<Self, ErlError> {
+        let cfg = TrainConfig::from_toml(config)?;
+        let (envs, layout) = crate::trainer::rollout_envs_and_layout(&cfg)?;
+        let es = match es_state {
+            Some(s) => {
+                let state: rpsa_es::R1esState = serde_json::from_str(s)
+                    .map_err(|e| ErlError::Dist(format!("ES state from rank 0: {e}")))?;
+                let mut es = build_es(&cfg, state.mean.clone())?;
+                es.set_state(state)?;
+                Some(es)
+            }
+            None => None,
+        };
+        Ok(Self { envs, layout, es })
+    }
+
+    fn batch(&mut self, t: &mut dyn Transport, b: Batch) -> Result<(), ErlError> {
+        for tell in &b.tells {
+            let es = self.es.as_mut().ok_or_else(|| {
+                ErlError::Dist("rank 0 told an ES this rank does not have".into())
+            })?;
+            tell.apply(es)?;
+        }
+        let mut policies = Vec::with_capacity(b.policies.len());
+        for p in &b.policies {
+            policies.push(FlatPolicy::new(self.layout.clone(), p)?);
+        }
+        let mut candidates: Vec<Option<FlatPolicy>> = Vec::new();
+        if let Some(g) = b.generation {
+            let es = self.es.as_mut().ok_or_else(|| {
+                ErlError::Dist("a batch of candidates, but this rank has no ES".into())
+            })?;
+            if es.generation() != g {
+                return Err(ErlError::Dist(format!(
+                    "ES replica at generation {}, rank 0 at {g}: out of step",
+                    es.generation()
+                )));
+            }
+            let pop = es.ask();
+            candidates = (0..pop.len()).map(|_| None).collect();
+            for j in &b.jobs {
+                if let WireJob::Candidate { index, .. } = j {
+                    let i = *index as usize;
+                    if i >= pop.len() {
+                        return Err(ErlError::Dist(format!(
+                            "candidate {i} of a population of {}",
+                            pop.len()
+                        )));
+                    }
+                    if candidates[i].is_none() {
+                        candidates[i] =
+                            Some(FlatPolicy::from_f64(self.layout.clone(), pop.get(i))?);
+                    }
+                }
+            }
+        }
+        let lookup = |job: u32| -> Result<(&FlatPolicy, u64), String> {
+            match b.jobs.get(job as usize) {
+                Some(WireJob::Candidate { index, seed }) => candidates
+                    .get(*index as usize)
+                    .and_then(|c| c.as_ref())
+                    .map(|p| (p, *seed))
+                    .ok_or_else(|| format!("no candidate {index}")),
+                Some(WireJob::Policy { index, seed }) => policies
+                    .get(*index as usize)
+                    .map(|p| (p, *seed))
+                    .ok_or_else(|| format!("no policy {index}")),
+                None => Err(format!("no job {job}")),
+            }
+        };
+        let threads = self.envs.len();
+        let send =
+            |t: &mut dyn Transport, m: &Msg| -> Result<(), ErlError> { t.send(0, &encode(m)?) };
+        send(
+            t,
+            &Msg::Ready {
+                batch: b.id,
+                slots: threads as u32 + 1,
+            },
+        )?;
+        // Jobs assigned and not yet started; episodes played, to send back.
+        let queue: Mutex<(VecDeque<u32>, bool)> = Mutex::new((VecDeque::new(), false));
+        let wake = std::sync::Condvar::new();
+        let (done_tx, done_rx) = mpsc::channel::<(u32, Result<Episode, String>)>();
+        let record = b.record;
+        std::thread::scope(|s| -> Result<(), ErlError> {
+            for env in self.envs.iter_mut() {
+                let (queue, wake, done_tx, lookup) = (&queue, &wake, done_tx.clone(), &lookup);
+                s.spawn(move || {
+                    let mut scratch: Option<Scratch> = None;
+                    loop {
+                        let job = {
+                            let mut q = queue.lock().expect("no poisoned queue");
+                            loop {
+                                if let Some(j) = q.0.pop_front() {
+                                    break Some(j);
+                                }
+                                if q.1 {
+                                    break None;
+                                }
+                                q = wake.wait(q).expect("no poisoned queue");
+                            }
+                        };
+                        let Some(job) = job else { return };
+                        let r = lookup(job).and_then(|(p, seed)| {
+                            let sc = scratch.get_or_insert_with(|| Scratch::new(p.layout()));
+                            play(env.as_mut(), p, seed, record, sc).map_err(|e| e.to_string())
+                        });
+                        if done_tx.send((job, r)).is_err() {
+                            return;
+                        }
+                    }
+                });
+            }
+            drop(done_tx);
+            let out = answer(t, b.id, &queue, &wake, &done_rx);
+            // Whatever happened, let the threads finish.
+            queue.lock().expect("no poisoned queue").1 = true;
+            wake.notify_all();
+            out
+        })
+    }
+}
+
+/// The serving rank's main thread during a batch: queues the jobs rank 0
+/// assigns and sends back the episodes the threads play, until rank 0
+/// says the batch is done and nothing is left in flight.
+fn answer(
+    t: &mut dyn Transport,
+    id: u64,
+    queue: &Mutex<(VecDeque<u32>, bool)>,
+    wake: &std::sync::Condvar,
+    done_rx: &mpsc::Receiver<(u32, Result<Episode, String>)>,
+) -> Result<(), ErlError> {
+    let mut in_flight = 0usize;
+    let mut batch_done = false;
+    let mut wait = Duration::from_micros(2);
+    loop {
+        let mut busy = false;
+        while let Ok((job, episode)) = done_rx.try_recv() {
+            busy = true;
+            in_flight -= 1;
+            t.send(
+                0,
+                &encode(&Msg::Done {
+                    batch: id,
+                    job,
+                    episode,
+                })?,
+            )?;
+        }
+        if batch_done && in_flight == 0 {
+            return Ok(());
+        }
+        if let Some((from, bytes)) = t.try_recv()? {
+            busy = true;
+            match decode(from, &bytes)? {
+                Msg::Assign { batch, job } if batch == id => {
+                    in_flight += 1;
+                    queue.lock().expect("no poisoned queue").0.push_back(job);
+                    wake.notify_one();
+                }
+                Msg::BatchDone { batch } if batch == id => batch_done = true,
+                other => {
+                    return Err(ErlError::Dist(format!(
+                        "rank {from} sent {} during batch {id}",
+                        msg_name(&other)
+                    )));
+                }
+            }
+        }
+        if busy {
+            wait = Duration::from_micros(2);
+        } else {
+            std::thread::sleep(wait);
+            wait = (wait * 2).min(DISPATCH_WAIT);
+        }
+    }
+}
+
+/// `n` ranks in one process, joined by channels: a [`Transport`] for tests
+/// and for checking layout independence without MPI.
+pub fn local_ranks(n: usize) -> Vec<Box<dyn Transport>> {
+    let (txs, rxs): (Vec<_>, Vec<_>) = (0..n).map(|_| mpsc::channel::<(usize, Vec<u8>)>()).unzip();
+    rxs.into_iter()
+        .enumerate()
+        .map(|(rank, rx)| {
+            Box::new(LocalRank {
+                rank,
+                peers: txs.clone(),
+                rx,
+            }) as Box<dyn Transport>
+        })
+        .collect()
+}
+
+struct LocalRank {
+    rank: usize,
+    peers: Vec<mpsc::Sender<(usize, Vec<u8>)>>,
+    rx: mpsc::Receiver<(usize, Vec<u8>)>,
+}
+
+impl Transport for LocalRank {
+    fn rank(&self) -> usize {
+        self.rank
+    }
+
+    fn size(&self) -> usize {
+        self.peers.len()
+    }
+
+    fn send(&mut self, to: usize, bytes: &[u8]) -> Result<(), ErlError> {
+        self.peers
+            .get(to)
+            .ok_or_else(|| ErlError::Dist(format!("no rank {to}")))?
+            .send((self.rank, bytes.to_vec()))
+            .map_err(|_| ErlError::Dist(format!("rank {to} has exited")))
+    }
+
+    fn try_recv(&mut self) -> Result<Option<(usize, Vec<u8>)>, ErlError> {
+        match self.rx.try_recv() {
+            Ok(m) => Ok(Some(m)),
+            Err(mpsc::TryRecvError::Empty) => Ok(None),
+            Err(mpsc::TryRecvError::Disconnected) => Ok(None),
+        }
+    }
+}
