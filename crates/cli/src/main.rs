@@ -1,5 +1,7 @@
 //! `rpsa`: the command line of rpsa-rl.
 
+use std::process::ExitCode;
+
 use anyhow::Result;
 use clap::{Parser, Subcommand};
 
@@ -9,7 +11,9 @@ mod env_cmd;
 mod es;
 mod experiment;
 mod plot;
+mod ranks;
 mod report;
+mod signals;
 mod train_cmd;
 
 #[derive(Parser)]
@@ -47,17 +51,53 @@ enum Command {
     Report(report::ReportArgs),
 }
 
-fn main() -> Result<()> {
+fn main() -> ExitCode {
     let cli = Cli::parse();
+    let ranks = match ranks::Ranks::init() {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            return ExitCode::from(2);
+        }
+    };
+    let result = run(cli, &ranks);
+    let code = match &result {
+        Ok(()) => 0,
+        Err(e) if e.downcast_ref::<signals::Stopped>().is_some() => {
+            eprintln!("{e}");
+            signals::STOPPED_EXIT
+        }
+        Err(e) => {
+            eprintln!("Error: {e:?}");
+            if ranks.rank() > 0 {
+                // Rank 0 would wait for this rank for ever.
+                ranks.abort(1);
+            }
+            1
+        }
+    };
+    drop(ranks); // MPI_Finalize, when MPI was started
+    ExitCode::from(code)
+}
+
+fn run(cli: Cli, ranks: &ranks::Ranks) -> Result<()> {
+    if ranks.rank() > 0 {
+        // The other ranks of an MPI job: they serve rank 0.
+        return match cli.command {
+            Command::Train(_) | Command::Resume(_) => train_cmd::serve(ranks),
+            Command::Experiment(args) => experiment::serve(&args, ranks),
+            _ => Ok(()),
+        };
+    }
     match cli.command {
         Command::Env(args) => env_cmd::run(&args),
         Command::Bench(args) => bench_env::run(&args),
         Command::Demo(args) => demo::run(&args),
         Command::Es(args) => es::run(&args),
-        Command::Train(args) => train_cmd::train(&args),
-        Command::Resume(args) => train_cmd::resume(&args),
+        Command::Train(args) => train_cmd::train(&args, ranks),
+        Command::Resume(args) => train_cmd::resume(&args, ranks),
         Command::Eval(args) => train_cmd::eval(&args),
-        Command::Experiment(args) => experiment::run(&args),
+        Command::Experiment(args) => experiment::run(&args, ranks),
         Command::Plot(args) => plot::run(&args),
         Command::Report(args) => report::run(&args),
     }

@@ -6,8 +6,12 @@ use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
 use rpsa_core::lock::{self, RunLock};
+use rpsa_erl::dist::Transport;
 use rpsa_erl::trainer::EVAL_FILE;
-use rpsa_erl::{Algo, GenerationReport, TrainConfig, Trainer};
+use rpsa_erl::{Algo, GenerationReport, RunEnd, TrainConfig, Trainer};
+
+use crate::ranks::Ranks;
+use crate::signals;
 
 /// Where a setting comes from, each source overriding the ones before it.
 const PRECEDENCE: &str = "\
@@ -118,11 +122,19 @@ fn drive(mut trainer: Trainer, quiet: bool, pause_at: Option<u64>) -> Result<()>
         }
         trainer.stop_after_checkpoint_at = Some(p);
     }
+    let stop = signals::install()?;
+    trainer.stop_flag = Some(stop.clone());
+    // A run that a grid runner started stops (with a checkpoint) when the
+    // runner dies, e.g. with its MPI job: the runner's next sitting resumes it.
+    let parent = lock::handed_by_env().map(|_| std::os::unix::process::parent_id());
     let pb = progress(quiet, trainer.config().steps, trainer.total_steps());
     let dir = trainer.dir().to_path_buf();
     // A resumed run starts from the evaluation its files already hold.
     let mut last_eval = last_evaluation(&dir)?.map_or(f64::NAN, |(_, r)| r);
     let result = trainer.run(|r: &GenerationReport| {
+        if parent.is_some_and(|p| p != std::os::unix::process::parent_id()) {
+            stop.store(true, std::sync::atomic::Ordering::SeqCst);
+        }
         if let Some(e) = &r.eval {
             last_eval = e.get("eval/return").unwrap_or(f64::NAN);
             if quiet {
@@ -149,12 +161,23 @@ fn drive(mut trainer: Trainer, quiet: bool, pause_at: Option<u64>) -> Result<()>
         ));
     });
     pb.finish_and_clear();
-    result.with_context(|| {
+    let end = result.with_context(|| {
         format!(
             "training in {} stopped; the last checkpoint there is intact",
             dir.display()
         )
     })?;
+    if end == RunEnd::Stopped {
+        return Err(signals::Stopped(format!(
+            "stopped on a signal at step {} of {}, with a checkpoint; continue with `rpsa resume {}` \
+             (exit status {})",
+            trainer.total_steps(),
+            trainer.config().steps,
+            dir.display(),
+            signals::STOPPED_EXIT
+        ))
+        .into());
+    }
     if trainer.total_steps() < trainer.config().steps {
         println!(
             "paused at the checkpoint of step {} (--pause-at); continue with `rpsa resume {}`",
@@ -250,30 +273,67 @@ fn toml_string(s: &str) -> String {
     serde_json::Value::String(s.to_string()).to_string()
 }
 
-pub fn train(args: &TrainArgs) -> Result<()> {
-    let cfg = resolve_config(args)?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        Path::new("runs")
-            .join(cfg.algo.name())
-            .join(&cfg.env)
-            .join(format!("seed{}", cfg.seed))
-    });
-    // Held until the run stops; a grid runner parent hands its lock over.
-    let _lock = RunLock::acquire_handed(&out, lock::handed_by_env())?;
-    let trainer = Trainer::create(cfg, &out)?;
-    drive(trainer, args.quiet, args.pause_at)
+pub fn train(args: &TrainArgs, ranks: &Ranks) -> Result<()> {
+    with_ranks(ranks, |transport| {
+        let cfg = resolve_config(args)?;
+        let out = args.out.clone().unwrap_or_else(|| {
+            Path::new("runs")
+                .join(cfg.algo.name())
+                .join(&cfg.env)
+                .join(format!("seed{}", cfg.seed))
+        });
+        // Held until the run stops; a grid runner parent hands its lock over.
+        let _lock = RunLock::acquire_handed(&out, lock::handed_by_env())?;
+        let mut trainer = Trainer::create(cfg, &out)?;
+        if let Some(t) = transport.take() {
+            trainer.distribute(t)?;
+        }
+        drive(trainer, args.quiet, args.pause_at)
+    })
 }
 
-pub fn resume(args: &ResumeArgs) -> Result<()> {
-    let _lock = RunLock::acquire_handed(&args.dir, lock::handed_by_env())?;
-    let mut trainer =
-        Trainer::resume(&args.dir).with_context(|| format!("resuming {}", args.dir.display()))?;
-    if let Some(n) = args.steps {
-        trainer
-            .extend_steps(n)
-            .with_context(|| format!("--steps {n} for {}", args.dir.display()))?;
+pub fn resume(args: &ResumeArgs, ranks: &Ranks) -> Result<()> {
+    with_ranks(ranks, |transport| {
+        let _lock = RunLock::acquire_handed(&args.dir, lock::handed_by_env())?;
+        let mut trainer = Trainer::resume(&args.dir)
+            .with_context(|| format!("resuming {}", args.dir.display()))?;
+        if let Some(n) = args.steps {
+            trainer
+                .extend_steps(n)
+                .with_context(|| format!("--steps {n} for {}", args.dir.display()))?;
+        }
+        if let Some(t) = transport.take() {
+            trainer.distribute(t)?;
+        }
+        drive(trainer, args.quiet, args.pause_at)
+    })
+}
+
+/// Rank 0 of an MPI job (or a process on its own): runs `f` with the
+/// transport to the other ranks, if any; if `f` fails before it hands the
+/// transport to a trainer, the other ranks are told that no run is coming.
+fn with_ranks(
+    ranks: &Ranks,
+    f: impl FnOnce(&mut Option<Box<dyn Transport>>) -> Result<()>,
+) -> Result<()> {
+    let mut transport = ranks.transport();
+    let result = f(&mut transport);
+    if let Some(mut t) = transport {
+        rpsa_erl::dist::cancel(t.as_mut());
     }
-    drive(trainer, args.quiet, args.pause_at)
+    result
+}
+
+/// A rank other than 0 of `mpirun ... rpsa train|resume`: plays the episodes
+/// rank 0 hands out until its run ends.
+pub fn serve(ranks: &Ranks) -> Result<()> {
+    // Signals are rank 0's to act on; here they must not end the process.
+    let _ignored = signals::install()?;
+    let mut t = ranks
+        .transport()
+        .context("rank > 0 without a transport to rank 0")?;
+    rpsa_erl::dist::serve(t.as_mut())
+        .with_context(|| format!("rank {} of {}", ranks.rank(), ranks.size()))
 }
 
 pub fn eval(args: &EvalArgs) -> Result<()> {

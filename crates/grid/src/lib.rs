@@ -51,6 +51,9 @@ pub mod status;
 
 pub use error::{GridError, Result};
 pub use lock::{LOCK_FILE, live_lock};
-pub use scheduler::{GridOutcome, LOG_FILE, run_grid};
+pub use scheduler::{
+    GridOutcome, LOG_FILE, NO_MPI_ENV, NoRemote, Remote, STOPPED_EXIT, ask_to_stop, run_grid,
+    run_grid_on, spawn_child,
+};
 pub use spec::{ExperimentSpec, RunPlan};
 pub use status::{RunState, RunStatus, classify, eta_s, fmt_duration, status, status_table};

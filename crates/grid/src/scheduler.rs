@@ -3,6 +3,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use rpsa_core::RunDir;
@@ -29,13 +30,64 @@ pub struct GridOutcome {
     pub started: usize,
     pub resumed: usize,
     pub finished: usize,
+    /// Runs that stopped on a signal after their checkpoint.
+    pub stopped: usize,
     /// (run, its log file) of each child that failed.
     pub failed: Vec<(String, PathBuf)>,
+    /// Whether a stop was requested (no run was started after it).
+    pub stop_requested: bool,
+}
+
+/// Exit status of a run that stopped on a signal after its checkpoint
+/// (`rpsa train`/`resume`; `EX_TEMPFAIL`).
+pub const STOPPED_EXIT: i32 = 75;
+
+/// Set in the environment of the runs a grid starts, so that an `rpsa` built
+/// with MPI does not join the grid's own MPI job.
+pub const NO_MPI_ENV: &str = "RPSA_NO_MPI";
+
+/// Other processes that train a grid's runs, one at a time each: the other
+/// ranks of an MPI job (the binary implements it). Each starts the command
+/// as a child process of its own, on a filesystem that this process shares.
+pub trait Remote {
+    /// How many runs the others can take at once.
+    fn slots(&self) -> usize;
+    /// Starts `rpsa ARGS` on free slot `slot`, its output appended to `log`,
+    /// with the run's lock handed over from this process (`handoff`: our pid).
+    fn start(&mut self, slot: usize, args: &[String], log: &Path, handoff: u32) -> Result<()>;
+    /// The runs that have ended since the last call: (slot, child pid, exit
+    /// code; `None` if it was killed by a signal).
+    fn poll(&mut self) -> Result<Vec<(usize, u32, Option<i32>)>>;
+    /// Passes a stop request on to every run in progress.
+    fn stop(&mut self) -> Result<()>;
+}
+
+/// No other processes: every run is a child of this one.
+pub struct NoRemote;
+
+impl Remote for NoRemote {
+    fn slots(&self) -> usize {
+        0
+    }
+    fn start(&mut self, _: usize, _: &[String], _: &Path, _: u32) -> Result<()> {
+        Ok(())
+    }
+    fn poll(&mut self) -> Result<Vec<(usize, u32, Option<i32>)>> {
+        Ok(Vec::new())
+    }
+    fn stop(&mut self) -> Result<()> {
+        Ok(())
+    }
+}
+
+enum Handle {
+    Local(Child),
+    Remote(usize),
 }
 
 struct Active {
     plan: RunPlan,
-    child: Child,
+    handle: Handle,
 }
 
 /// Runs every run of the grid that is not done with `exe` (the `rpsa`
@@ -44,6 +96,22 @@ pub fn run_grid(
     spec: &ExperimentSpec,
     exe: &Path,
     parallel: usize,
+    progress: impl FnMut(&str),
+) -> Result<GridOutcome> {
+    run_grid_on(spec, exe, parallel, &mut NoRemote, None, progress)
+}
+
+/// [`run_grid`] with `parallel` runs as children of this process and one on
+/// each of `remote`'s slots, handed out as they become free. When `stop` is
+/// set, no run is started any more, the runs in progress are asked to stop
+/// (SIGUSR1: they write a checkpoint and exit with [`STOPPED_EXIT`]), and
+/// this returns once they all have.
+pub fn run_grid_on(
+    spec: &ExperimentSpec,
+    exe: &Path,
+    parallel: usize,
+    remote: &mut dyn Remote,
+    stop: Option<&AtomicBool>,
     mut progress: impl FnMut(&str),
 ) -> Result<GridOutcome> {
     let mut outcome = GridOutcome::default();
@@ -63,8 +131,9 @@ pub fn run_grid(
             RunState::Left => queue.push((st.plan, false)),
         }
     }
+    let slots = remote.slots();
     progress(&format!(
-        "{}: {} runs: {} done, {} paused at until, {} running elsewhere, {} to resume, {} to start; {} at once",
+        "{}: {} runs: {} done, {} paused at until, {} running elsewhere, {} to resume, {} to start; {} at once{}",
         spec.name,
         spec.plan().len(),
         outcome.skipped_done,
@@ -72,15 +141,47 @@ pub fn run_grid(
         outcome.skipped_running,
         queue.iter().filter(|q| q.1).count(),
         queue.iter().filter(|q| !q.1).count(),
-        parallel
+        parallel + slots,
+        if slots > 0 {
+            format!(" ({parallel} here, {slots} on other ranks)")
+        } else {
+            String::new()
+        }
     ));
     queue.reverse(); // pop from the front of the plan
     let total = queue.len();
     let mut active: Vec<Active> = Vec::new();
+    let mut free_slots: Vec<usize> = (0..slots).rev().collect();
     let t0 = Instant::now();
     let mut spawn_err: Option<GridError> = None;
+    let me = std::process::id();
     loop {
-        while active.len() < parallel.max(1) && spawn_err.is_none() {
+        let stopping = stop.is_some_and(|f| f.load(Ordering::SeqCst));
+        if stopping && !outcome.stop_requested {
+            outcome.stop_requested = true;
+            progress(&format!(
+                "stop requested: starting no more runs; asking the {} in progress to checkpoint and stop",
+                active.len()
+            ));
+            for a in &active {
+                if let Handle::Local(child) = &a.handle {
+                    ask_to_stop(child.id());
+                }
+            }
+            if let Err(e) = remote.stop() {
+                progress(&format!("passing the stop on to the other ranks: {e}"));
+            }
+        }
+        let local_busy = |active: &[Active]| {
+            active
+                .iter()
+                .filter(|a| matches!(a.handle, Handle::Local(_)))
+                .count()
+        };
+        while !stopping
+            && spawn_err.is_none()
+            && (local_busy(&active) < parallel || !free_slots.is_empty())
+        {
             let Some((plan, _)) = queue.pop() else {
                 break;
             };
@@ -121,25 +222,40 @@ pub fn run_grid(
                     break;
                 }
             };
-            match spawn(&plan, resume, exe) {
-                Ok(child) => {
+            let started = prepare(&plan, resume).and_then(|(args, log)| {
+                if local_busy(&active) < parallel {
+                    let child = spawn_child(exe, &args, &log, me)?;
+                    let where_ = format!("pid {}", child.id());
+                    Ok((Handle::Local(child), where_))
+                } else {
+                    let slot = free_slots.pop().expect("a free slot");
+                    match remote.start(slot, &args, &log, me) {
+                        Ok(()) => Ok((Handle::Remote(slot), format!("rank slot {slot}"))),
+                        Err(e) => {
+                            free_slots.push(slot);
+                            Err(e)
+                        }
+                    }
+                }
+            });
+            match started {
+                Ok((handle, where_)) => {
                     if resume {
                         outcome.resumed += 1;
                     } else {
                         outcome.started += 1;
                     }
                     progress(&format!(
-                        "[{}/{total}] {} {} (pid {}, log {})",
+                        "[{}/{total}] {} {} ({where_}, log {})",
                         outcome.started + outcome.resumed,
                         if resume { "resume" } else { "start" },
                         plan.label(),
-                        child.id(),
                         plan.dir.join(LOG_FILE).display()
                     ));
                     // The child takes the lock over; until it does, and
                     // after it exits until `release`, the file names us.
                     lock.hand_off();
-                    active.push(Active { plan, child });
+                    active.push(Active { plan, handle });
                 }
                 Err(e) => {
                     drop(lock);
@@ -151,41 +267,46 @@ pub fn run_grid(
             break;
         }
         std::thread::sleep(Duration::from_millis(200));
+        let mut ended: Vec<(usize, u32, Option<i32>)> = Vec::new();
         let mut i = 0;
         while i < active.len() {
-            match active[i].child.try_wait() {
+            let Handle::Local(child) = &mut active[i].handle else {
+                i += 1;
+                continue;
+            };
+            match child.try_wait() {
                 Ok(None) => i += 1,
                 Ok(Some(code)) => {
+                    let pid = child.id();
                     let a = active.swap_remove(i);
-                    if let Err(e) = lock::release(&a.plan.dir, a.child.id()) {
-                        progress(&format!("{}: {e}", a.plan.label()));
-                    }
-                    if code.success() {
-                        outcome.finished += 1;
-                        progress(&format!(
-                            "done {} ({} elapsed)",
-                            a.plan.label(),
-                            fmt_duration(t0.elapsed().as_secs_f64())
-                        ));
-                    } else {
-                        progress(&format!(
-                            "FAILED {} ({code}); see {}",
-                            a.plan.label(),
-                            a.plan.dir.join(LOG_FILE).display()
-                        ));
-                        outcome
-                            .failed
-                            .push((a.plan.label(), a.plan.dir.join(LOG_FILE)));
-                    }
+                    finish(&a.plan, pid, code.code(), &mut outcome, t0, &mut progress);
                 }
                 Err(e) => {
+                    let pid = child.id();
                     let a = active.swap_remove(i);
-                    let _ = lock::release(&a.plan.dir, a.child.id());
+                    let _ = lock::release(&a.plan.dir, pid);
                     outcome.failed.push((
                         format!("{}: {e}", a.plan.label()),
                         a.plan.dir.join(LOG_FILE),
                     ));
                 }
+            }
+        }
+        match remote.poll() {
+            Ok(e) => ended.extend(e),
+            Err(e) => {
+                // The other ranks are gone: nothing more can be learnt of their runs.
+                return Err(e);
+            }
+        }
+        for (slot, pid, code) in ended {
+            if let Some(i) = active
+                .iter()
+                .position(|a| matches!(a.handle, Handle::Remote(s) if s == slot))
+            {
+                let a = active.swap_remove(i);
+                free_slots.push(slot);
+                finish(&a.plan, pid, code, &mut outcome, t0, &mut progress);
             }
         }
     }
@@ -195,8 +316,59 @@ pub fn run_grid(
     }
 }
 
-/// Starts (or resumes) one run; the caller holds its lock and hands it to the child.
-fn spawn(plan: &RunPlan, resume: bool, exe: &Path) -> Result<Child> {
+/// Books the end of a run whose child `pid` exited with `code`.
+fn finish(
+    plan: &RunPlan,
+    pid: u32,
+    code: Option<i32>,
+    outcome: &mut GridOutcome,
+    t0: Instant,
+    progress: &mut impl FnMut(&str),
+) {
+    if let Err(e) = lock::release(&plan.dir, pid) {
+        progress(&format!("{}: {e}", plan.label()));
+    }
+    match code {
+        Some(0) => {
+            outcome.finished += 1;
+            progress(&format!(
+                "done {} ({} elapsed)",
+                plan.label(),
+                fmt_duration(t0.elapsed().as_secs_f64())
+            ));
+        }
+        Some(STOPPED_EXIT) => {
+            outcome.stopped += 1;
+            progress(&format!(
+                "stopped {} at its checkpoint ({} elapsed)",
+                plan.label(),
+                fmt_duration(t0.elapsed().as_secs_f64())
+            ));
+        }
+        _ => {
+            let how = code.map_or("killed by a signal".to_string(), |c| {
+                format!("exit status {c}")
+            });
+            progress(&format!(
+                "FAILED {} ({how}); see {}",
+                plan.label(),
+                plan.dir.join(LOG_FILE).display()
+            ));
+            outcome.failed.push((plan.label(), plan.dir.join(LOG_FILE)));
+        }
+    }
+}
+
+/// Asks a run's process to checkpoint and stop (SIGUSR1).
+pub fn ask_to_stop(pid: u32) {
+    if let Some(p) = rustix::process::Pid::from_raw(pid as i32) {
+        let _ = rustix::process::kill_process(p, rustix::process::Signal::USR1);
+    }
+}
+
+/// Readies a run to start (or resume): removes a fresh run's stale files;
+/// returns its `rpsa` command line and log file.
+fn prepare(plan: &RunPlan, resume: bool) -> Result<(Vec<String>, PathBuf)> {
     let dir = &plan.dir;
     if !resume {
         for f in STALE_FILES {
@@ -206,30 +378,36 @@ fn spawn(plan: &RunPlan, resume: bool, exe: &Path) -> Result<Child> {
             }
         }
     }
-    let log_path = dir.join(LOG_FILE);
-    let log = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&log_path)
-        .map_err(|e| GridError::io(&log_path, e))?;
-    let log2 = log.try_clone().map_err(|e| GridError::io(&log_path, e))?;
     let args = if resume {
         plan.resume_args()
     } else {
         plan.train_args()
     };
+    Ok((args, dir.join(LOG_FILE)))
+}
+
+/// Starts `exe ARGS` as a child process, its output appended to `log`, with
+/// a run's lock handed over from process `handoff` (see
+/// [`rpsa_core::lock`]) and MPI off ([`NO_MPI_ENV`]).
+pub fn spawn_child(exe: &Path, args: &[String], log: &Path, handoff: u32) -> Result<Child> {
+    let file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(log)
+        .map_err(|e| GridError::io(log, e))?;
+    let file2 = file.try_clone().map_err(|e| GridError::io(log, e))?;
     {
         use std::io::Write as _;
-        let mut l = &log;
+        let mut l = &file;
         let _ = writeln!(l, "$ rpsa {}", args.join(" "));
     }
-    let child = Command::new(exe)
-        .args(&args)
-        .env(lock::HANDOFF_ENV, std::process::id().to_string())
+    Command::new(exe)
+        .args(args)
+        .env(lock::HANDOFF_ENV, handoff.to_string())
+        .env(NO_MPI_ENV, "1")
         .stdin(Stdio::null())
-        .stdout(Stdio::from(log))
-        .stderr(Stdio::from(log2))
+        .stdout(Stdio::from(file))
+        .stderr(Stdio::from(file2))
         .spawn()
-        .map_err(|e| GridError::io(exe, e))?;
-    Ok(child)
+        .map_err(|e| GridError::io(exe, e))
 }

@@ -384,6 +384,14 @@ impl Trainer {
             .set("time/sac_episode_s", g.sac_episode_s)
             .set("time/gradient_s", g.gradient_s)
             .set("time/eval_s", g.eval_s);
+        if let Some(d) = self.dist_stats() {
+            // Cumulative, through rank 0 (timing.jsonl only: the other files
+            // do not depend on the layout).
+            tm.set("dist/ranks", d.ranks as f64)
+                .set("dist/bytes_sent", d.bytes_sent as f64)
+                .set("dist/bytes_received", d.bytes_received as f64)
+                .set("dist/remote_episodes", d.remote_episodes as f64);
+        }
         self.logs.write_timing(&tm)?;
         Ok(rec)
     }
