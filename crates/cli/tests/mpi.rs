@@ -1,0 +1,351 @@
+//! `rpsa` under `mpirun` (feature `mpi`; run by `.ci/run` with Open MPI):
+//! the run directory's metrics and evaluations do not depend on the process
+//! layout (no MPI, np = 1, 2, 3), a run resumes across layouts, a signal
+//! stops a run across ranks at a checkpoint, and a grid across ranks whose
+//! rank is killed resumes every run with nothing lost.
+#![cfg(feature = "mpi")]
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+const BIN: &str = env!("CARGO_BIN_EXE_rpsa");
+
+fn mpirun(np: usize) -> Command {
+    let mut c = Command::new("mpirun");
+    c.args([
+        "-np",
+        &np.to_string(),
+        "--oversubscribe",
+        "--allow-run-as-root",
+    ]);
+    c.arg(BIN);
+    c
+}
+
+/// `rpsa ARGS` on its own (`np = 0`) or under `mpirun -np np`.
+fn rpsa(np: usize) -> Command {
+    if np == 0 {
+        Command::new(BIN)
+    } else {
+        mpirun(np)
+    }
+}
+
+fn ok(out: Output, what: &str) -> Output {
+    assert!(
+        out.status.success(),
+        "{what}: {}\n{}{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn read(dir: &Path, f: &str) -> String {
+    std::fs::read_to_string(dir.join(f))
+        .unwrap_or_else(|e| panic!("{}: {e}", dir.join(f).display()))
+}
+
+fn same_files(a: &Path, b: &Path, what: &str) {
+    for f in ["metrics.jsonl", "eval.jsonl"] {
+        assert!(read(a, f) == read(b, f), "{what}: {f} differs");
+    }
+}
+
+fn remote_episodes(dir: &Path) -> f64 {
+    let last = read(dir, "timing.jsonl")
+        .lines()
+        .last()
+        .unwrap()
+        .to_string();
+    let v: serde_json::Value = serde_json::from_str(&last).unwrap();
+    v["dist/remote_episodes"].as_f64().unwrap_or(0.0)
+}
+
+const SMALL: [&str; 8] = [
+    "sac.hidden=[16, 16]",
+    "sac.batch_size=32",
+    "sac.learning_starts=200",
+    "sac.buffer_size=20000",
+    "eval.every_steps=1000",
+    "eval.episodes=3",
+    "checkpoint_every_steps=1000",
+    "es.r1es.lambda=6",
+];
+
+fn hybrid(np: usize, out: &Path, steps: u64) -> Command {
+    let mut c = rpsa(np);
+    c.args([
+        "train",
+        "--algo",
+        "rpsa-rl",
+        "--env",
+        "Pendulum-v1",
+        "--seed",
+        "2",
+        "--quiet",
+    ])
+    .args(["--steps", &steps.to_string(), "--threads", "1"]);
+    for s in SMALL {
+        c.args(["--set", s]);
+    }
+    c.arg("--out").arg(out);
+    c
+}
+
+#[test]
+fn r1es_on_halfcheetah_is_the_same_bytes_without_mpi_and_at_np_1_2_3() {
+    // The issue's bar, as its commands.
+    let tmp = tempfile::tempdir().unwrap();
+    let mut dirs = Vec::new();
+    for np in [0, 1, 2, 3] {
+        let out = tmp.path().join(format!("np{np}"));
+        let mut c = rpsa(np);
+        c.args([
+            "train",
+            "--algo",
+            "r1es",
+            "--env",
+            "HalfCheetah-v5",
+            "--steps",
+            "30000",
+        ])
+        .args(["--seed", "3", "--quiet", "--out"])
+        .arg(&out);
+        ok(c.output().unwrap(), &format!("np {np}"));
+        if np >= 2 {
+            assert!(
+                remote_episodes(&out) > 0.0,
+                "np {np}: the other ranks played nothing"
+            );
+        }
+        dirs.push(out);
+    }
+    for d in &dirs[1..] {
+        same_files(&dirs[0], d, &format!("{}", d.display()));
+    }
+}
+
+#[test]
+fn rpsa_rl_on_pendulum_is_the_same_bytes_at_np_2_and_3() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = tmp.path().join("plain");
+    ok(hybrid(0, &plain, 4000).output().unwrap(), "no MPI");
+    for np in [2, 3] {
+        let out = tmp.path().join(format!("np{np}"));
+        ok(
+            hybrid(np, &out, 4000).output().unwrap(),
+            &format!("np {np}"),
+        );
+        assert!(
+            remote_episodes(&out) > 0.0,
+            "np {np}: the other ranks played nothing"
+        );
+        same_files(&plain, &out, &format!("rpsa-rl np {np}"));
+    }
+}
+
+#[test]
+fn a_run_resumes_across_layouts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join("whole");
+    ok(hybrid(0, &whole, 5000).output().unwrap(), "whole");
+    for (first, second) in [(3, 0), (0, 2)] {
+        let out = tmp.path().join(format!("{first}-{second}"));
+        let mut c = hybrid(first, &out, 5000);
+        c.args(["--pause-at", "2000"]);
+        ok(c.output().unwrap(), "first part");
+        let n = read(&out, "metrics.jsonl").lines().count();
+        assert!(n < read(&whole, "metrics.jsonl").lines().count());
+        let mut c = rpsa(second);
+        c.args(["resume", "--quiet"]).arg(&out);
+        ok(c.output().unwrap(), "resume");
+        same_files(&whole, &out, &format!("np {first} then np {second}"));
+    }
+}
+
+fn wait_for(what: &str, mut f: impl FnMut() -> bool) {
+    let start = Instant::now();
+    while !f() {
+        assert!(
+            start.elapsed() < Duration::from_secs(180),
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(25));
+    }
+}
+
+fn lines(p: &Path) -> usize {
+    std::fs::read_to_string(p)
+        .map(|s| s.lines().count())
+        .unwrap_or(0)
+}
+
+fn wait_exit(child: &mut Child) -> Option<i32> {
+    let mut code = None;
+    wait_for("the job to exit", || match child.try_wait().unwrap() {
+        Some(st) => {
+            code = Some(st.code());
+            true
+        }
+        None => false,
+    });
+    code.unwrap()
+}
+
+#[test]
+fn sigusr1_to_mpirun_stops_the_run_at_a_checkpoint_and_it_resumes_without_mpi() {
+    let tmp = tempfile::tempdir().unwrap();
+    let whole = tmp.path().join("whole");
+    ok(hybrid(0, &whole, 8000).output().unwrap(), "whole");
+    let cut = tmp.path().join("cut");
+    let mut child = hybrid(2, &cut, 8000)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for("two generations", || lines(&cut.join("metrics.jsonl")) >= 2);
+    // mpirun passes SIGUSR1 on to every rank, as srun passes --signal's.
+    assert!(
+        Command::new("kill")
+            .args(["-USR1", &child.id().to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let code = wait_exit(&mut child);
+    let out = child.wait_with_output().unwrap();
+    let text = String::from_utf8_lossy(&out.stderr).to_string();
+    assert_eq!(code, Some(75), "{text}");
+    assert!(lines(&cut.join("metrics.jsonl")) < lines(&whole.join("metrics.jsonl")));
+    ok(
+        Command::new(BIN)
+            .args(["resume", "--quiet"])
+            .arg(&cut)
+            .output()
+            .unwrap(),
+        "resume",
+    );
+    same_files(&whole, &cut, "stopped under MPI, resumed without");
+}
+
+fn grid_file(dir: &Path, name: &str) -> PathBuf {
+    let f = dir.join(format!("{name}.toml"));
+    let text = format!(
+        r#"name = "{name}"
+out = "{}"
+algos = ["r1es", "rpsa-rl"]
+envs = ["Pendulum-v1"]
+seeds = [0, 1, 2]
+steps = 8000
+parallel = 1
+
+[overrides]
+"sac.hidden" = [16, 16]
+"sac.batch_size" = 32
+"sac.learning_starts" = 200
+"sac.buffer_size" = 20000
+"eval.every_steps" = 1000
+"eval.episodes" = 2
+"checkpoint_every_steps" = 1000
+"es.r1es.lambda" = 4
+"#,
+        dir.join(name).display()
+    );
+    std::fs::write(&f, text).unwrap();
+    f
+}
+
+fn run_dirs(root: &Path) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    for algo in ["r1es", "rpsa-rl"] {
+        for seed in 0..3 {
+            out.push(root.join(format!("Pendulum-v1/{algo}/seed{seed}")));
+        }
+    }
+    out
+}
+
+/// The pid of the process of `rank` among mpirun's children.
+fn rank_pid(mpirun_pid: u32, rank: usize) -> Option<u32> {
+    for entry in std::fs::read_dir("/proc").ok()?.flatten() {
+        let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
+            continue;
+        };
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).unwrap_or_default();
+        let ppid = stat
+            .rsplit(')')
+            .next()
+            .and_then(|r| r.split_whitespace().nth(1))
+            .and_then(|p| p.parse::<u32>().ok());
+        if ppid != Some(mpirun_pid) {
+            continue;
+        }
+        let env = std::fs::read(format!("/proc/{pid}/environ")).unwrap_or_default();
+        let want = format!("OMPI_COMM_WORLD_RANK={rank}");
+        if env.split(|&b| b == 0).any(|v| v == want.as_bytes()) {
+            return Some(pid);
+        }
+    }
+    None
+}
+
+#[test]
+fn a_grid_across_ranks_survives_a_killed_rank_and_the_same_command_resumes_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = grid_file(tmp.path(), "plain");
+    ok(
+        Command::new(BIN)
+            .arg("experiment")
+            .arg(&plain)
+            .output()
+            .unwrap(),
+        "plain grid",
+    );
+    let spec = grid_file(tmp.path(), "ranks");
+    let root = tmp.path().join("ranks");
+    let mut job = mpirun(3)
+        .arg("experiment")
+        .arg(&spec)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // Three runs in progress (one per rank), each past its first checkpoint.
+    wait_for("three runs with a checkpoint", || {
+        run_dirs(&root)
+            .iter()
+            .filter(|d| d.join("checkpoint.bin").exists())
+            .count()
+            >= 3
+    });
+    let victim = rank_pid(job.id(), 1).expect("rank 1's process");
+    assert!(
+        Command::new("kill")
+            .args(["-KILL", &victim.to_string()])
+            .status()
+            .unwrap()
+            .success()
+    );
+    let code = wait_exit(&mut job);
+    assert_ne!(code, Some(0), "the job went on without rank 1");
+    // The runs of the dead job stop at their next checkpoint (their runner is
+    // gone) and release their locks.
+    wait_for("the orphaned runs to stop", || {
+        run_dirs(&root).iter().all(|d| !d.join("run.lock").exists())
+    });
+    let out = ok(
+        mpirun(3).arg("experiment").arg(&spec).output().unwrap(),
+        "the same command again",
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("resume"), "nothing was resumed:\n{text}");
+    for (a, b) in run_dirs(&tmp.path().join("plain"))
+        .iter()
+        .zip(run_dirs(&root))
+    {
+        same_files(a, &b, &format!("{}", b.display()));
+    }
+}
