@@ -4,7 +4,16 @@
 #   .deps/gymnasium-1.4.0/assets/*.xml                 from PyPI's gymnasium==1.4.0 wheel
 # Both wheels are pinned by SHA-256. Idempotent: a complete, verified layout is left alone.
 # Also installs Debian's fonts-dejavu-core (for plots) where apt-get is available and it is missing.
+# With --mpi (for `cargo build -p rpsa-rl --features mpi`): also Debian's Open MPI (libopenmpi-dev,
+# openmpi-bin) and libclang-dev (the mpi crate's bindings are generated at build time), if missing.
 set -euo pipefail
+want_mpi=0
+for arg in "$@"; do
+  case "$arg" in
+    --mpi) want_mpi=1 ;;
+    *) echo "[setup] unknown argument: $arg (allowed: --mpi)" >&2; exit 2 ;;
+  esac
+done
 root=$(cd "$(dirname "$0")/.." && pwd)
 deps="$root/.deps"
 wheels="$deps/wheels"
@@ -96,4 +105,23 @@ if ! fc-list 2>/dev/null | grep -qi dejavu; then
   else
     say "warning: no DejaVu font found; install fonts-dejavu-core for plot text"
   fi
+fi
+
+# --- MPI (only with --mpi) ------------------------------------------------------------
+if [ "$want_mpi" = 1 ]; then
+  if command -v mpicc >/dev/null 2>&1 && command -v mpirun >/dev/null 2>&1 && \
+     ls /usr/lib/llvm-*/lib/libclang*.so* >/dev/null 2>&1; then
+    :
+  elif command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+    say "installing Open MPI (libopenmpi-dev, openmpi-bin) and libclang-dev for the mpi feature"
+    (apt-get install -y -qq libopenmpi-dev openmpi-bin libclang-dev >/dev/null 2>&1 || \
+      (apt-get update -qq >/dev/null 2>&1 && \
+       DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libopenmpi-dev openmpi-bin libclang-dev >/dev/null 2>&1)) || \
+      { say "error: could not install Open MPI and libclang-dev with apt-get"; exit 1; }
+  else
+    say "error: --mpi needs an MPI (Open MPI or MPICH: mpicc, mpirun) and libclang; install them with your"
+    say "       package manager, or load them (e.g. 'module load openmpi llvm') on a cluster"
+    exit 1
+  fi
+  say "MPI: $(mpirun --version 2>/dev/null | head -1)"
 fi

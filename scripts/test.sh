@@ -1,10 +1,13 @@
 #!/usr/bin/env bash
-# Sets up whatever is missing (scripts/setup.sh) and runs every test of the workspace.
+# Sets up whatever is missing (scripts/setup.sh --mpi: also Open MPI from Debian) and runs every
+# test of the workspace, then the MPI tests (feature mpi) under mpirun, np 1-3.
 # Extra arguments go to `cargo test` (e.g. `scripts/test.sh -p rpsa-es`).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
-scripts/setup.sh
+scripts/setup.sh --mpi
 cargo test --workspace --all-targets "$@"
 # Doc tests are run separately: --all-targets leaves them out.
 cargo test --workspace --doc "$@"
+# Runs across MPI ranks (the mpi feature of rpsa-rl) under mpirun.
+cargo test -p rpsa-rl --features mpi --test mpi

@@ -76,7 +76,8 @@ fn main() -> ExitCode {
             1
         }
     };
-    drop(ranks); // MPI_Finalize, when MPI was started
+    // MPI_Finalize, when MPI was started: `ranks` is dropped here, after
+    // every run and transport it lent.
     ExitCode::from(code)
 }
 
