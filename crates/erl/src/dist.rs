@@ -11,14 +11,16 @@
 //!   starts or resumes. A candidate is a function of the ES state, the seed, t
 //!   and i, so a batch names candidate i of generation t, and rank 0 sends
 //!   the returns of every `tell` (and the injected SAC actor's parameters,
-//!   with `rl-to-es`), which each replica applies in the same order. For
+//!   with `rl-to-es`) as soon as it has made it; each replica applies them
+//!   in the same order and samples the next generation while rank 0 goes on. For
 //!   R1-ES alone, only reset seeds and returns cross the wire. Any policy
 //!   that is not a candidate (the injected SAC actor, the evaluated ES mean
 //!   and SAC actor) is sent once per batch as its `f32` parameters.
 //! - **Work is handed out as ranks become free**, not in fixed slices:
 //!   episodes end at termination and have unequal lengths. Rank 0's own
 //!   threads take episodes from the same counter, and each serving rank holds
-//!   one episode per thread plus one in flight.
+//!   one episode per thread plus two in flight, which hides the time a
+//!   request takes to be answered.
 //! - **Results come back in job order.** An episode depends only on its
 //!   policy and its reset seed, so the episodes, the buffer's contents, the
 //!   ES updates and every file of the run are the same bytes for any number
@@ -98,8 +100,6 @@ enum WireJob {
 #[derive(Debug, Serialize, Deserialize)]
 struct Batch {
     id: u64,
-    /// Tells since the last batch, oldest first.
-    tells: Vec<EsTell>,
     /// The ES generation the candidate jobs belong to.
     generation: Option<u64>,
     /// Deterministic parameters of the non-candidate policies.
@@ -115,6 +115,9 @@ enum Msg {
         config: String,
         es_state: Option<String>,
     },
+    /// Rank 0 → all, right after each `tell`: the replicas update (and
+    /// sample the next generation) while rank 0 goes on.
+    Tell(EsTell),
     /// Rank 0 → all: the episodes of one call.
     Batch(Batch),
     /// Serving rank → 0: ready for `slots` jobs of the batch.
@@ -159,7 +162,7 @@ fn recv(t: &mut dyn Transport, max_wait: Duration) -> Result<(usize, Msg), ErlEr
 }
 
 /// How long rank 0's dispatcher sleeps at most between polls.
-const DISPATCH_WAIT: Duration = Duration::from_micros(100);
+const DISPATCH_WAIT: Duration = Duration::from_micros(400);
 /// How long a serving rank sleeps at most between polls.
 const SERVE_WAIT: Duration = Duration::from_millis(1);
 
@@ -175,7 +178,6 @@ pub(crate) fn build_es(cfg: &TrainConfig, m0: Vec<f64>) -> Result<Maximize<R1es>
 /// serving ranks, and keeps their ES replicas in step.
 pub struct Coordinator {
     t: Box<dyn Transport>,
-    tells: Vec<EsTell>,
     next_batch: u64,
     bytes_sent: u64,
     bytes_received: u64,
@@ -215,7 +217,6 @@ impl Coordinator {
         }
         Ok(Self {
             t,
-            tells: Vec::new(),
             next_batch: 0,
             bytes_sent: sent,
             bytes_received: 0,
@@ -239,9 +240,15 @@ impl Coordinator {
         }
     }
 
-    /// Queues a `tell` for the replicas (sent with the next batch).
-    pub fn es_told(&mut self, tell: EsTell) {
-        self.tells.push(tell);
+    /// Sends a `tell` to the replicas at once, so that they update and
+    /// sample the next generation while rank 0 does the rest of its own.
+    pub fn es_told(&mut self, tell: EsTell) -> Result<(), ErlError> {
+        let msg = encode(&Msg::Tell(tell))?;
+        for r in 1..self.t.size() {
+            self.t.send(r, &msg)?;
+            self.bytes_sent += msg.len() as u64;
+        }
+        Ok(())
     }
 
     /// Plays `jobs` on this rank's `envs` and on the serving ranks; returns
@@ -287,7 +294,6 @@ impl Coordinator {
             .collect();
         let msg = encode(&Msg::Batch(Batch {
             id,
-            tells: std::mem::take(&mut self.tells),
             generation,
             policies,
             jobs: wire,
@@ -429,6 +435,7 @@ impl Drop for Coordinator {
 fn msg_name(m: &Msg) -> &'static str {
     match m {
         Msg::Init { .. } => "Init",
+        Msg::Tell(_) => "Tell",
         Msg::Batch(_) => "Batch",
         Msg::Ready { .. } => "Ready",
         Msg::Assign { .. } => "Assign",
@@ -487,6 +494,7 @@ pub fn serve(t: &mut dyn Transport) -> Result<(), ErlError> {
     loop {
         match recv(t, SERVE_WAIT)? {
             (_, Msg::Shutdown) => return Ok(()),
+            (_, Msg::Tell(tell)) => server.tell(&tell)?,
             (_, Msg::Batch(b)) => server.batch(t, b)?,
             (from, other) => {
                 return Err(ErlError::Dist(format!(
@@ -508,6 +516,7 @@ impl Server {
                     .map_err(|e| ErlError::Dist(format!("ES state from rank 0: {e}")))?;
                 let mut es = build_es(&cfg, state.mean.clone())?;
                 es.set_state(state)?;
+                es.ask(); // ahead of the first batch
                 Some(es)
             }
             None => None,
@@ -515,13 +524,18 @@ impl Server {
         Ok(Self { envs, layout, es })
     }
 
+    /// Applies rank 0's `tell` and samples the next generation ahead of its batch.
+    fn tell(&mut self, tell: &EsTell) -> Result<(), ErlError> {
+        let es = self
+            .es
+            .as_mut()
+            .ok_or_else(|| ErlError::Dist("rank 0 told an ES this rank does not have".into()))?;
+        tell.apply(es)?;
+        es.ask();
+        Ok(())
+    }
+
     fn batch(&mut self, t: &mut dyn Transport, b: Batch) -> Result<(), ErlError> {
-        for tell in &b.tells {
-            let es = self.es.as_mut().ok_or_else(|| {
-                ErlError::Dist("rank 0 told an ES this rank does not have".into())
-            })?;
-            tell.apply(es)?;
-        }
         let mut policies = Vec::with_capacity(b.policies.len());
         for p in &b.policies {
             policies.push(FlatPolicy::new(self.layout.clone(), p)?);
@@ -576,7 +590,7 @@ impl Server {
             t,
             &Msg::Ready {
                 batch: b.id,
-                slots: threads as u32 + 1,
+                slots: threads as u32 + 2,
             },
         )?;
         // Jobs assigned and not yet started; episodes played, to send back.

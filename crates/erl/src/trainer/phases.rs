@@ -183,7 +183,7 @@ impl Trainer {
             d.es_told(crate::dist::EsTell {
                 returns: returns.clone(),
                 injection: r.injected.clone().map(|x| (x, r.episodes[r.lambda].ret)),
-            });
+            })?;
         }
         let (mean_ret, _) = mean_std(&returns);
         let best = returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
