@@ -1,11 +1,13 @@
 //! A `rpsa train` process killed with SIGKILL mid-way and resumed with
 //! `rpsa resume` ends with exactly the metrics of an uninterrupted run.
 
+mod common;
+
 use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-const BIN: &str = env!("CARGO_BIN_EXE_rpsa");
+use common::{BIN, SMALL, read};
 
 fn train_cmd(out: &Path) -> Command {
     let mut c = Command::new(BIN);
@@ -21,26 +23,11 @@ fn train_cmd(out: &Path) -> Command {
         "3",
         "--quiet",
     ]);
-    for s in [
-        "sac.hidden=[16, 16]",
-        "sac.batch_size=32",
-        "sac.learning_starts=200",
-        "sac.buffer_size=20000",
-        "eval.every_steps=1000",
-        "eval.episodes=2",
-        "checkpoint_every_steps=1000",
-        "es.r1es.lambda=4",
-        "threads=2",
-    ] {
+    for s in SMALL.iter().chain(&["threads=2"]) {
         c.args(["--set", s]);
     }
     c.arg("--out").arg(out);
     c
-}
-
-fn read(dir: &Path, f: &str) -> String {
-    std::fs::read_to_string(dir.join(f))
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.join(f).display()))
 }
 
 #[test]

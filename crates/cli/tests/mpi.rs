@@ -5,11 +5,12 @@
 //! rank is killed resumes every run with nothing lost.
 #![cfg(feature = "mpi")]
 
-use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
+mod common;
 
-const BIN: &str = env!("CARGO_BIN_EXE_rpsa");
+use std::path::Path;
+use std::process::{Command, Stdio};
+
+use common::*;
 
 fn mpirun(np: usize) -> Command {
     let mut c = Command::new("mpirun");
@@ -32,28 +33,6 @@ fn rpsa(np: usize) -> Command {
     }
 }
 
-fn ok(out: Output, what: &str) -> Output {
-    assert!(
-        out.status.success(),
-        "{what}: {}\n{}{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
-
-fn read(dir: &Path, f: &str) -> String {
-    std::fs::read_to_string(dir.join(f))
-        .unwrap_or_else(|e| panic!("{}: {e}", dir.join(f).display()))
-}
-
-fn same_files(a: &Path, b: &Path, what: &str) {
-    for f in ["metrics.jsonl", "eval.jsonl"] {
-        assert!(read(a, f) == read(b, f), "{what}: {f} differs");
-    }
-}
-
 fn remote_episodes(dir: &Path) -> f64 {
     let last = read(dir, "timing.jsonl")
         .lines()
@@ -63,17 +42,6 @@ fn remote_episodes(dir: &Path) -> f64 {
     let v: serde_json::Value = serde_json::from_str(&last).unwrap();
     v["dist/remote_episodes"].as_f64().unwrap_or(0.0)
 }
-
-const SMALL: [&str; 8] = [
-    "sac.hidden=[16, 16]",
-    "sac.batch_size=32",
-    "sac.learning_starts=200",
-    "sac.buffer_size=20000",
-    "eval.every_steps=1000",
-    "eval.episodes=3",
-    "checkpoint_every_steps=1000",
-    "es.r1es.lambda=6",
-];
 
 fn hybrid(np: usize, out: &Path, steps: u64) -> Command {
     let mut c = rpsa(np);
@@ -88,7 +56,7 @@ fn hybrid(np: usize, out: &Path, steps: u64) -> Command {
         "--quiet",
     ])
     .args(["--steps", &steps.to_string(), "--threads", "1"]);
-    for s in SMALL {
+    for s in SMALL.iter().chain(&["eval.episodes=3", "es.r1es.lambda=6"]) {
         c.args(["--set", s]);
     }
     c.arg("--out").arg(out);
@@ -166,35 +134,6 @@ fn a_run_resumes_across_layouts() {
     }
 }
 
-fn wait_for(what: &str, mut f: impl FnMut() -> bool) {
-    let start = Instant::now();
-    while !f() {
-        assert!(
-            start.elapsed() < Duration::from_secs(180),
-            "timed out waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(25));
-    }
-}
-
-fn lines(p: &Path) -> usize {
-    std::fs::read_to_string(p)
-        .map(|s| s.lines().count())
-        .unwrap_or(0)
-}
-
-fn wait_exit(child: &mut Child) -> Option<i32> {
-    let mut code = None;
-    wait_for("the job to exit", || match child.try_wait().unwrap() {
-        Some(st) => {
-            code = Some(st.code());
-            true
-        }
-        None => false,
-    });
-    code.unwrap()
-}
-
 #[test]
 fn sigusr1_to_mpirun_stops_the_run_at_a_checkpoint_and_it_resumes_without_mpi() {
     let tmp = tempfile::tempdir().unwrap();
@@ -208,13 +147,7 @@ fn sigusr1_to_mpirun_stops_the_run_at_a_checkpoint_and_it_resumes_without_mpi() 
         .unwrap();
     wait_for("two generations", || lines(&cut.join("metrics.jsonl")) >= 2);
     // mpirun passes SIGUSR1 on to every rank, as srun passes --signal's.
-    assert!(
-        Command::new("kill")
-            .args(["-USR1", &child.id().to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
+    signal(child.id(), "-USR1");
     let code = wait_exit(&mut child);
     let out = child.wait_with_output().unwrap();
     let text = String::from_utf8_lossy(&out.stderr).to_string();
@@ -229,43 +162,6 @@ fn sigusr1_to_mpirun_stops_the_run_at_a_checkpoint_and_it_resumes_without_mpi() 
         "resume",
     );
     same_files(&whole, &cut, "stopped under MPI, resumed without");
-}
-
-fn grid_file(dir: &Path, name: &str) -> PathBuf {
-    let f = dir.join(format!("{name}.toml"));
-    let text = format!(
-        r#"name = "{name}"
-out = "{}"
-algos = ["r1es", "rpsa-rl"]
-envs = ["Pendulum-v1"]
-seeds = [0, 1, 2]
-steps = 8000
-parallel = 1
-
-[overrides]
-"sac.hidden" = [16, 16]
-"sac.batch_size" = 32
-"sac.learning_starts" = 200
-"sac.buffer_size" = 20000
-"eval.every_steps" = 1000
-"eval.episodes" = 2
-"checkpoint_every_steps" = 1000
-"es.r1es.lambda" = 4
-"#,
-        dir.join(name).display()
-    );
-    std::fs::write(&f, text).unwrap();
-    f
-}
-
-fn run_dirs(root: &Path) -> Vec<PathBuf> {
-    let mut out = Vec::new();
-    for algo in ["r1es", "rpsa-rl"] {
-        for seed in 0..3 {
-            out.push(root.join(format!("Pendulum-v1/{algo}/seed{seed}")));
-        }
-    }
-    out
 }
 
 /// The pid of the process of `rank` among mpirun's children.
@@ -295,7 +191,7 @@ fn rank_pid(mpirun_pid: u32, rank: usize) -> Option<u32> {
 #[test]
 fn a_grid_across_ranks_survives_a_killed_rank_and_the_same_command_resumes_it() {
     let tmp = tempfile::tempdir().unwrap();
-    let plain = grid_file(tmp.path(), "plain");
+    let plain = grid_file(tmp.path(), "plain", 3, 8000, 1);
     ok(
         Command::new(BIN)
             .arg("experiment")
@@ -304,7 +200,7 @@ fn a_grid_across_ranks_survives_a_killed_rank_and_the_same_command_resumes_it() 
             .unwrap(),
         "plain grid",
     );
-    let spec = grid_file(tmp.path(), "ranks");
+    let spec = grid_file(tmp.path(), "ranks", 3, 8000, 1);
     let root = tmp.path().join("ranks");
     let mut job = mpirun(3)
         .arg("experiment")
@@ -315,26 +211,22 @@ fn a_grid_across_ranks_survives_a_killed_rank_and_the_same_command_resumes_it() 
         .unwrap();
     // Three runs in progress (one per rank), each past its first checkpoint.
     wait_for("three runs with a checkpoint", || {
-        run_dirs(&root)
+        grid_runs(&root, 3)
             .iter()
             .filter(|d| d.join("checkpoint.bin").exists())
             .count()
             >= 3
     });
     let victim = rank_pid(job.id(), 1).expect("rank 1's process");
-    assert!(
-        Command::new("kill")
-            .args(["-KILL", &victim.to_string()])
-            .status()
-            .unwrap()
-            .success()
-    );
+    signal(victim, "-KILL");
     let code = wait_exit(&mut job);
     assert_ne!(code, Some(0), "the job went on without rank 1");
     // The runs of the dead job stop at their next checkpoint (their runner is
     // gone) and release their locks.
     wait_for("the orphaned runs to stop", || {
-        run_dirs(&root).iter().all(|d| !d.join("run.lock").exists())
+        grid_runs(&root, 3)
+            .iter()
+            .all(|d| !d.join("run.lock").exists())
     });
     let out = ok(
         mpirun(3).arg("experiment").arg(&spec).output().unwrap(),
@@ -342,9 +234,9 @@ fn a_grid_across_ranks_survives_a_killed_rank_and_the_same_command_resumes_it() 
     );
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("resume"), "nothing was resumed:\n{text}");
-    for (a, b) in run_dirs(&tmp.path().join("plain"))
+    for (a, b) in grid_runs(&tmp.path().join("plain"), 3)
         .iter()
-        .zip(run_dirs(&root))
+        .zip(grid_runs(&root, 3))
     {
         same_files(a, &b, &format!("{}", b.display()));
     }
