@@ -22,6 +22,8 @@ p.add_argument("--env", default="Humanoid-v5")
 p.add_argument("--steps", type=int, default=60000)
 p.add_argument("--seed", type=int, default=0)
 p.add_argument("--set", action="append", default=[])
+p.add_argument("--a-grad-threads", type=int, default=1,
+               help="rank 0's gradient threads in A (the serving ranks sleep while it learns)")
 a = p.parse_args()
 
 def run(mpi, out):
@@ -31,7 +33,8 @@ def run(mpi, out):
         cmd = ["mpirun", "-np", str(a.np), "--oversubscribe", "--allow-run-as-root"]
     cmd += [a.bin, "train", "--algo", a.algo, "--env", a.env, "--steps", str(a.steps),
             "--seed", str(a.seed), "--threads", str(threads), "--quiet", "--out", out,
-            "--set", f"eval.every_steps={a.steps}", "--set", f"grad_threads={threads}"]
+            "--set", f"eval.every_steps={a.steps}",
+            "--set", f"grad_threads={a.a_grad_threads if mpi else threads}"]
     for s in a.set:
         cmd += ["--set", s]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
@@ -51,7 +54,8 @@ def run(mpi, out):
 
 tmp = tempfile.mkdtemp(prefix="mpi_bench_")
 ratios = []
-print(f"{a.algo} {a.env} {a.steps} steps, np {a.np} x 1 thread (A) vs 1 process x {a.np} threads (B), {' '.join(a.set)}")
+print(f"{a.algo} {a.env} {a.steps} steps, np {a.np} x 1 thread, rank 0 {a.a_grad_threads} gradient thread(s) (A) "
+      f"vs 1 process x {a.np} threads (B), {' '.join(a.set)}")
 for i in range(a.reps):
     order = [("A", True), ("B", False)] if i % 2 == 0 else [("B", False), ("A", True)]
     got = {}

@@ -162,7 +162,7 @@ fn recv(t: &mut dyn Transport, max_wait: Duration) -> Result<(usize, Msg), ErlEr
 }
 
 /// How long rank 0's dispatcher sleeps at most between polls.
-const DISPATCH_WAIT: Duration = Duration::from_micros(400);
+const DISPATCH_WAIT: Duration = Duration::from_micros(100);
 /// How long a serving rank sleeps at most between polls.
 const SERVE_WAIT: Duration = Duration::from_millis(1);
 
@@ -307,8 +307,9 @@ impl Coordinator {
         let results: Vec<Mutex<Option<Result<Episode, ErlError>>>> =
             (0..jobs.len()).map(|_| Mutex::new(None)).collect();
         let workers = envs.len().min(jobs.len());
+        let (mine, others) = envs[..workers].split_at_mut(1);
         let dispatched = std::thread::scope(|s| {
-            for env in envs[..workers].iter_mut() {
+            for env in others.iter_mut() {
                 let (next, results) = (&next, &results);
                 s.spawn(move || {
                     let mut scratch = Scratch::new(jobs[0].policy.layout());
@@ -328,7 +329,7 @@ impl Coordinator {
                     }
                 });
             }
-            self.dispatch(id, jobs.len(), &next, &results)
+            self.dispatch(id, jobs, record, mine[0].as_mut(), &next, &results)
         });
         dispatched?;
         results
@@ -342,68 +343,89 @@ impl Coordinator {
             .collect()
     }
 
-    /// Rank 0's main thread during a batch: answers the serving ranks until
-    /// each has been told the batch is done.
+    /// Rank 0's main thread during a batch: plays episodes on `env` like
+    /// the other threads, and between two of them answers the serving ranks
+    /// (no thread of its own polls while there is work), until each has been
+    /// told the batch is done.
     fn dispatch(
         &mut self,
         id: u64,
-        n: usize,
+        jobs: &[Job<'_>],
+        record: bool,
+        env: &mut dyn Env,
         next: &AtomicUsize,
         results: &[Mutex<Option<Result<Episode, ErlError>>>],
     ) -> Result<(), ErlError> {
+        let n = jobs.len();
         let size = self.t.size();
         let mut outstanding = vec![0usize; size];
         let mut open = size - 1;
+        let mut scratch = Scratch::new(jobs[0].policy.layout());
         let mut wait = Duration::from_micros(2);
-        while open > 0 {
-            let Some((from, bytes)) = self.t.try_recv()? else {
-                std::thread::sleep(wait);
-                wait = (wait * 2).min(DISPATCH_WAIT);
-                continue;
-            };
-            wait = Duration::from_micros(2);
-            self.bytes_received += bytes.len() as u64;
-            let slots = match decode(from, &bytes)? {
-                Msg::Ready { batch, slots } if batch == id => slots.max(1) as usize,
-                Msg::Done {
-                    batch,
-                    job,
-                    episode,
-                } if batch == id && (job as usize) < n => {
-                    outstanding[from] = outstanding[from].saturating_sub(1);
-                    self.remote_episodes += 1;
-                    *results[job as usize].lock().expect("no poisoned slot") =
-                        Some(episode.map_err(|e| ErlError::Dist(format!("rank {from}: {e}"))));
-                    1
-                }
-                other => {
-                    return Err(ErlError::Dist(format!(
-                        "rank {from} sent {} during batch {id}",
-                        msg_name(&other)
-                    )));
-                }
-            };
-            for _ in 0..slots {
-                let j = next.fetch_add(1, Ordering::Relaxed);
-                if j < n {
-                    self.send(
-                        from,
-                        &Msg::Assign {
-                            batch: id,
-                            job: j as u32,
-                        },
-                    )?;
-                    outstanding[from] += 1;
-                } else {
-                    if outstanding[from] == 0 {
-                        self.send(from, &Msg::BatchDone { batch: id })?;
-                        open -= 1;
+        loop {
+            // Answer everything that has arrived.
+            let mut answered = false;
+            while let Some((from, bytes)) = self.t.try_recv()? {
+                answered = true;
+                self.bytes_received += bytes.len() as u64;
+                let slots = match decode(from, &bytes)? {
+                    Msg::Ready { batch, slots } if batch == id => slots.max(1) as usize,
+                    Msg::Done {
+                        batch,
+                        job,
+                        episode,
+                    } if batch == id && (job as usize) < n => {
+                        outstanding[from] = outstanding[from].saturating_sub(1);
+                        self.remote_episodes += 1;
+                        *results[job as usize].lock().expect("no poisoned slot") =
+                            Some(episode.map_err(|e| ErlError::Dist(format!("rank {from}: {e}"))));
+                        1
                     }
-                    break;
+                    other => {
+                        return Err(ErlError::Dist(format!(
+                            "rank {from} sent {} during batch {id}",
+                            msg_name(&other)
+                        )));
+                    }
+                };
+                for _ in 0..slots {
+                    let j = next.fetch_add(1, Ordering::Relaxed);
+                    if j < n {
+                        self.send(
+                            from,
+                            &Msg::Assign {
+                                batch: id,
+                                job: j as u32,
+                            },
+                        )?;
+                        outstanding[from] += 1;
+                    } else {
+                        if outstanding[from] == 0 {
+                            self.send(from, &Msg::BatchDone { batch: id })?;
+                            open -= 1;
+                        }
+                        break;
+                    }
                 }
             }
+            // Then play one episode, if any is left.
+            let i = next.fetch_add(1, Ordering::Relaxed);
+            if i < n {
+                let r = play(env, jobs[i].policy, jobs[i].seed, record, &mut scratch);
+                *results[i].lock().expect("no poisoned slot") = Some(r);
+                wait = Duration::from_micros(2);
+                continue;
+            }
+            if open == 0 {
+                return Ok(());
+            }
+            if answered {
+                wait = Duration::from_micros(2);
+            } else {
+                std::thread::sleep(wait);
+                wait = (wait * 2).min(DISPATCH_WAIT);
+            }
         }
-        Ok(())
     }
 
     fn send(&mut self, to: usize, m: &Msg) -> Result<(), ErlError> {
@@ -584,22 +606,22 @@ impl Server {
             }
         };
         let threads = self.envs.len();
-        let send =
-            |t: &mut dyn Transport, m: &Msg| -> Result<(), ErlError> { t.send(0, &encode(m)?) };
-        send(
-            t,
-            &Msg::Ready {
+        t.send(
+            0,
+            &encode(&Msg::Ready {
                 batch: b.id,
-                slots: threads as u32 + 2,
-            },
+                slots: threads as u32 + 1,
+            })?,
         )?;
-        // Jobs assigned and not yet started; episodes played, to send back.
+        // Jobs assigned and not yet started (and whether the batch is over);
+        // episodes the helper threads played, to send back.
         let queue: Mutex<(VecDeque<u32>, bool)> = Mutex::new((VecDeque::new(), false));
         let wake = std::sync::Condvar::new();
         let (done_tx, done_rx) = mpsc::channel::<(u32, Result<Episode, String>)>();
         let record = b.record;
+        let (mine, others) = self.envs.split_at_mut(1);
         std::thread::scope(|s| -> Result<(), ErlError> {
-            for env in self.envs.iter_mut() {
+            for env in others.iter_mut() {
                 let (queue, wake, done_tx, lookup) = (&queue, &wake, done_tx.clone(), &lookup);
                 s.spawn(move || {
                     let mut scratch: Option<Scratch> = None;
@@ -617,10 +639,7 @@ impl Server {
                             }
                         };
                         let Some(job) = job else { return };
-                        let r = lookup(job).and_then(|(p, seed)| {
-                            let sc = scratch.get_or_insert_with(|| Scratch::new(p.layout()));
-                            play(env.as_mut(), p, seed, record, sc).map_err(|e| e.to_string())
-                        });
+                        let r = play_job(env.as_mut(), lookup, job, record, &mut scratch);
                         if done_tx.send((job, r)).is_err() {
                             return;
                         }
@@ -628,7 +647,10 @@ impl Server {
                 });
             }
             drop(done_tx);
-            let out = answer(t, b.id, &queue, &wake, &done_rx);
+            let mut scratch = None;
+            let mut play_here =
+                |job: u32| play_job(mine[0].as_mut(), &lookup, job, record, &mut scratch);
+            let out = answer(t, b.id, &queue, &wake, &done_rx, &mut play_here);
             // Whatever happened, let the threads finish.
             queue.lock().expect("no poisoned queue").1 = true;
             wake.notify_all();
@@ -637,37 +659,53 @@ impl Server {
     }
 }
 
+/// Plays job `job` of a batch on `env`, its policy and seed from `lookup`.
+fn play_job<'a>(
+    env: &mut dyn Env,
+    lookup: &(dyn Fn(u32) -> Result<(&'a FlatPolicy, u64), String> + Sync),
+    job: u32,
+    record: bool,
+    scratch: &mut Option<Scratch>,
+) -> Result<Episode, String> {
+    lookup(job).and_then(|(p, seed)| {
+        let sc = scratch.get_or_insert_with(|| Scratch::new(p.layout()));
+        play(env, p, seed, record, sc).map_err(|e| e.to_string())
+    })
+}
+
 /// The serving rank's main thread during a batch: queues the jobs rank 0
-/// assigns and sends back the episodes the threads play, until rank 0
-/// says the batch is done and nothing is left in flight.
+/// assigns, sends back the episodes played, and plays queued jobs itself
+/// (`play_here`) between two looks at its messages, until rank 0 says the
+/// batch is done and nothing is left in flight.
 fn answer(
     t: &mut dyn Transport,
     id: u64,
     queue: &Mutex<(VecDeque<u32>, bool)>,
     wake: &std::sync::Condvar,
     done_rx: &mpsc::Receiver<(u32, Result<Episode, String>)>,
+    play_here: &mut dyn FnMut(u32) -> Result<Episode, String>,
 ) -> Result<(), ErlError> {
     let mut in_flight = 0usize;
     let mut batch_done = false;
     let mut wait = Duration::from_micros(2);
+    let done = |t: &mut dyn Transport, job: u32, episode| -> Result<(), ErlError> {
+        t.send(
+            0,
+            &encode(&Msg::Done {
+                batch: id,
+                job,
+                episode,
+            })?,
+        )
+    };
     loop {
         let mut busy = false;
         while let Ok((job, episode)) = done_rx.try_recv() {
             busy = true;
             in_flight -= 1;
-            t.send(
-                0,
-                &encode(&Msg::Done {
-                    batch: id,
-                    job,
-                    episode,
-                })?,
-            )?;
+            done(t, job, episode)?;
         }
-        if batch_done && in_flight == 0 {
-            return Ok(());
-        }
-        if let Some((from, bytes)) = t.try_recv()? {
+        while let Some((from, bytes)) = t.try_recv()? {
             busy = true;
             match decode(from, &bytes)? {
                 Msg::Assign { batch, job } if batch == id => {
@@ -675,7 +713,11 @@ fn answer(
                     queue.lock().expect("no poisoned queue").0.push_back(job);
                     wake.notify_one();
                 }
-                Msg::BatchDone { batch } if batch == id => batch_done = true,
+                Msg::BatchDone { batch } if batch == id => {
+                    // What follows belongs to the next batch.
+                    batch_done = true;
+                    break;
+                }
                 other => {
                     return Err(ErlError::Dist(format!(
                         "rank {from} sent {} during batch {id}",
@@ -683,6 +725,16 @@ fn answer(
                     )));
                 }
             }
+        }
+        if batch_done && in_flight == 0 {
+            return Ok(());
+        }
+        let mine = queue.lock().expect("no poisoned queue").0.pop_front();
+        if let Some(job) = mine {
+            let episode = play_here(job);
+            in_flight -= 1;
+            done(t, job, episode)?;
+            continue;
         }
         if busy {
             wait = Duration::from_micros(2);

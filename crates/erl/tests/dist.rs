@@ -55,7 +55,17 @@ fn run_ranked_stats(mut t: Trainer, ranks: usize) -> (RunEnd, Option<DistStats>)
     std::thread::scope(|s| {
         let handles: Vec<_> = servers
             .into_iter()
-            .map(|mut tr| s.spawn(move || serve(tr.as_mut())))
+            .map(|mut tr| {
+                s.spawn(move || {
+                    let r = serve(tr.as_mut());
+                    if let Err(e) = &r {
+                        // Rank 0 would wait for this rank for ever: say why, and stop.
+                        eprintln!("serving rank failed: {e}");
+                        std::process::exit(101);
+                    }
+                    r
+                })
+            })
             .collect();
         t.distribute(rank0).unwrap();
         let end = t.run(|_| {}).unwrap();

@@ -40,6 +40,8 @@ pub(super) struct Generation {
     /// Evaluation records made during the generation.
     pub evals: Vec<Metrics>,
     pub rollout_s: f64,
+    /// Of `rollout_s`: sampling the population and building its policies.
+    pub ask_s: f64,
     pub es_s: f64,
     pub sac_episode_s: f64,
     pub gradient_s: f64,
@@ -108,12 +110,14 @@ impl Trainer {
         let es = self.es.as_mut().expect("an ES algorithm");
         g.mean_before = Some(es.mean().to_vec());
         let generation = es.generation();
+        let ta = Instant::now();
         let pop = es.ask();
         let lambda = pop.len();
         let mut policies = Vec::with_capacity(lambda + 1);
         for x in pop.iter() {
             policies.push(FlatPolicy::from_f64(self.layout.clone(), x)?);
         }
+        g.ask_s += ta.elapsed().as_secs_f64();
         let candidates: Vec<Vec<f64>> = if es_to_rl {
             pop.iter().map(|x| x.to_vec()).collect()
         } else {
@@ -380,6 +384,7 @@ impl Trainer {
         tm.set("step", self.c.total_steps as f64)
             .set("time/wall_s", wall)
             .set("time/rollout_s", g.rollout_s)
+            .set("time/ask_s", g.ask_s)
             .set("time/es_update_s", g.es_s)
             .set("time/sac_episode_s", g.sac_episode_s)
             .set("time/gradient_s", g.gradient_s)
