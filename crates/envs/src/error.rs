@@ -54,6 +54,10 @@ pub enum EnvError {
         key: String,
         message: String,
     },
+    /// An environment implemented outside this crate (e.g. a Python
+    /// `gymnasium.Env` stepped through the `rpsa` package) failed.
+    #[error("{env}: {message}")]
+    Foreign { env: String, message: String },
     #[error("replay input: {0}")]
     BadReplay(String),
     #[error("cannot read {path}: {source}")]

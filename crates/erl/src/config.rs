@@ -98,6 +98,12 @@ pub struct TrainConfig {
     pub env_kwargs: serde_json::Map<String, serde_json::Value>,
     /// Overrides the registered time limit (0: keep it).
     pub max_episode_steps: usize,
+    /// The environment is not made from `env` but by the caller's factory
+    /// (a Python callable: `rpsa.train(env=callable)`); `env` is then only
+    /// its label. Such a run resumes only with the factory again
+    /// ([`crate::Trainer::resume_with_envs`]); `rpsa resume` refuses it.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub foreign_env: bool,
     /// Total environment steps (every rollout counts: ES candidates, SAC
     /// episodes; evaluation episodes do not).
     pub steps: u64,
@@ -132,6 +138,7 @@ impl TrainConfig {
             env: env.to_string(),
             env_kwargs: Default::default(),
             max_episode_steps: 0,
+            foreign_env: false,
             steps,
             seed,
             threads: 0,

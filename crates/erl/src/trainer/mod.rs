@@ -57,7 +57,7 @@ use rand::RngCore;
 use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer, Sac};
 use rpsa_core::rng::{derive_rng, mix64, streams};
 use rpsa_core::{Checkpoint, LogOffsets, Metrics, Rng, RunDir, RunLogs};
-use rpsa_envs::{Env, Kwargs, make};
+use rpsa_envs::{Env, Kwargs, TimeLimit, make};
 use rpsa_es::{Maximize, R1es, Strategy};
 use serde::{Deserialize, Serialize};
 
@@ -107,6 +107,10 @@ pub const EVAL_COLUMNS: &[&str] = &[
     "select/es_mean",
     "select/sac",
 ];
+
+/// Makes one environment of a run whose environments the caller provides
+/// ([`Trainer::create_with_envs`]), e.g. one that steps a Python object.
+pub type EnvFactory = Arc<dyn Fn() -> Result<Box<dyn Env>, ErlError> + Send + Sync>;
 
 /// Counters that a checkpoint restores.
 #[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
@@ -222,6 +226,39 @@ fn json_err(e: serde_json::Error) -> ErlError {
 impl Trainer {
     /// Starts a new run in `dir` (created; must not hold a run already).
     pub fn create(cfg: TrainConfig, dir: &Path) -> Result<Self, ErlError> {
+        if cfg.foreign_env {
+            return Err(ErlError::Config(
+                "foreign_env = true: the run's environment comes from a factory; \
+                 use Trainer::create_with_envs (rpsa.train(env=callable) in Python)"
+                    .into(),
+            ));
+        }
+        Self::create_inner(cfg, dir, None)
+    }
+
+    /// Starts a new run in `dir` whose environments `factory` makes (one per
+    /// rollout worker and one for SAC's episodes) instead of
+    /// [`rpsa_envs::make`]; `cfg.env` is only the environment's label. The
+    /// run's config says `foreign_env = true` and its meta `"env_source":
+    /// "factory"`, so that [`Trainer::resume`] (and `rpsa resume`) refuse it:
+    /// it continues with [`Trainer::resume_with_envs`]. Such a run uses one
+    /// rollout worker (a foreign environment, e.g. one stepped under
+    /// Python's GIL, need not be usable from several threads); results do not
+    /// depend on the number anyway.
+    pub fn create_with_envs(
+        mut cfg: TrainConfig,
+        dir: &Path,
+        factory: EnvFactory,
+    ) -> Result<Self, ErlError> {
+        cfg.foreign_env = true;
+        Self::create_inner(cfg, dir, Some(&factory))
+    }
+
+    fn create_inner(
+        cfg: TrainConfig,
+        dir: &Path,
+        factory: Option<&EnvFactory>,
+    ) -> Result<Self, ErlError> {
         cfg.validate()?;
         let rd = RunDir::new(dir);
         if rd.holds_run() {
@@ -233,23 +270,59 @@ impl Trainer {
         }
         rd.create()?;
         rd.write_config(&cfg.to_toml()?)?;
-        rd.write_meta(&serde_json::json!({
+        let mut meta = serde_json::json!({
             "program": "rpsa-rl",
             "version": env!("CARGO_PKG_VERSION"),
             "algo": cfg.algo.name(),
             "env": cfg.env,
             "seed": cfg.seed,
-        }))?;
-        Self::build(cfg, rd, Counters::default())
+        });
+        if cfg.foreign_env {
+            meta["env_source"] = "factory".into();
+        }
+        rd.write_meta(&meta)?;
+        Self::build(cfg, rd, Counters::default(), factory)
     }
 
     /// Continues the run in `dir` from its checkpoint.
     pub fn resume(dir: &Path) -> Result<Self, ErlError> {
+        Self::resume_inner(dir, None)
+    }
+
+    /// Continues a run started with [`Trainer::create_with_envs`], with
+    /// environments from `factory` again (the checkpoint holds what the
+    /// trainer owns, not the environment).
+    pub fn resume_with_envs(dir: &Path, factory: EnvFactory) -> Result<Self, ErlError> {
+        Self::resume_inner(dir, Some(&factory))
+    }
+
+    fn resume_inner(dir: &Path, factory: Option<&EnvFactory>) -> Result<Self, ErlError> {
         let rd = RunDir::new(dir);
         let text = rpsa_core::fsio::read(&rd.config())?;
         let text = String::from_utf8(text)
             .map_err(|_| ErlError::Config(format!("{}: not UTF-8", rd.config().display())))?;
         let cfg = TrainConfig::from_toml(&text)?;
+        match (cfg.foreign_env, factory.is_some()) {
+            (true, false) => {
+                return Err(ErlError::Config(format!(
+                    "{}: foreign_env = true: this run steps an environment of the caller's \
+                     ({:?}), which a checkpoint cannot hold; resume it from Python with \
+                     rpsa.resume({:?}, env=<the same env callable>)",
+                    dir.display(),
+                    cfg.env,
+                    dir.display().to_string()
+                )));
+            }
+            (false, true) => {
+                return Err(ErlError::Config(format!(
+                    "{}: this run uses the built-in environment {:?}; resume it without an \
+                     environment factory",
+                    dir.display(),
+                    cfg.env
+                )));
+            }
+            _ => {}
+        }
         let path = rd.checkpoint();
         if !path.exists() {
             return Err(ErlError::Config(format!(
@@ -274,7 +347,7 @@ impl Trainer {
         };
         let c: Counters = serde_json::from_slice(ck.require(&path, "counters")?)
             .map_err(|e| bad("counters", e.to_string()))?;
-        let mut t = Self::build(cfg, rd, c)?;
+        let mut t = Self::build(cfg, rd, c, factory)?;
         for (name, rng) in [
             ("rng_warmup", &mut t.rng_warmup),
             ("rng_act", &mut t.rng_act),
@@ -295,9 +368,26 @@ impl Trainer {
         Ok(t)
     }
 
-    fn build(cfg: TrainConfig, dir: RunDir, c: Counters) -> Result<Self, ErlError> {
+    fn build(
+        cfg: TrainConfig,
+        dir: RunDir,
+        c: Counters,
+        factory: Option<&EnvFactory>,
+    ) -> Result<Self, ErlError> {
         let kwargs = Kwargs(cfg.env_kwargs.clone());
         let limit = (cfg.max_episode_steps > 0).then_some(cfg.max_episode_steps);
+        let make_env = || -> Result<Box<dyn Env>, ErlError> {
+            match factory {
+                None => Ok(make(&cfg.env, &kwargs, limit)?),
+                Some(f) => {
+                    let env = f()?;
+                    Ok(match limit {
+                        Some(n) => Box::new(TimeLimit::new(env, n)),
+                        None => env,
+                    })
+                }
+            }
+        };
         let threads = if cfg.threads == 0 {
             std::thread::available_parallelism()
                 .map(|n| n.get())
@@ -317,8 +407,9 @@ impl Trainer {
             .map_err(|e| {
                 ErlError::Threads(format!("cannot start {grad_threads} gradient threads: {e}"))
             })?;
-        let envs = (0..threads)
-            .map(|_| make(&cfg.env, &kwargs, limit))
+        let workers = if factory.is_some() { 1 } else { threads };
+        let envs = (0..workers)
+            .map(|_| make_env())
             .collect::<Result<Vec<_>, _>>()?;
         let obs_dim = envs[0].observation_space().dim();
         let space = envs[0].action_space().clone();
@@ -346,7 +437,7 @@ impl Trainer {
             (
                 Some(sac),
                 Some(buffer),
-                Some(make(&cfg.env, &kwargs, limit)?),
+                Some(make_env()?),
             )
         } else {
             (None, None, None)

@@ -1,0 +1,37 @@
+"""rpsa: R1-ES / RPSA evolution strategies, Gymnasium's MuJoCo tasks and the
+RPSA-RL trainer, in Rust, from Python.
+
+- ``R1ES`` and ``fmin``: ask/tell from NumPy, pycma-style (``rpsa.es``).
+- ``make``: a built-in task as a ``gymnasium.Env`` (``rpsa.envs``).
+- ``train``, ``resume``, ``load_run``: the trainer of ``rpsa train``, on a
+  built-in task or on any ``gymnasium.Env`` (``rpsa.train``).
+
+Importing rpsa checks that ``mujoco==3.17.0`` and ``gymnasium==1.4.0`` are
+installed (their ``libmujoco.so`` and MJCF models are the ones rpsa uses).
+"""
+
+from . import _install
+
+_install.prepare()
+
+from . import _core  # noqa: E402
+
+_install.check(_core)
+
+from .envs import RustEnv, env_ids, make  # noqa: E402
+from .es import R1ES, fmin, test_function  # noqa: E402
+from .train import load_run, resume, train  # noqa: E402
+
+__version__ = _core.__version__
+
+__all__ = [
+    "R1ES",
+    "fmin",
+    "test_function",
+    "make",
+    "RustEnv",
+    "env_ids",
+    "train",
+    "resume",
+    "load_run",
+]

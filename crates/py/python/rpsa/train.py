@@ -1,0 +1,235 @@
+"""Training from Python: the trainer of ``rpsa train`` / ``rpsa resume``."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import threading
+from typing import Any, Callable, NamedTuple
+
+import numpy as np
+
+from . import _core
+from ._foreign import EnvFactory
+
+
+class TrainResult(NamedTuple):
+    """What ``train`` and ``resume`` return."""
+
+    dir: str
+    total_steps: int
+    steps: int
+    eval_return: float | None
+    """``eval/return`` of the last evaluation in ``eval.jsonl`` (None: none yet)."""
+
+
+class Run(NamedTuple):
+    """A run directory read back by ``load_run``."""
+
+    metrics: Any
+    """``metrics.jsonl``: one row per generation (dict of arrays or a DataFrame)."""
+    evals: Any
+    """``eval.jsonl``: one row per evaluation (dict of arrays or a DataFrame)."""
+    config: dict
+    """The resolved config (``config.toml``)."""
+    meta: dict
+    """``meta.json``."""
+
+
+def _last_eval(dir: str) -> float | None:
+    path = os.path.join(dir, "eval.jsonl")
+    try:
+        with open(path) as f:
+            lines = [line for line in f if line.strip()]
+    except FileNotFoundError:
+        return None
+    return json.loads(lines[-1]).get("eval/return") if lines else None
+
+
+def _printer(verbose: bool, user: Callable | None):
+    def progress(report: dict) -> None:
+        if verbose and report["eval"] is not None:
+            print(
+                f"step {report['total_steps']:>9}  eval/return "
+                f"{report['eval'].get('eval/return', math.nan):>10.2f}  "
+                f"{report['steps_per_s']:>7.0f} steps/s",
+                flush=True,
+            )
+        if user is not None:
+            user(report)
+
+    return progress if (verbose or user is not None) else None
+
+
+def _run_interruptibly(dir: str, call: Callable[[Any], tuple]) -> TrainResult:
+    """Runs ``call(stop_flag)`` with SIGINT setting the flag (in the main
+    thread): the trainer writes a checkpoint after the current generation and
+    returns, and this raises KeyboardInterrupt saying how to resume."""
+    flag = _core.StopFlag()
+    if threading.current_thread() is threading.main_thread():
+        old = signal.getsignal(signal.SIGINT)
+
+        def on_sigint(signum, frame):
+            if flag.is_set():  # a second Ctrl-C: stop without waiting
+                raise KeyboardInterrupt
+            flag.set()
+
+        signal.signal(signal.SIGINT, on_sigint)
+        try:
+            done, target, stopped = call(flag)
+        finally:
+            signal.signal(signal.SIGINT, old)
+    else:
+        done, target, stopped = call(flag)
+    if stopped:
+        raise KeyboardInterrupt(
+            f"training stopped at step {done} of {target}; its checkpoint in {dir} is intact: "
+            f"continue with rpsa.resume({dir!r})"
+        )
+    return TrainResult(dir, done, target, _last_eval(dir))
+
+
+def train(
+    algo: str | None = None,
+    env: str | Callable | None = None,
+    steps: int | None = None,
+    seed: int | None = None,
+    out: str | os.PathLike | None = None,
+    config: dict | None = None,
+    threads: int | None = None,
+    verbose: bool = True,
+    progress: Callable[[dict], None] | None = None,
+) -> TrainResult:
+    """Trains ``algo`` ("rpsa-rl", "r1es-rl", "r1es", "sac") on ``env`` for
+    ``steps`` environment steps, writing the run directory ``out`` exactly as
+    ``rpsa train --out`` does (config.toml, meta.json, metrics.jsonl/.csv,
+    eval.jsonl/.csv, timing.jsonl, checkpoint.bin).
+
+    - ``env``: a built-in task ID (``rpsa.env_ids()``), or a callable returning a
+      ``gymnasium.Env`` with Box spaces of shape (n,) (e.g.
+      ``lambda: gymnasium.make("Hopper-v5")``). The trainer then steps that
+      Python object, one call at a time under the GIL, with one rollout worker;
+      its episodes must end (a TimeLimit, as ``gymnasium.make`` adds, or
+      ``config={"max_episode_steps": N}``). See crates/py/README.md for what
+      that costs against a built-in task.
+    - ``config``: the keys of a run's ``config.toml``, nested
+      (``{"sac": {"batch_size": 256}}``) or dotted (``{"sac.batch_size": 256}``),
+      like ``rpsa train --config``: explicit arguments override it, it overrides
+      the algorithm's preset. Unknown keys and out-of-range values raise
+      ValueError naming the key (the CLI's messages).
+    - ``algo``, ``env``, ``steps``, ``seed`` default to the config's, else to
+      ``rpsa train``'s defaults (rpsa-rl, Pendulum-v1, 30000, 0); ``out`` to
+      ``runs/<algo>/<env>/seed<seed>``.
+    - ``verbose``: a line per evaluation; ``progress``: called with a dict after
+      every generation (``total_steps``, ``generation``, ``metrics``, ``eval``...).
+
+    The trainer runs with the GIL released. Ctrl-C stops it after the current
+    generation with a checkpoint (then KeyboardInterrupt); ``resume(out)``
+    continues it bit for bit. The same seed and config give the same files.
+    """
+    factory = None
+    env_id = env
+    if env is not None and not isinstance(env, str):
+        factory = EnvFactory(env)
+        env_id = factory.label
+        if config and (config.get("env_kwargs") or config.get("env")):
+            raise ValueError(
+                "config: env and env_kwargs belong to built-in tasks; with an env callable, "
+                "pass the keyword arguments to the callable's own constructor"
+            )
+    text = _core.resolve_config(algo, env_id, steps, seed, threads, config)
+    cfg = json.loads(_core.config_to_json(text))
+    if factory is not None and factory.max_episode_steps is None and cfg["max_episode_steps"] == 0:
+        raise ValueError(
+            f"{factory.label}: the env has no time limit (env.spec.max_episode_steps is None); "
+            "wrap it in gymnasium.wrappers.TimeLimit or pass config={'max_episode_steps': N}"
+        )
+    if out is None:
+        out = os.path.join("runs", cfg["algo"], cfg["env"], f"seed{cfg['seed']}")
+    out = os.fspath(out)
+    cb = _printer(verbose, progress)
+    return _run_interruptibly(
+        out, lambda flag: _core.train(text, out, factory, flag, cb)
+    )
+
+
+def resume(
+    dir: str | os.PathLike,
+    steps: int | None = None,
+    env: Callable | None = None,
+    verbose: bool = True,
+    progress: Callable[[dict], None] | None = None,
+) -> TrainResult:
+    """Continues the run in ``dir`` from its checkpoint, as ``rpsa resume`` does
+    (``steps``: the new total budget, as ``--steps``). A run trained on an env
+    callable needs that callable again (``env=``): its checkpoint holds what the
+    trainer owns (networks, optimiser moments, ES state, RNG streams, replay
+    buffer, counters), not the Python environment."""
+    dir = os.fspath(dir)
+    factory = EnvFactory(env) if env is not None else None
+    cb = _printer(verbose, progress)
+    return _run_interruptibly(
+        dir, lambda flag: _core.resume(dir, steps, factory, flag, cb)
+    )
+
+
+def _columns(rows: list[dict]) -> dict[str, np.ndarray]:
+    keys: list[str] = []
+    for r in rows:
+        for k in r:
+            if k not in keys:
+                keys.append(k)
+    out = {}
+    for k in keys:
+        vals = [r.get(k) for r in rows]
+        if all(isinstance(v, (int, float)) or v is None for v in vals):
+            ints = all(isinstance(v, int) and not isinstance(v, bool) for v in vals)
+            out[k] = (
+                np.array(vals, dtype=np.int64)
+                if ints
+                else np.array([math.nan if v is None else v for v in vals], dtype=np.float64)
+            )
+        else:
+            out[k] = np.array(vals, dtype=object)
+    return out
+
+
+def _read_jsonl(path: str) -> list[dict]:
+    try:
+        with open(path) as f:
+            return [json.loads(line) for line in f if line.strip()]
+    except FileNotFoundError:
+        return []
+
+
+def load_run(dir: str | os.PathLike, as_frame: bool | None = None) -> Run:
+    """Reads a run directory (``rpsa train`` or ``rpsa.train``): metrics and
+    evaluations as dicts of NumPy arrays (one entry per key, a row per record;
+    NaN where a record lacks a key), or as pandas DataFrames when pandas is
+    installed (``as_frame=None``) or asked for (``as_frame=True``)."""
+    dir = os.fspath(dir)
+    if not os.path.isfile(os.path.join(dir, "config.toml")):
+        raise FileNotFoundError(f"{dir} holds no run (no config.toml)")
+    with open(os.path.join(dir, "config.toml")) as f:
+        config = json.loads(_core.config_to_json(f.read()))
+    try:
+        with open(os.path.join(dir, "meta.json")) as f:
+            meta = json.load(f)
+    except FileNotFoundError:
+        meta = {}
+    metrics = _columns(_read_jsonl(os.path.join(dir, "metrics.jsonl")))
+    evals = _columns(_read_jsonl(os.path.join(dir, "eval.jsonl")))
+    if as_frame is None:
+        try:
+            import pandas  # noqa: F401
+
+            as_frame = True
+        except ImportError:
+            as_frame = False
+    if as_frame:
+        import pandas as pd
+
+        metrics, evals = pd.DataFrame(metrics), pd.DataFrame(evals)
+    return Run(metrics, evals, config, meta)

@@ -1,0 +1,503 @@
+//! `rpsa.R1ES`: R1-ES (with optional RPSA) behind pycma's ask/tell.
+//!
+//! The strategy is `rpsa_es::R1es`, the one the trainer and `rpsa es` run;
+//! this class adds what pycma's `CMAEvolutionStrategy` keeps beside it: the
+//! evaluation count, the best solution seen and the stopping rules.
+
+use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use pyo3::prelude::*;
+use pyo3::types::{PyBytes, PyDict};
+use rpsa_es::{R1es, R1esConfig, R1esState, RpsaConfig, Strategy, WeightScheme};
+use serde::{Deserialize, Serialize};
+
+use crate::convert::{shape_of, to_array, to_json, to_vec};
+use crate::errors::{es_err, value_err};
+
+/// Stopping rules (pycma's option names where pycma has one).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct StopOptions {
+    /// Stop once a fitness at or below this was told (pycma `ftarget`).
+    ftarget: Option<f64>,
+    /// Stop after this many evaluations (pycma `maxfevals`).
+    maxfevals: Option<u64>,
+    /// Stop after this many generations (pycma `maxiter`).
+    maxiter: Option<u64>,
+    /// Stop when σ falls below this (PyPop7's `sigma_threshold`, `rpsa es
+    /// --min-sigma`). Default 1e-12.
+    tolsigma: Option<f64>,
+}
+
+/// The options `R1ES(..., options={...})` takes besides the stopping rules.
+#[derive(Debug, Clone, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Options {
+    ftarget: Option<f64>,
+    maxfevals: Option<u64>,
+    maxiter: Option<u64>,
+    tolsigma: Option<f64>,
+    c_cov: Option<f64>,
+    c: Option<f64>,
+    c_s: Option<f64>,
+    q_star: Option<f64>,
+    d_sigma: Option<f64>,
+    weights: Option<WeightScheme>,
+    /// Threads `ask` may sample on (None: automatic for large populations).
+    threads: Option<usize>,
+}
+
+/// Everything a pickle holds.
+#[derive(Serialize, Deserialize)]
+struct Saved {
+    format: u32,
+    cfg: R1esConfig,
+    x0: Vec<f64>,
+    sigma0: f64,
+    state: R1esState,
+    stop: StopOptions,
+    threads: Option<usize>,
+    evaluations: u64,
+    best_f: f64,
+    best_x: Vec<f64>,
+    asked: bool,
+}
+
+const SAVE_FORMAT: u32 = 1;
+
+/// R1-ES (Li & Zhang 2018) with optional RPSA population-size control, ask/tell
+/// in pycma's style. See `rpsa/__init__.py` for the user-facing docstring.
+#[pyclass(module = "rpsa._core", name = "R1ES", subclass)]
+pub struct PyR1es {
+    es: R1es,
+    x0: Vec<f64>,
+    sigma0: f64,
+    stop: StopOptions,
+    threads: Option<usize>,
+    evaluations: u64,
+    best_f: f64,
+    best_x: Vec<f64>,
+    asked: bool,
+}
+
+fn rpsa_config(rpsa: &Bound<'_, PyAny>) -> PyResult<Option<RpsaConfig>> {
+    if rpsa.is_none() {
+        return Ok(None);
+    }
+    if let Ok(b) = rpsa.extract::<bool>() {
+        return Ok(b.then(RpsaConfig::default));
+    }
+    let json = to_json(rpsa, "rpsa")?;
+    if !json.is_object() {
+        return Err(value_err(format!(
+            "rpsa = {rpsa}: expected False, True or a dict of RPSA parameters \
+             (c_lambda, r_star, d_lambda, lambda_min, lambda_max, sign)"
+        )));
+    }
+    serde_json::from_value(json)
+        .map(Some)
+        .map_err(|e| value_err(format!("rpsa: {e}")))
+}
+
+impl PyR1es {
+    fn record(&mut self, f: f64, x: &[f64]) {
+        self.evaluations += 1;
+        if f < self.best_f || self.best_x.is_empty() && !f.is_nan() {
+            self.best_f = f;
+            self.best_x.clear();
+            self.best_x.extend_from_slice(x);
+        }
+    }
+
+    fn saved(&self) -> Saved {
+        Saved {
+            format: SAVE_FORMAT,
+            cfg: self.es.config().clone(),
+            x0: self.x0.clone(),
+            sigma0: self.sigma0,
+            state: self.es.state().clone(),
+            stop: self.stop.clone(),
+            threads: self.threads,
+            evaluations: self.evaluations,
+            best_f: self.best_f,
+            best_x: self.best_x.clone(),
+            asked: self.asked,
+        }
+    }
+
+    fn from_saved(s: Saved) -> PyResult<Self> {
+        if s.format != SAVE_FORMAT {
+            return Err(value_err(format!(
+                "R1ES state of format {}, this rpsa reads format {SAVE_FORMAT}",
+                s.format
+            )));
+        }
+        let mut es = R1es::new(s.cfg, s.x0.clone(), s.sigma0).map_err(es_err)?;
+        es.set_state(s.state).map_err(es_err)?;
+        es.set_threads(s.threads);
+        if s.asked {
+            // The population is a function of (seed, t, i): asking again
+            // restores exactly the one the pickled strategy had lent out.
+            es.ask();
+        }
+        Ok(Self {
+            es,
+            x0: s.x0,
+            sigma0: s.sigma0,
+            stop: s.stop,
+            threads: s.threads,
+            evaluations: s.evaluations,
+            best_f: s.best_f,
+            best_x: s.best_x,
+            asked: s.asked,
+        })
+    }
+}
+
+#[pymethods]
+impl PyR1es {
+    #[new]
+    #[pyo3(signature = (x0, sigma0, popsize=None, rpsa=None, seed=0, f0=None, options=None))]
+    fn new(
+        x0: &Bound<'_, PyAny>,
+        sigma0: f64,
+        popsize: Option<usize>,
+        rpsa: Option<&Bound<'_, PyAny>>,
+        seed: u64,
+        f0: Option<f64>,
+        options: Option<&Bound<'_, PyDict>>,
+    ) -> PyResult<Self> {
+        let shape = shape_of(x0)?;
+        if shape.len() != 1 {
+            return Err(value_err(format!(
+                "x0 has shape {shape:?}; expected a 1-D vector (n,)"
+            )));
+        }
+        let x0 = to_vec(x0, "x0")?;
+        let opts: Options = match options {
+            None => Options::default(),
+            Some(d) => serde_json::from_value(to_json(d.as_any(), "options")?)
+                .map_err(|e| value_err(format!("options: {e}")))?,
+        };
+        let rpsa = match rpsa {
+            Some(r) => rpsa_config(r)?,
+            None => None,
+        };
+        let d = R1esConfig::default();
+        let cfg = R1esConfig {
+            seed,
+            lambda: popsize,
+            c_cov: opts.c_cov,
+            c: opts.c,
+            c_s: opts.c_s.unwrap_or(d.c_s),
+            q_star: opts.q_star.unwrap_or(d.q_star),
+            d_sigma: opts.d_sigma.unwrap_or(d.d_sigma),
+            weights: opts.weights.unwrap_or(d.weights),
+            rpsa,
+        };
+        let mut es = R1es::new(cfg, x0.clone(), sigma0).map_err(es_err)?;
+        es.set_threads(opts.threads);
+        let stop = StopOptions {
+            ftarget: opts.ftarget,
+            maxfevals: opts.maxfevals,
+            maxiter: opts.maxiter,
+            tolsigma: Some(opts.tolsigma.unwrap_or(1e-12)),
+        };
+        let mut me = Self {
+            es,
+            x0: x0.clone(),
+            sigma0,
+            stop,
+            threads: opts.threads,
+            evaluations: 0,
+            best_f: f64::INFINITY,
+            best_x: Vec::new(),
+            asked: false,
+        };
+        if let Some(f) = f0 {
+            if f.is_nan() {
+                return Err(value_err("f0 is NaN; give the fitness of x0 or leave f0 out"));
+            }
+            me.es.tell_initial_fitness(f);
+            me.record(f, &x0);
+        }
+        Ok(me)
+    }
+
+    /// The population of the current generation, a new (λ, n) float64 array.
+    #[pyo3(signature = (number=None))]
+    fn ask<'py>(
+        &mut self,
+        py: Python<'py>,
+        number: Option<usize>,
+    ) -> PyResult<Bound<'py, PyArray2<f64>>> {
+        let lambda = self.es.lambda();
+        if let Some(k) = number
+            && k != lambda
+        {
+            return Err(value_err(format!(
+                "ask(number={k}): R1-ES samples exactly popsize = {lambda} solutions per \
+                 generation; call ask() without number"
+            )));
+        }
+        let n = self.es.dim();
+        let es = &mut self.es;
+        let big = lambda * n >= (1 << 16);
+        let pop = if big {
+            // Sampling releases the GIL (and may use several threads).
+            py.allow_threads(|| {
+                es.ask();
+            });
+            self.es.ask()
+        } else {
+            es.ask()
+        };
+        self.asked = true;
+        let out = unsafe { PyArray2::<f64>::new(py, [lambda, n], false) };
+        // SAFETY: `out` was just created, is C-contiguous and not shared.
+        unsafe { out.as_slice_mut()? }.copy_from_slice(pop.as_flat());
+        Ok(out)
+    }
+
+    /// Tells the fitness of the solutions asked (smaller is better).
+    fn tell(
+        &mut self,
+        py: Python<'_>,
+        solutions: &Bound<'_, PyAny>,
+        function_values: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
+        if !self.asked {
+            return Err(value_err(format!(
+                "tell() without a preceding ask() for generation {}",
+                self.es.generation()
+            )));
+        }
+        let lambda = self.es.lambda();
+        let n = self.es.dim();
+        let fshape = shape_of(function_values)?;
+        if fshape != [lambda] {
+            return Err(value_err(format!(
+                "function_values has shape {fshape:?}; expected ({lambda},): one value per \
+                 solution asked"
+            )));
+        }
+        let fitness = to_vec(function_values, "function_values")?;
+        if let Some(i) = fitness.iter().position(|f| f.is_nan()) {
+            return Err(es_err(rpsa_es::EsError::NanFitness { index: i }));
+        }
+        let sshape = shape_of(solutions)?;
+        if sshape != [lambda, n] {
+            return Err(value_err(format!(
+                "solutions has shape {sshape:?}; expected ({lambda}, {n}), the array ask() returned"
+            )));
+        }
+        // Rows the caller changed are injected (R1-ES clips their search
+        // step, as Hansen's injection does for CMA-ES); unchanged rows cost
+        // one comparison.
+        let contiguous;
+        let copied;
+        let x: &[f64] = match solutions.extract::<PyReadonlyArray2<'_, f64>>() {
+            Ok(a) if a.is_c_contiguous() => {
+                contiguous = a;
+                contiguous.as_slice()?
+            }
+            _ => {
+                copied = to_vec(solutions, "solutions")?;
+                &copied
+            }
+        };
+        let changed: Vec<usize> = {
+            let pop = self.es.ask();
+            (0..lambda)
+                .filter(|&i| pop.get(i) != &x[i * n..(i + 1) * n])
+                .collect()
+        };
+        for &i in &changed {
+            self.es.inject(i, &x[i * n..(i + 1) * n]).map_err(es_err)?;
+        }
+        let es = &mut self.es;
+        let big = lambda * n >= (1 << 16);
+        if big {
+            py.allow_threads(|| es.tell(&fitness)).map_err(es_err)?;
+        } else {
+            es.tell(&fitness).map_err(es_err)?;
+        }
+        self.asked = false;
+        for (i, &f) in fitness.iter().enumerate() {
+            self.record(f, &x[i * n..(i + 1) * n]);
+        }
+        Ok(())
+    }
+
+    /// The stopping criteria met, as a dict name -> value (empty: go on).
+    fn stop<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let s = &self.stop;
+        if let Some(t) = s.ftarget
+            && self.best_f <= t
+        {
+            d.set_item("ftarget", t)?;
+        }
+        if let Some(m) = s.maxfevals
+            && self.evaluations >= m
+        {
+            d.set_item("maxfevals", m)?;
+        }
+        if let Some(m) = s.maxiter
+            && self.es.generation() >= m
+        {
+            d.set_item("maxiter", m)?;
+        }
+        let sigma = self.es.sigma();
+        if !(sigma.is_finite() && sigma > 0.0) {
+            d.set_item("sigma_not_finite", sigma)?;
+        } else if let Some(t) = s.tolsigma
+            && sigma < t
+        {
+            d.set_item("tolsigma", t)?;
+        }
+        Ok(d)
+    }
+
+    /// (xbest, fbest, evaluations, iterations, xfavorite, sigma, popsize).
+    #[getter]
+    fn result_tuple<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        let xbest = if self.best_x.is_empty() {
+            py.None().into_bound(py)
+        } else {
+            to_array(py, &self.best_x).into_any()
+        };
+        let fbest = if self.best_x.is_empty() {
+            py.None().into_bound(py)
+        } else {
+            self.best_f.into_pyobject(py)?.into_any()
+        };
+        pyo3::types::PyTuple::new(
+            py,
+            [
+                xbest,
+                fbest,
+                self.evaluations.into_pyobject(py)?.into_any(),
+                self.es.generation().into_pyobject(py)?.into_any(),
+                to_array(py, self.es.mean()).into_any(),
+                self.es.sigma().into_pyobject(py)?.into_any(),
+                self.es.lambda().into_pyobject(py)?.into_any(),
+            ],
+        )
+    }
+
+    /// The mean m of the search distribution (a copy).
+    #[getter]
+    fn mean<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        to_array(py, self.es.mean())
+    }
+
+    /// The step size σ.
+    #[getter]
+    fn sigma(&self) -> f64 {
+        self.es.sigma()
+    }
+
+    /// λ of the next `ask()` (changes under RPSA).
+    #[getter]
+    fn popsize(&self) -> usize {
+        self.es.lambda()
+    }
+
+    /// Dimension n.
+    #[getter]
+    fn dim(&self) -> usize {
+        self.es.dim()
+    }
+
+    /// Generations told (pycma's `countiter`).
+    #[getter]
+    fn countiter(&self) -> u64 {
+        self.es.generation()
+    }
+
+    /// Evaluations told, f0 included (pycma's `countevals`).
+    #[getter]
+    fn countevals(&self) -> u64 {
+        self.evaluations
+    }
+
+    /// The evolution path p (the principal search direction; a copy).
+    #[getter]
+    fn path<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
+        to_array(py, &self.es.state().path)
+    }
+
+    /// The whole state as JSON text (`R1ES._from_json` restores it).
+    fn _to_json(&self) -> PyResult<String> {
+        serde_json::to_string(&self.saved()).map_err(|e| value_err(e.to_string()))
+    }
+
+    #[staticmethod]
+    fn _from_json(text: &str) -> PyResult<Self> {
+        let s: Saved = serde_json::from_str(text)
+            .map_err(|e| value_err(format!("not an R1ES state: {e}")))?;
+        Self::from_saved(s)
+    }
+
+    fn __getstate__<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyBytes>> {
+        let text = self._to_json()?;
+        Ok(PyBytes::new(py, text.as_bytes()))
+    }
+
+    fn __setstate__(&mut self, state: &Bound<'_, PyBytes>) -> PyResult<()> {
+        let text = std::str::from_utf8(state.as_bytes())
+            .map_err(|_| value_err("R1ES pickle state is not UTF-8"))?;
+        *self = Self::_from_json(text)?;
+        Ok(())
+    }
+
+    /// Arguments for `__new__` when unpickling (the state follows).
+    fn __getnewargs__(&self) -> (Vec<f64>, f64) {
+        (self.x0.clone(), self.sigma0)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "R1ES(n={}, popsize={}, sigma={:.6e}, countiter={}, countevals={}, rpsa={})",
+            self.es.dim(),
+            self.es.lambda(),
+            self.es.sigma(),
+            self.es.generation(),
+            self.evaluations,
+            self.es.config().rpsa.is_some()
+        )
+    }
+}
+
+/// Values of the test function `name` (sphere, ellipsoid, rosenbrock, cigar,
+/// discus: `rpsa es --fn`) at each row of `x` ((λ, n) -> (λ,), (n,) -> float).
+#[pyfunction]
+fn test_function<'py>(
+    py: Python<'py>,
+    name: &str,
+    x: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let f: rpsa_es::functions::TestFunction = name.parse().map_err(es_err)?;
+    let shape = shape_of(x)?;
+    let v = to_vec(x, "x")?;
+    match shape.as_slice() {
+        [n] => {
+            let p = rpsa_es::functions::Problem::new(f, *n);
+            Ok(p.eval(&v).into_pyobject(py)?.into_any())
+        }
+        [_, n] if *n > 0 => {
+            let p = rpsa_es::functions::Problem::new(f, *n);
+            let out: Vec<f64> = v.chunks_exact(*n).map(|r| p.eval(r)).collect();
+            Ok(to_array(py, &out).into_any())
+        }
+        _ => Err(value_err(format!(
+            "x has shape {shape:?}; expected (n,) or (λ, n)"
+        ))),
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<PyR1es>()?;
+    m.add_function(wrap_pyfunction!(test_function, m)?)?;
+    Ok(())
+}

@@ -1,0 +1,53 @@
+//! `rpsa._core`: the Rust side of the `rpsa` Python package.
+//!
+//! - [`es`]: R1-ES / RPSA with pycma's ask/tell from NumPy (`rpsa.R1ES`).
+//! - [`env`]: the environments of `rpsa-envs` (wrapped as `gymnasium.Env` by
+//!   `rpsa/envs.py`).
+//! - [`train`]: the trainer (`rpsa.train`, `rpsa.resume`), with the GIL
+//!   released, on a built-in task or on a Python `gymnasium.Env`
+//!   ([`foreign`]).
+//!
+//! The Python layer (`python/rpsa/`) checks the installed `mujoco` and
+//! `gymnasium` before importing this module, and holds the docstrings users
+//! read.
+
+mod convert;
+mod env;
+mod errors;
+mod es;
+mod foreign;
+mod train;
+
+use pyo3::prelude::*;
+
+/// The MuJoCo version of the linked library, e.g. "3.17.0".
+#[pyfunction]
+fn mujoco_version() -> String {
+    // SAFETY: mj_version is a pure query of the loaded library.
+    let v = unsafe { mujoco_rs::mujoco_c::mj_version() } as u32;
+    format!("{}.{}.{}", v / 1_000_000, (v / 1000) % 1000, v % 1000)
+}
+
+/// Checks the linked MuJoCo library and the Gymnasium 1.4.0 MJCF assets
+/// (`$RPSA_ASSETS_DIR`); raises ImportError naming the fix.
+#[pyfunction]
+fn check_install() -> PyResult<()> {
+    rpsa_envs::assets::check_mujoco_version()
+        .map_err(|e| pyo3::exceptions::PyImportError::new_err(e.to_string()))?;
+    for (name, _) in rpsa_envs::assets::ASSET_SHA256 {
+        rpsa_envs::assets::asset_path(name)
+            .map_err(|e| pyo3::exceptions::PyImportError::new_err(e.to_string()))?;
+    }
+    Ok(())
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    m.add_function(wrap_pyfunction!(mujoco_version, m)?)?;
+    m.add_function(wrap_pyfunction!(check_install, m)?)?;
+    es::register(m)?;
+    env::register(m)?;
+    train::register(m)?;
+    Ok(())
+}
