@@ -126,8 +126,12 @@ impl PyEnv {
             [
                 to_array(py, &s.obs).into_any(),
                 s.reward.into_pyobject(py)?.into_any(),
-                pyo3::types::PyBool::new(py, s.terminated).to_owned().into_any(),
-                pyo3::types::PyBool::new(py, s.truncated).to_owned().into_any(),
+                pyo3::types::PyBool::new(py, s.terminated)
+                    .to_owned()
+                    .into_any(),
+                pyo3::types::PyBool::new(py, s.truncated)
+                    .to_owned()
+                    .into_any(),
                 info_dict(py, &s.info)?.into_any(),
             ],
         )

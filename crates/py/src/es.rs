@@ -215,7 +215,9 @@ impl PyR1es {
         };
         if let Some(f) = f0 {
             if f.is_nan() {
-                return Err(value_err("f0 is NaN; give the fitness of x0 or leave f0 out"));
+                return Err(value_err(
+                    "f0 is NaN; give the fitness of x0 or leave f0 out",
+                ));
             }
             me.es.tell_initial_fitness(f);
             me.record(f, &x0);
@@ -434,8 +436,8 @@ impl PyR1es {
 
     #[staticmethod]
     fn _from_json(text: &str) -> PyResult<Self> {
-        let s: Saved = serde_json::from_str(text)
-            .map_err(|e| value_err(format!("not an R1ES state: {e}")))?;
+        let s: Saved =
+            serde_json::from_str(text).map_err(|e| value_err(format!("not an R1ES state: {e}")))?;
         Self::from_saved(s)
     }
 

@@ -35,7 +35,9 @@ impl ForeignEnv {
     /// (env, label, obs_low, obs_high, act_low, act_high, max_episode_steps).
     pub fn from_spec(spec: &Bound<'_, PyAny>, errors: ErrorSlot) -> PyResult<Self> {
         let t = spec.downcast::<PyTuple>()?;
-        let vec = |i: usize| -> PyResult<Vec<f64>> { crate::convert::to_vec(&t.get_item(i)?, "space bound") };
+        let vec = |i: usize| -> PyResult<Vec<f64>> {
+            crate::convert::to_vec(&t.get_item(i)?, "space bound")
+        };
         Ok(Self {
             obj: t.get_item(0)?.unbind(),
             label: t.get_item(1)?.extract()?,
@@ -86,7 +88,10 @@ impl ForeignEnv {
             pyo3::exceptions::PyTypeError::new_err(format!(
                 "{}: reset() returned {}, not the tuple (obs, info)",
                 self.label,
-                out.get_type().name().map(|n| n.to_string()).unwrap_or_default()
+                out.get_type()
+                    .name()
+                    .map(|n| n.to_string())
+                    .unwrap_or_default()
             ))
         })?;
         self.obs_vec(&t.get_item(0)?, "reset()")
@@ -140,7 +145,10 @@ impl Env for ForeignEnv {
     }
     /// Gymnasium's `env.reset(seed=seed)`.
     fn reset(&mut self, seed: u64) -> Vec<f64> {
-        let r = Python::with_gil(|py| self.py_reset(py, seed).map_err(|e| self.fail(py, e, "reset()")));
+        let r = Python::with_gil(|py| {
+            self.py_reset(py, seed)
+                .map_err(|e| self.fail(py, e, "reset()"))
+        });
         match r {
             Ok(obs) => {
                 self.broken = None;
@@ -166,7 +174,10 @@ impl Env for ForeignEnv {
             });
         }
         check_action(&self.label, &self.act_space, action)?;
-        Python::with_gil(|py| self.py_step(py, action).map_err(|e| self.fail(py, e, "step()")))
+        Python::with_gil(|py| {
+            self.py_step(py, action)
+                .map_err(|e| self.fail(py, e, "step()"))
+        })
     }
     fn max_episode_steps(&self) -> Option<usize> {
         self.max_steps

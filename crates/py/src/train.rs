@@ -187,7 +187,11 @@ fn drive(
     if let Some(e) = errors.lock().unwrap_or_else(|p| p.into_inner()).take() {
         return Err(e);
     }
-    if let Some(e) = callback_error.lock().unwrap_or_else(|p| p.into_inner()).take() {
+    if let Some(e) = callback_error
+        .lock()
+        .unwrap_or_else(|p| p.into_inner())
+        .take()
+    {
         return Err(e);
     }
     let (done, target, end) = result.map_err(erl_err)?;

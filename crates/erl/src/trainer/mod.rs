@@ -434,11 +434,7 @@ impl Trainer {
         };
         let (sac, buffer, sac_env) = if cfg.algo.uses_sac() {
             let buffer = ReplayBuffer::new(cfg.sac.buffer_size, obs_dim, space.dim())?;
-            (
-                Some(sac),
-                Some(buffer),
-                Some(make_env()?),
-            )
+            (Some(sac), Some(buffer), Some(make_env()?))
         } else {
             (None, None, None)
         };
