@@ -173,6 +173,9 @@ impl PyR1es {
             )));
         }
         let x0 = to_vec(x0, "x0")?;
+        if let Some(i) = x0.iter().position(|v| !v.is_finite()) {
+            return Err(value_err(format!("x0[{i}] = {} is not finite", x0[i])));
+        }
         let opts: Options = match options {
             None => Options::default(),
             Some(d) => serde_json::from_value(to_json(d.as_any(), "options")?)
@@ -313,6 +316,16 @@ impl PyR1es {
                 .filter(|&i| pop.get(i) != &x[i * n..(i + 1) * n])
                 .collect()
         };
+        // Checked before any row is injected, so that an error leaves the
+        // population as asked.
+        for &i in &changed {
+            if let Some(j) = x[i * n..(i + 1) * n].iter().position(|v| !v.is_finite()) {
+                return Err(value_err(format!(
+                    "solutions[{i}, {j}] = {} is not finite",
+                    x[i * n + j]
+                )));
+            }
+        }
         for &i in &changed {
             self.es.inject(i, &x[i * n..(i + 1) * n]).map_err(es_err)?;
         }

@@ -49,7 +49,8 @@ class RustEnv(gym.Env):
             id=id,
             entry_point="rpsa.envs:RustEnv",
             max_episode_steps=self._env.max_episode_steps,
-            kwargs=dict(kwargs),
+            # gymnasium.make(env.spec) makes this env again (check_env does).
+            kwargs={"id": id, "max_episode_steps": max_episode_steps, **kwargs},
         )
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):

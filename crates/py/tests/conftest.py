@@ -1,0 +1,38 @@
+"""Shared helpers of the rpsa Python tests (run by scripts/test_py.sh)."""
+
+from __future__ import annotations
+
+import os
+import pathlib
+import shutil
+
+import pytest
+
+REPO = pathlib.Path(__file__).resolve().parents[3]
+REFERENCE = REPO / "crates" / "envs" / "tests" / "data"
+
+
+def rpsa_bin() -> str:
+    """The `rpsa` CLI the comparisons run: $RPSA_BIN, else the workspace's
+    debug build (scripts/test.sh builds it before the Python tests)."""
+    if os.environ.get("RPSA_BIN"):
+        return os.environ["RPSA_BIN"]
+    target = pathlib.Path(os.environ.get("CARGO_TARGET_DIR", REPO / "target"))
+    for profile in ("debug", "release"):
+        p = target / profile / "rpsa"
+        if p.is_file():
+            return str(p)
+    found = shutil.which("rpsa")
+    if found:
+        return found
+    pytest.fail(
+        "the rpsa CLI is not built: run `cargo build -p rpsa-rl` (or scripts/test.sh), "
+        "or set RPSA_BIN to its path"
+    )
+
+
+def pytest_configure(config):
+    config.addinivalue_line(
+        "markers",
+        "slow: minutes of training (run with `scripts/test_py.sh -m slow`; CI leaves them out)",
+    )

@@ -1,0 +1,122 @@
+"""rpsa.make: gymnasium.Env semantics, Gymnasium's trajectories, bad input."""
+
+from __future__ import annotations
+
+import json
+import warnings
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import rpsa
+from conftest import REFERENCE
+
+CLASSIC = {"Pendulum-v1", "MountainCarContinuous-v0"}
+
+
+@pytest.mark.parametrize("env_id", rpsa.env_ids())
+def test_check_env_passes(env_id):
+    def warnings_of(env) -> set[str]:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            check_env(env, skip_render_check=True)
+        return {str(w.message) for w in caught}
+
+    env = rpsa.make(env_id)
+    ref = gymnasium.make(env_id)
+    # No checker warning that Gymnasium's own task does not draw as well
+    # (Pendulum's asymmetric action box, for one).
+    assert warnings_of(env) <= warnings_of(ref.unwrapped)
+    assert env.observation_space == ref.observation_space
+    assert env.action_space == ref.action_space
+    assert env.spec.max_episode_steps == ref.spec.max_episode_steps
+
+
+def close(ours, theirs, classic: bool, what: str, obs: bool):
+    ours, theirs = np.asarray(ours, dtype=np.float64), np.asarray(theirs, dtype=np.float64)
+    assert ours.shape == theirs.shape, what
+    if classic and obs:  # float32 in Gymnasium
+        tol = 1e-6 + 1e-6 * np.abs(theirs)
+    elif classic:
+        tol = 1e-12 + 1e-9 * np.abs(theirs)
+    else:  # crates/envs/tests/conformance.rs's tolerances
+        tol = 1e-12 + 1e-9 * np.abs(theirs)
+    bad = np.abs(ours - theirs) > tol
+    assert not bad.any(), f"{what}: max |diff| {np.max(np.abs(ours - theirs))}"
+
+
+@pytest.mark.parametrize("path", sorted(REFERENCE.glob("*.json")), ids=lambda p: p.stem)
+def test_reference_episodes_through_the_binding(path):
+    """The committed Gymnasium episodes (scripts/reference/gymnasium/gen_reference.py),
+    replayed through rpsa.make: same initial state, same actions, same outputs."""
+    d = json.loads(path.read_text())
+    exp = d["expected"]
+    env = rpsa.make(d["env"], max_episode_steps=d.get("max_episode_steps"), **d["kwargs"])
+    env.reset(seed=0)
+    classic = d["env"] in CLASSIC
+    obs = env.set_state(d["state"]) if classic else env.set_state(d["qpos"], d["qvel"])
+    close(obs, exp["reset_obs"], classic, "reset obs", True)
+    assert len(exp["steps"]) <= len(d["actions"])
+    for t, (a, want) in enumerate(zip(d["actions"], exp["steps"])):
+        obs, r, term, trunc, info = env.step(np.asarray(a))
+        close(obs, want["obs"], classic, f"t={t} obs", True)
+        close([r], [want["reward"]], classic, f"t={t} reward", False)
+        assert (term, trunc) == (want["terminated"], want["truncated"]), f"t={t}"
+        assert list(info) == list(want["info"]), f"t={t} info keys"
+        for k, v in want["info"].items():
+            close(np.ravel(info[k]), np.ravel(v), classic, f"t={t} info {k}", False)
+
+
+@pytest.mark.parametrize("env_id", ["Hopper-v5", "HalfCheetah-v5", "Walker2d-v5", "InvertedDoublePendulum-v5"])
+def test_same_state_same_actions_same_trajectory_as_gymnasium(env_id):
+    """Live, against gymnasium.make: these tasks agree bit for bit (same libmujoco)."""
+    ours, theirs = rpsa.make(env_id), gymnasium.make(env_id)
+    o1, _ = ours.reset(seed=1)
+    theirs.reset(seed=1)
+    qpos, qvel = theirs.unwrapped.data.qpos.copy(), theirs.unwrapped.data.qvel.copy()
+    ours.set_state(qpos, qvel)
+    theirs.unwrapped.set_state(qpos, qvel)
+    rng = np.random.default_rng(7)
+    for t in range(200):
+        a = rng.uniform(-1, 1, ours.action_space.shape)
+        s1, s2 = ours.step(a), theirs.step(a)
+        assert s1[0].tobytes() == s2[0].tobytes(), f"t={t}"
+        assert (s1[1], s1[2], s1[3]) == (s2[1], s2[2], s2[3]), f"t={t}"
+        if s1[2] or s1[3]:
+            break
+
+
+def test_bad_input_raises_named_errors():
+    with pytest.raises(ValueError, match="unknown environment \"Nope-v0\"; available: Pendulum-v1"):
+        rpsa.make("Nope-v0")
+    with pytest.raises(ValueError, match="unknown keyword argument \"gravity\"; accepted: g"):
+        rpsa.make("Pendulum-v1", gravity=9.8)
+    with pytest.raises(ValueError, match="max_episode_steps"):
+        rpsa.make("Pendulum-v1", max_episode_steps=0)
+    env = rpsa.make("Hopper-v5")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="action has 2 entries, the action space has 3"):
+        env.step([0.0, 0.0])
+    with pytest.raises(ValueError, match="action entry 1 is NaN"):
+        env.step([0.0, np.nan, 0.0])
+    with pytest.raises(ValueError, match="qpos"):
+        env.set_state(np.zeros(3), np.zeros(6))
+    obs, *_ = env.step(np.zeros(3))  # still usable
+    assert obs.shape == (11,)
+
+
+def test_reset_seeds():
+    env = rpsa.make("Hopper-v5", reset_noise_scale=0.1)
+    a, _ = env.reset(seed=5)
+    b, _ = env.reset(seed=5)
+    c, _ = env.reset(seed=6)
+    assert a.tobytes() == b.tobytes() and not np.array_equal(a, c)
+    # Unseeded resets continue the generator seeded last: reproducible too.
+    env.reset(seed=1)
+    x = [env.reset()[0] for _ in range(3)]
+    env.reset(seed=1)
+    y = [env.reset()[0] for _ in range(3)]
+    assert all(np.array_equal(p, q) for p, q in zip(x, y))
+    assert not np.array_equal(x[0], x[1])
