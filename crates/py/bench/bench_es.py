@@ -1,0 +1,112 @@
+#!/usr/bin/env python3
+"""One R1-ES generation from Python (ask, f on each row, tell) at n = 1e4 and
+1e5, lambda = 10: rpsa.R1ES against PyPop7 0.0.82's R1ES (its own generation:
+`iterate` + `_update_distribution`, as scripts/reference/pypop7/run_r1es.py
+times it) and pycma's CMAEvolutionStrategy with CMA_diagonal, in one process,
+alternated. Every candidate is evaluated with PyPop7's `base_functions.sphere`
+in all three, so the NumPy crossing (arrays in and out) is included.
+
+Usage: bench_es.py [--dims 10000,100000] [--repeats 5] [--seconds 2]
+Prints one JSON line per (dim, library, repeat), then a summary with the
+median seconds per generation and the ratios to rpsa.
+"""
+import argparse
+import json
+import statistics
+import time
+
+import cma
+import numpy as np
+from pypop7.benchmarks.base_functions import sphere
+from pypop7.optimizers.es.r1es import R1ES as PyPopR1ES
+
+import rpsa
+
+LAM = 10
+
+
+def make_rpsa(n):
+    es = rpsa.R1ES(np.full(n, 1.0), 0.5, popsize=LAM, seed=0)
+
+    def gen():
+        X = es.ask()
+        es.tell(X, [sphere(x) for x in X])
+
+    return gen
+
+
+def make_pypop7(n):
+    problem = {"fitness_function": sphere, "ndim_problem": n,
+               "lower_boundary": -10.0 * np.ones(n), "upper_boundary": 10.0 * np.ones(n)}
+    options = {"max_function_evaluations": np.inf, "seed_rng": 0, "sigma": 0.5,
+               "n_individuals": LAM, "verbose": False}
+    es = PyPopR1ES(problem, options)
+    es.start_time = time.time()
+    state = list(es.initialize())  # x, mean, p, s, y
+
+    def gen():
+        x, mean, p, s, y = state
+        y_bak = np.copy(y)
+        x, y = es.iterate(x, mean, p, y)
+        mean, p, s = es._update_distribution(x, mean, p, s, y, y_bak)
+        state[:] = [x, mean, p, s, y]
+
+    return gen
+
+
+def make_pycma(n):
+    es = cma.CMAEvolutionStrategy(np.full(n, 1.0), 0.5, {
+        "CMA_diagonal": True, "popsize": LAM, "seed": 1, "verbose": -9})
+
+    def gen():
+        X = es.ask()
+        es.tell(X, [sphere(x) for x in X])
+
+    return gen
+
+
+MAKERS = {"rpsa": make_rpsa, "pypop7": make_pypop7, "pycma_diagonal": make_pycma}
+
+
+def time_block(gen, seconds):
+    gen()  # warm
+    k, t0 = 0, time.perf_counter()
+    while True:
+        gen()
+        k += 1
+        dt = time.perf_counter() - t0
+        if dt >= seconds and k >= 3:
+            return dt / k, k
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--dims", default="10000,100000")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--seconds", type=float, default=2.0)
+    args = ap.parse_args()
+    summary = []
+    for n in [int(d) for d in args.dims.split(",")]:
+        gens = {name: make(n) for name, make in MAKERS.items()}
+        times = {name: [] for name in MAKERS}
+        names = list(MAKERS)
+        for r in range(args.repeats):
+            order = names[r % len(names):] + names[:r % len(names)]  # rotate the order
+            for name in order:
+                s, k = time_block(gens[name], args.seconds)
+                times[name].append(s)
+                print(json.dumps({"dim": n, "lib": name, "repeat": r, "s_per_gen": s,
+                                  "generations": k}), flush=True)
+        med = {name: statistics.median(v) for name, v in times.items()}
+        row = {"dim": n, "lambda": LAM, "median_s_per_gen": med,
+               "ratio_to_rpsa": {name: med[name] / med["rpsa"] for name in names},
+               "ratio_min_max": {name: [min(a / b for a, b in zip(times[name], times["rpsa"])),
+                                        max(a / b for a, b in zip(times[name], times["rpsa"]))]
+                                 for name in names}}
+        summary.append(row)
+    print(json.dumps({"summary": summary, "rpsa": rpsa.__version__, "cma": cma.__version__,
+                      "numpy": np.__version__}, indent=1))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,25 @@
+#!/usr/bin/env bash
+# The Python package's tests: makes the venv (scripts/setup_py.sh), builds and
+# installs the package into it with `pip install .` (maturin, the workspace's
+# dev profile, so that the Rust test build is reused; RPSA_PY_PROFILE=release
+# for an optimised one), builds the `rpsa` CLI the tests compare against, and
+# runs pytest on crates/py/tests. The slow learning test is left out; run it
+# with `scripts/test_py.sh -m slow` (extra arguments go to pytest).
+set -euo pipefail
+root=$(cd "$(dirname "$0")/.." && pwd)
+cd "$root"
+venv="${RPSA_PY_VENV:-$root/.deps/venv-py}"
+profile="${RPSA_PY_PROFILE:-dev}"
+scripts/setup_py.sh
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$root/target}"
+cargo build --profile "$profile" -p rpsa-rl --bin rpsa
+case "$profile" in dev) dir=debug ;; *) dir=$profile ;; esac
+export RPSA_BIN="$CARGO_TARGET_DIR/$dir/rpsa"
+PATH="$venv/bin:$PATH" MATURIN_PEP517_ARGS="--profile $profile" \
+  "$venv/bin/python" -m pip install --quiet --no-build-isolation --force-reinstall --no-deps .
+# Run from the tests' folder, so that `import rpsa` is the installed package.
+cd crates/py/tests
+if [ "$#" -eq 0 ]; then
+  set -- -m "not slow"
+fi
+exec "$venv/bin/python" -m pytest -q -p no:cacheprovider "$@"
