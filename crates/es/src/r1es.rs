@@ -291,132 +291,51 @@ impl R1es {
         }
     }
 
-    /// Squared Mahalanobis norm `yᵀ C⁻¹ y` for `C = a I + b p pᵀ`
-    /// (Sherman-Morrison, O(n)).
-    fn mahalanobis_sq(&self, y: &[f64]) -> f64 {
-        let a = 1.0 - self.c_cov;
-        let b = self.c_cov;
-        let (mut yy, mut py, mut pp) = (0.0, 0.0, 0.0);
-        for (&yi, &pi) in y.iter().zip(&self.state.path) {
-            yy += yi * yi;
-            py += pi * yi;
-            pp += pi * pi;
-        }
-        ((yy - b * py * py / (a + b * pp)) / a).max(0.0)
-    }
-
-    /// Sets λ and recomputes μ, the weights and μ_eff.
-    fn set_lambda(&mut self, lambda: usize) {
-        self.state.lambda = lambda;
-        let (w, mu_eff) = recombination_weights(lambda, self.cfg.weights);
-        self.weights = w;
-        self.mu_eff = mu_eff;
-    }
-}
-
-impl Strategy for R1es {
-    type State = R1esState;
-
-    fn dim(&self) -> usize {
-        self.dim
-    }
-
-    fn lambda(&self) -> usize {
-        self.state.lambda
-    }
-
-    fn generation(&self) -> u64 {
-        self.state.generation
-    }
-
-    fn ask(&mut self) -> &Population {
-        if !self.asked {
-            let lambda = self.state.lambda;
-            let t = self.state.generation;
-            let n = self.dim;
-            let seed = self.cfg.seed;
-            let a = self.state.sigma * (1.0 - self.c_cov).sqrt();
-            let b0 = self.state.sigma * self.c_cov.sqrt();
-            let (mean, path) = (&self.state.mean[..], &self.state.path[..]);
-            let threads = self.sampling_threads(lambda);
-            self.pop.resize(lambda);
-            let rows = self.pop.as_flat_mut();
-            if threads == 1 {
-                Self::sample_rows(seed, t, 0, mean, path, a, b0, rows);
-            } else {
-                // Contiguous groups of candidates, one per thread.
-                std::thread::scope(|scope| {
-                    let mut rest = rows;
-                    let mut first = 0;
-                    for k in 0..threads {
-                        let count = (lambda - first) / (threads - k);
-                        let (mine, tail) = rest.split_at_mut(count * n);
-                        rest = tail;
-                        let start = first;
-                        first += count;
-                        if k + 1 == threads {
-                            Self::sample_rows(seed, t, start, mean, path, a, b0, mine);
-                        } else {
-                            scope.spawn(move || {
-                                Self::sample_rows(seed, t, start, mean, path, a, b0, mine)
-                            });
-                        }
+    /// Samples the population of the current generation (λ candidates,
+    /// row-major) into `rows`: what [`Strategy::ask`] puts into its own buffer.
+    fn sample_into(&self, rows: &mut [f64]) {
+        let lambda = self.state.lambda;
+        let t = self.state.generation;
+        let n = self.dim;
+        let seed = self.cfg.seed;
+        let a = self.state.sigma * (1.0 - self.c_cov).sqrt();
+        let b0 = self.state.sigma * self.c_cov.sqrt();
+        let (mean, path) = (&self.state.mean[..], &self.state.path[..]);
+        let threads = self.sampling_threads(lambda);
+        if threads == 1 {
+            Self::sample_rows(seed, t, 0, mean, path, a, b0, rows);
+        } else {
+            // Contiguous groups of candidates, one per thread.
+            std::thread::scope(|scope| {
+                let mut rest = rows;
+                let mut first = 0;
+                for k in 0..threads {
+                    let count = (lambda - first) / (threads - k);
+                    let (mine, tail) = rest.split_at_mut(count * n);
+                    rest = tail;
+                    let start = first;
+                    first += count;
+                    if k + 1 == threads {
+                        Self::sample_rows(seed, t, start, mean, path, a, b0, mine);
+                    } else {
+                        scope.spawn(move || {
+                            Self::sample_rows(seed, t, start, mean, path, a, b0, mine)
+                        });
                     }
-                });
-            }
-            self.asked = true;
+                }
+            });
         }
-        &self.pop
     }
 
-    fn inject(&mut self, index: usize, x: &[f64]) -> Result<f64, EsError> {
-        if !self.asked {
-            return Err(EsError::NotAsked {
-                call: "inject",
-                generation: self.state.generation,
-            });
-        }
-        if index >= self.state.lambda {
-            return Err(EsError::InjectIndex {
-                index,
-                lambda: self.state.lambda,
-            });
-        }
-        if x.len() != self.dim {
-            return Err(EsError::Dimension {
-                what: "injected x",
-                expected: self.dim,
-                got: x.len(),
-            });
-        }
-        check_finite("injected x", x)?;
-        // Hansen (2011), "Injecting external solutions into CMA-ES": the step
-        // y = (x − m)/σ is shortened to Mahalanobis norm at most
-        // c_y = √n + 2n/(n + 2).
-        let sigma = self.state.sigma;
-        let y: Vec<f64> = x
-            .iter()
-            .zip(&self.state.mean)
-            .map(|(xi, mi)| (xi - mi) / sigma)
-            .collect();
-        let n = self.dim as f64;
-        let c_y = n.sqrt() + 2.0 * n / (n + 2.0);
-        let norm = self.mahalanobis_sq(&y).sqrt();
-        let factor = if norm > c_y { c_y / norm } else { 1.0 };
-        let row = self.pop.get_mut(index);
-        for ((o, yi), mi) in row.iter_mut().zip(&y).zip(&self.state.mean) {
-            *o = mi + sigma * factor * yi;
-        }
-        Ok(factor)
-    }
-
-    fn tell(&mut self, fitness: &[f64]) -> Result<Metrics, EsError> {
-        if !self.asked {
-            return Err(EsError::NotAsked {
-                call: "tell",
-                generation: self.state.generation,
-            });
-        }
+    /// Eqs. (11)-(20) from the fitness of the population `pop` (λ rows of n,
+    /// row-major); `check_parents` checks that the μ rows recombined are
+    /// finite (a population that did not come from [`Strategy::ask`]).
+    fn tell_rows(
+        &mut self,
+        pop: &[f64],
+        fitness: &[f64],
+        check_parents: bool,
+    ) -> Result<Metrics, EsError> {
         let lambda = self.state.lambda;
         if fitness.len() != lambda {
             return Err(EsError::FitnessLength {
@@ -430,10 +349,24 @@ impl Strategy for R1es {
         let mu = self.weights.len();
         let sigma = self.state.sigma;
 
+        if pop.len() != lambda * self.dim {
+            return Err(EsError::Dimension {
+                what: "population",
+                expected: lambda * self.dim,
+                got: pop.len(),
+            });
+        }
+
         // Line 13: sort.
         argsort(fitness, &mut self.idx);
         self.sorted.clear();
         self.sorted.extend(self.idx.iter().map(|&i| fitness[i]));
+        if check_parents {
+            // The rows recombination reads (a caller's population may hold anything).
+            for &i in &self.idx[..mu] {
+                check_finite("population row", &pop[i * self.dim..(i + 1) * self.dim])?;
+            }
+        }
 
         // Eq. (11) / line 14: m_{t+1} = Σ_{i≤μ} w_i x_{i:λ}, and eq. (12) /
         // line 15 (with √(c(2−c)μ_w), see the module docs), in blocks of
@@ -448,7 +381,7 @@ impl Strategy for R1es {
             let nm = &mut self.new_mean[lo..hi];
             nm.iter_mut().for_each(|v| *v = 0.0);
             for (k, &w) in self.weights.iter().enumerate() {
-                let x = &self.pop.get(self.idx[k])[lo..hi];
+                let x = &pop[self.idx[k] * n..(self.idx[k] + 1) * n][lo..hi];
                 for (v, xi) in nm.iter_mut().zip(x) {
                     *v += w * xi;
                 }
@@ -524,6 +457,139 @@ impl Strategy for R1es {
                 .set("es/lambda_next", next_lambda as f64);
         }
         Ok(metrics)
+    }
+
+    /// The population of the current generation written into `out` (λ·n
+    /// values, row-major): the values [`Strategy::ask`] would lend, for a
+    /// caller that owns the array (the Python binding samples straight into
+    /// NumPy's). Leaves the strategy's own buffer alone.
+    pub fn ask_into(&self, out: &mut [f64]) -> Result<(), EsError> {
+        let expected = self.state.lambda * self.dim;
+        if out.len() != expected {
+            return Err(EsError::Dimension {
+                what: "ask_into buffer",
+                expected,
+                got: out.len(),
+            });
+        }
+        self.sample_into(out);
+        Ok(())
+    }
+
+    /// [`Strategy::tell`] with the population in `pop` (λ·n values,
+    /// row-major) in place of the one `ask` lent: each row is used as it is
+    /// (a row the caller changed enters unclipped, as in pycma's
+    /// `tell(solutions, f)`); the rows recombined must be finite. Needs no
+    /// preceding `ask`.
+    pub fn tell_population(&mut self, pop: &[f64], fitness: &[f64]) -> Result<Metrics, EsError> {
+        let r = self.tell_rows(pop, fitness, true);
+        if r.is_ok() {
+            self.asked = false;
+        }
+        r
+    }
+
+    /// Squared Mahalanobis norm `yᵀ C⁻¹ y` for `C = a I + b p pᵀ`
+    /// (Sherman-Morrison, O(n)).
+    fn mahalanobis_sq(&self, y: &[f64]) -> f64 {
+        let a = 1.0 - self.c_cov;
+        let b = self.c_cov;
+        let (mut yy, mut py, mut pp) = (0.0, 0.0, 0.0);
+        for (&yi, &pi) in y.iter().zip(&self.state.path) {
+            yy += yi * yi;
+            py += pi * yi;
+            pp += pi * pi;
+        }
+        ((yy - b * py * py / (a + b * pp)) / a).max(0.0)
+    }
+
+    /// Sets λ and recomputes μ, the weights and μ_eff.
+    fn set_lambda(&mut self, lambda: usize) {
+        self.state.lambda = lambda;
+        let (w, mu_eff) = recombination_weights(lambda, self.cfg.weights);
+        self.weights = w;
+        self.mu_eff = mu_eff;
+    }
+}
+
+impl Strategy for R1es {
+    type State = R1esState;
+
+    fn dim(&self) -> usize {
+        self.dim
+    }
+
+    fn lambda(&self) -> usize {
+        self.state.lambda
+    }
+
+    fn generation(&self) -> u64 {
+        self.state.generation
+    }
+
+    fn ask(&mut self) -> &Population {
+        if !self.asked {
+            let mut pop = std::mem::take(&mut self.pop);
+            pop.resize(self.state.lambda);
+            self.sample_into(pop.as_flat_mut());
+            self.pop = pop;
+            self.asked = true;
+        }
+        &self.pop
+    }
+
+    fn inject(&mut self, index: usize, x: &[f64]) -> Result<f64, EsError> {
+        if !self.asked {
+            return Err(EsError::NotAsked {
+                call: "inject",
+                generation: self.state.generation,
+            });
+        }
+        if index >= self.state.lambda {
+            return Err(EsError::InjectIndex {
+                index,
+                lambda: self.state.lambda,
+            });
+        }
+        if x.len() != self.dim {
+            return Err(EsError::Dimension {
+                what: "injected x",
+                expected: self.dim,
+                got: x.len(),
+            });
+        }
+        check_finite("injected x", x)?;
+        // Hansen (2011), "Injecting external solutions into CMA-ES": the step
+        // y = (x − m)/σ is shortened to Mahalanobis norm at most
+        // c_y = √n + 2n/(n + 2).
+        let sigma = self.state.sigma;
+        let y: Vec<f64> = x
+            .iter()
+            .zip(&self.state.mean)
+            .map(|(xi, mi)| (xi - mi) / sigma)
+            .collect();
+        let n = self.dim as f64;
+        let c_y = n.sqrt() + 2.0 * n / (n + 2.0);
+        let norm = self.mahalanobis_sq(&y).sqrt();
+        let factor = if norm > c_y { c_y / norm } else { 1.0 };
+        let row = self.pop.get_mut(index);
+        for ((o, yi), mi) in row.iter_mut().zip(&y).zip(&self.state.mean) {
+            *o = mi + sigma * factor * yi;
+        }
+        Ok(factor)
+    }
+
+    fn tell(&mut self, fitness: &[f64]) -> Result<Metrics, EsError> {
+        if !self.asked {
+            return Err(EsError::NotAsked {
+                call: "tell",
+                generation: self.state.generation,
+            });
+        }
+        let pop = std::mem::take(&mut self.pop);
+        let r = self.tell_rows(pop.as_flat(), fitness, false);
+        self.pop = pop;
+        r
     }
 
     fn mean(&self) -> &[f64] {

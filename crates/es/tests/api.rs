@@ -330,3 +330,50 @@ fn tempdir() -> std::path::PathBuf {
     std::fs::create_dir_all(&d).unwrap();
     d
 }
+
+#[test]
+fn ask_into_and_tell_population_follow_ask_and_tell_bit_for_bit() {
+    let cfg = R1esConfig {
+        seed: 7,
+        lambda: Some(12),
+        rpsa: Some(RpsaConfig {
+            lambda_min: Some(4),
+            ..RpsaConfig::default()
+        }),
+        ..R1esConfig::default()
+    };
+    let f = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>();
+    let mut a = R1es::new(cfg.clone(), vec![1.0; 9], 0.3).unwrap();
+    let mut b = R1es::new(cfg, vec![1.0; 9], 0.3).unwrap();
+    a.tell_initial_fitness(9.0);
+    b.tell_initial_fitness(9.0);
+    let mut lambdas = Vec::new();
+    for _ in 0..40 {
+        let pa = a.ask().as_flat().to_vec();
+        let mut pb = vec![0.0; b.lambda() * 9];
+        b.ask_into(&mut pb).unwrap();
+        assert_eq!(pa, pb);
+        let fit: Vec<f64> = pa.chunks(9).map(f).collect();
+        lambdas.push(pa.len() / 9);
+        a.tell(&fit).unwrap();
+        b.tell_population(&pb, &fit).unwrap();
+        assert_eq!(a.state(), b.state());
+    }
+    assert!(
+        lambdas.iter().any(|&l| l != 12),
+        "RPSA moved λ: {lambdas:?}"
+    );
+    // A non-finite parent row is refused, and the state is left as it was.
+    let mut pb = vec![0.0; b.lambda() * 9];
+    b.ask_into(&mut pb).unwrap();
+    let before = b.state().clone();
+    pb[0] = f64::NAN;
+    let mut fit = vec![1.0; b.lambda()];
+    fit[0] = 0.0;
+    assert!(matches!(
+        b.tell_population(&pb, &fit),
+        Err(EsError::NonFinite { .. })
+    ));
+    assert_eq!(b.state(), &before);
+    assert!(b.ask_into(&mut [0.0; 3]).is_err());
+}

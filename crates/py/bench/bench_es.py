@@ -6,6 +6,11 @@ times it) and pycma's CMAEvolutionStrategy with CMA_diagonal, in one process,
 alternated. Every candidate is evaluated with PyPop7's `base_functions.sphere`
 in all three, so the NumPy crossing (arrays in and out) is included.
 
+The same λ sphere evaluations are also timed alone (`fitness_only`, on a fixed
+(λ, n) array, alternated with the rest), so that the summary gives both the
+whole generation and the generation less its evaluations (`net_*`: what ask and
+tell, with the NumPy crossing, cost).
+
 Usage: bench_es.py [--dims 10000,100000] [--repeats 5] [--seconds 2]
 Prints one JSON line per (dim, library, repeat), then a summary with the
 median seconds per generation and the ratios to rpsa.
@@ -65,7 +70,18 @@ def make_pycma(n):
     return gen
 
 
-MAKERS = {"rpsa": make_rpsa, "pypop7": make_pypop7, "pycma_diagonal": make_pycma}
+def make_fitness_only(n):
+    X = np.random.default_rng(0).standard_normal((LAM, n))
+
+    def gen():
+        [sphere(x) for x in X]
+
+    return gen
+
+
+MAKERS = {"rpsa": make_rpsa, "pypop7": make_pypop7, "pycma_diagonal": make_pycma,
+          "fitness_only": make_fitness_only}
+LIBS = ["rpsa", "pypop7", "pycma_diagonal"]
 
 
 def time_block(gen, seconds):
@@ -98,11 +114,15 @@ def main():
                 print(json.dumps({"dim": n, "lib": name, "repeat": r, "s_per_gen": s,
                                   "generations": k}), flush=True)
         med = {name: statistics.median(v) for name, v in times.items()}
+        net = {name: [t - e for t, e in zip(times[name], times["fitness_only"])] for name in LIBS}
+        net_med = {name: statistics.median(v) for name, v in net.items()}
         row = {"dim": n, "lambda": LAM, "median_s_per_gen": med,
-               "ratio_to_rpsa": {name: med[name] / med["rpsa"] for name in names},
+               "ratio_to_rpsa": {name: med[name] / med["rpsa"] for name in LIBS},
                "ratio_min_max": {name: [min(a / b for a, b in zip(times[name], times["rpsa"])),
                                         max(a / b for a, b in zip(times[name], times["rpsa"]))]
-                                 for name in names}}
+                                 for name in LIBS},
+               "net_median_s_per_gen": net_med,
+               "net_ratio_to_rpsa": {name: net_med[name] / net_med["rpsa"] for name in LIBS}}
         summary.append(row)
     print(json.dumps({"summary": summary, "rpsa": rpsa.__version__, "cma": cma.__version__,
                       "numpy": np.__version__}, indent=1))

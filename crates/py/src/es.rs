@@ -64,6 +64,10 @@ struct Saved {
 
 const SAVE_FORMAT: u32 = 1;
 
+/// Populations of at least this many coordinates (λ n) are sampled and told
+/// with the GIL released.
+const PARALLEL_COORDS: usize = 1 << 16;
+
 /// R1-ES (Li & Zhang 2018) with optional RPSA population-size control, ask/tell
 /// in pycma's style. See `rpsa/__init__.py` for the user-facing docstring.
 #[pyclass(module = "rpsa._core", name = "R1ES", subclass)]
@@ -134,11 +138,6 @@ impl PyR1es {
         let mut es = R1es::new(s.cfg, s.x0.clone(), s.sigma0).map_err(es_err)?;
         es.set_state(s.state).map_err(es_err)?;
         es.set_threads(s.threads);
-        if s.asked {
-            // The population is a function of (seed, t, i): asking again
-            // restores exactly the one the pickled strategy had lent out.
-            es.ask();
-        }
         Ok(Self {
             es,
             x0: s.x0,
@@ -245,21 +244,17 @@ impl PyR1es {
             )));
         }
         let n = self.es.dim();
-        let es = &mut self.es;
-        let big = lambda * n >= (1 << 16);
-        let pop = if big {
-            // Sampling releases the GIL (and may use several threads).
-            py.allow_threads(|| {
-                es.ask();
-            });
-            self.es.ask()
-        } else {
-            es.ask()
-        };
-        self.asked = true;
         let out = unsafe { PyArray2::<f64>::new(py, [lambda, n], false) };
-        // SAFETY: `out` was just created, is C-contiguous and not shared.
-        unsafe { out.as_slice_mut()? }.copy_from_slice(pop.as_flat());
+        // SAFETY: `out` was just created, is C-contiguous and not shared yet.
+        let rows = unsafe { out.as_slice_mut()? };
+        let es = &self.es;
+        if lambda * n >= PARALLEL_COORDS {
+            // Sampling straight into NumPy's buffer, with the GIL released.
+            py.allow_threads(|| es.ask_into(rows)).map_err(es_err)?;
+        } else {
+            es.ask_into(rows).map_err(es_err)?;
+        }
+        self.asked = true;
         Ok(out)
     }
 
@@ -295,9 +290,8 @@ impl PyR1es {
                 "solutions has shape {sshape:?}; expected ({lambda}, {n}), the array ask() returned"
             )));
         }
-        // Rows the caller changed are injected (R1-ES clips their search
-        // step, as Hansen's injection does for CMA-ES); unchanged rows cost
-        // one comparison.
+        // The rows are used as given (pycma's tell(solutions, f)): an
+        // unchanged array is the population asked, a changed row enters as it is.
         let contiguous;
         let copied;
         let x: &[f64] = match solutions.extract::<PyReadonlyArray2<'_, f64>>() {
@@ -310,31 +304,12 @@ impl PyR1es {
                 &copied
             }
         };
-        let changed: Vec<usize> = {
-            let pop = self.es.ask();
-            (0..lambda)
-                .filter(|&i| pop.get(i) != &x[i * n..(i + 1) * n])
-                .collect()
-        };
-        // Checked before any row is injected, so that an error leaves the
-        // population as asked.
-        for &i in &changed {
-            if let Some(j) = x[i * n..(i + 1) * n].iter().position(|v| !v.is_finite()) {
-                return Err(value_err(format!(
-                    "solutions[{i}, {j}] = {} is not finite",
-                    x[i * n + j]
-                )));
-            }
-        }
-        for &i in &changed {
-            self.es.inject(i, &x[i * n..(i + 1) * n]).map_err(es_err)?;
-        }
         let es = &mut self.es;
-        let big = lambda * n >= (1 << 16);
-        if big {
-            py.allow_threads(|| es.tell(&fitness)).map_err(es_err)?;
+        if lambda * n >= PARALLEL_COORDS {
+            py.allow_threads(|| es.tell_population(x, &fitness))
+                .map_err(es_err)?;
         } else {
-            es.tell(&fitness).map_err(es_err)?;
+            es.tell_population(x, &fitness).map_err(es_err)?;
         }
         self.asked = false;
         for (i, &f) in fitness.iter().enumerate() {

@@ -117,13 +117,18 @@ def test_fmin_solves_the_sphere_and_stops_with_a_reason():
     assert res.evaluations >= 50 and "maxfevals" in res.stop
 
 
-def test_a_changed_row_is_injected_with_its_step_clipped():
+def test_changed_rows_are_used_as_given():
+    """As pycma's tell(solutions, f): rows the caller changed enter the update."""
     es = rpsa.R1ES(np.zeros(20), 0.1, seed=2)
     X = es.ask()
-    X[0] = 1e6  # far outside the distribution
-    es.tell(X, [sphere(x) for x in X])
-    # One clipped injected step cannot move the mean far.
-    assert np.max(np.abs(es.mean)) < 1.0
+    y = np.linspace(0.5, 1.5, 20)
+    X[:] = y  # every candidate replaced by y
+    es.tell(X, np.arange(len(X), dtype=float))
+    assert np.allclose(es.mean, y, rtol=1e-12, atol=0)
+    # A non-contiguous or non-float64 array is accepted too.
+    X = es.ask()
+    es.tell(np.asfortranarray(X).astype(np.float32), np.zeros(len(X)))
+    assert es.countiter == 2
 
 
 def test_rpsa_grows_lambda_under_noise():

@@ -57,10 +57,11 @@ class R1ES(_core.R1ES):
       differ from one generation to the next; always size by ``len(X)``.
     - ``ask()`` takes no ``number`` other than ``popsize``, and asking twice without
       a ``tell`` returns the same population (samples are a function of seed,
-      generation and index). ``tell(X, f)`` needs the array ``ask()`` returned:
-      shape (λ, n), fitness (λ,). A row of ``X`` that the caller changed is
-      *injected* (its search step clipped in Mahalanobis norm, Hansen's injection),
-      so the fitness told for it must be that of the changed row.
+      generation and index). ``tell(X, f)`` takes shape (λ, n) and fitness (λ,);
+      as in pycma, the rows are used as given, so a row the caller changed (a
+      repair, say) enters the update as it is, unclipped, and its fitness must be
+      that of the changed row. ``ask()`` samples straight into the array it
+      returns and ``tell`` reads the one it gets: no copy on either side.
     - NaN fitness is a ValueError naming its index (``inf`` is allowed).
     - ``stop()`` returns a dict of the criteria met, named ``ftarget``, ``maxfevals``,
       ``maxiter``, ``tolsigma`` and ``sigma_not_finite``; there are no pycma
