@@ -1,5 +1,6 @@
 """Learning through a real Gymnasium environment (slow: run with
-`scripts/test_py.sh -m slow`; about 5 minutes a seed on 2 cores, release build)."""
+`scripts/test_py.sh -m slow`; 4 minutes for the 3 seeds on 2 cores with
+RPSA_PY_PROFILE=release, under load)."""
 
 from __future__ import annotations
 
