@@ -161,3 +161,34 @@ def test_config_errors_name_the_key(tmp_path):
     with pytest.raises(ValueError, match="None"):
         rpsa.train(algo="sac", steps=100, out=out, config={"sac.target_entropy": None})
     assert not (out / "metrics.jsonl").exists()
+
+
+class Interrupting(gymnasium.Wrapper):
+    """rpsa.make("Pendulum-v1") that sends this process SIGINT at one step."""
+
+    steps = 0
+
+    def __init__(self, at):
+        super().__init__(rpsa.make("Pendulum-v1"))
+        self.at = at
+
+    def step(self, a):
+        Interrupting.steps += 1
+        if Interrupting.steps == self.at:
+            os.kill(os.getpid(), signal.SIGINT)
+        return self.env.step(a)
+
+
+def test_ctrl_c_inside_a_python_env_step(tmp_path):
+    """SIGINT while the trainer is in the env callable's step: the handler runs
+    there, the generation finishes, the checkpoint is written; resume(env=)
+    ends as the uninterrupted run."""
+    kw = dict(algo="sac", steps=1600, seed=5, config=SMALL_SAC, verbose=False)
+    straight = rpsa.train(env=lambda: Interrupting(at=-1), out=tmp_path / "straight", **kw)
+    Interrupting.steps = 0
+    d = tmp_path / "stopped"
+    with pytest.raises(KeyboardInterrupt, match=r"stopped at step [1-9][0-9]* of 1600"):
+        rpsa.train(env=lambda: Interrupting(at=750), out=d, **kw)
+    resumed = rpsa.resume(d, env=lambda: Interrupting(at=-1), verbose=False)
+    assert resumed.total_steps == straight.total_steps
+    same_files(straight.dir, resumed.dir)
