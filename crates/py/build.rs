@@ -4,6 +4,8 @@
 //! package's `__init__.py` also loads that library (by path) before importing
 //! the extension, so an install layout the rpath does not fit still works,
 //! and a missing or mismatched `mujoco` is an ImportError naming the fix.
+//! (Linking needs the library at build time too: `scripts/setup.sh` lays it
+//! out in `.deps/`, where `.cargo/config.toml` points mujoco-rs.)
 fn main() {
     println!("cargo::rustc-link-arg-cdylib=-Wl,-rpath,$ORIGIN/../mujoco");
 }
