@@ -22,6 +22,8 @@ p.add_argument("--env", default="Humanoid-v5")
 p.add_argument("--steps", type=int, default=60000)
 p.add_argument("--seed", type=int, default=0)
 p.add_argument("--set", action="append", default=[])
+p.add_argument("--bind", default="none",
+               help="mpirun --bind-to (Open MPI binds each of 2 ranks to one core by default)")
 p.add_argument("--a-grad-threads", type=int, default=1,
                help="rank 0's gradient threads in A (the serving ranks sleep while it learns)")
 a = p.parse_args()
@@ -30,7 +32,7 @@ def run(mpi, out):
     cmd = []
     threads = 1 if mpi else a.np
     if mpi:
-        cmd = ["mpirun", "-np", str(a.np), "--oversubscribe", "--allow-run-as-root"]
+        cmd = ["mpirun", "-np", str(a.np), "--oversubscribe", "--allow-run-as-root", "--bind-to", a.bind]
     cmd += [a.bin, "train", "--algo", a.algo, "--env", a.env, "--steps", str(a.steps),
             "--seed", str(a.seed), "--threads", str(threads), "--quiet", "--out", out,
             "--set", f"eval.every_steps={a.steps}",
@@ -54,7 +56,7 @@ def run(mpi, out):
 
 tmp = tempfile.mkdtemp(prefix="mpi_bench_")
 ratios = []
-print(f"{a.algo} {a.env} {a.steps} steps, np {a.np} x 1 thread, rank 0 {a.a_grad_threads} gradient thread(s) (A) "
+print(f"{a.algo} {a.env} {a.steps} steps, np {a.np} x 1 thread (--bind-to {a.bind}), rank 0 {a.a_grad_threads} gradient thread(s) (A) "
       f"vs 1 process x {a.np} threads (B), {' '.join(a.set)}")
 for i in range(a.reps):
     order = [("A", True), ("B", False)] if i % 2 == 0 else [("B", False), ("A", True)]
