@@ -297,8 +297,13 @@ pub fn serve(_args: &ExperimentArgs, ranks: &Ranks) -> Result<()> {
                 child = Some(c);
             }
             GridMsg::Stop => {
-                if let Some(c) = &child {
-                    experiment::ask_to_stop(c.id());
+                // Once: this rank may have passed its own signal on already,
+                // and a run takes a second signal late as "stop at once".
+                if !forwarded {
+                    forwarded = true;
+                    if let Some(c) = &child {
+                        experiment::ask_to_stop(c.id());
+                    }
                 }
             }
             GridMsg::Shutdown => return Ok(()),

@@ -53,6 +53,17 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if matches!(
+        cli.command,
+        Command::Train(_) | Command::Resume(_) | Command::Experiment(_)
+    ) {
+        // Before anything else, so that a stop signal that arrives while a
+        // run is being set up stops it at a safe point instead of killing it.
+        if let Err(e) = signals::install() {
+            eprintln!("Error: {e:?}");
+            return ExitCode::from(2);
+        }
+    }
     let ranks = match ranks::Ranks::init() {
         Ok(r) => r,
         Err(e) => {

@@ -35,8 +35,18 @@ pub const STOP_SIGNALS: [i32; 3] = [SIGTERM, SIGINT, SIGUSR1];
 #[error("{0}")]
 pub struct Stopped(pub String);
 
-/// Installs the handlers; the flag is set on the first stop signal.
+/// Installs the handlers (once per process; later calls return the same
+/// flag); the flag is set on the first stop signal.
 pub fn install() -> Result<Arc<AtomicBool>> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    if let Some(f) = FLAG.get() {
+        return Ok(f.clone());
+    }
+    let flag = install_new()?;
+    Ok(FLAG.get_or_init(|| flag).clone())
+}
+
+fn install_new() -> Result<Arc<AtomicBool>> {
     let flag = Arc::new(AtomicBool::new(false));
     let mut signals = Signals::new(STOP_SIGNALS).context("installing signal handlers")?;
     let f = flag.clone();

@@ -241,3 +241,52 @@ fn a_grid_across_ranks_survives_a_killed_rank_and_the_same_command_resumes_it() 
         same_files(a, &b, &format!("{}", b.display()));
     }
 }
+
+#[test]
+fn sigusr1_to_mpirun_stops_a_grid_across_ranks_and_the_same_command_continues() {
+    let tmp = tempfile::tempdir().unwrap();
+    let plain = grid_file(tmp.path(), "plain", 2, 12000, 1);
+    ok(
+        Command::new(BIN)
+            .arg("experiment")
+            .arg(&plain)
+            .output()
+            .unwrap(),
+        "plain grid",
+    );
+    let spec = grid_file(tmp.path(), "ranks", 2, 12000, 1);
+    let root = tmp.path().join("ranks");
+    let mut job = mpirun(3)
+        .arg("experiment")
+        .arg(&spec)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    // An rpsa-rl run in progress (the r1es runs are over in a second).
+    let hybrid = root.join("Pendulum-v1/rpsa-rl/seed0");
+    wait_for("a hybrid run with a checkpoint", || {
+        hybrid.join("checkpoint.bin").exists()
+    });
+    signal(job.id(), "-USR1");
+    let code = wait_exit(&mut job);
+    let out = job.wait_with_output().unwrap();
+    let text = format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(code, Some(75), "{text}");
+    assert!(text.contains("stop requested"), "{text}");
+    assert!(!text.contains("FAILED"), "{text}");
+    ok(
+        mpirun(3).arg("experiment").arg(&spec).output().unwrap(),
+        "the same command again",
+    );
+    for (a, b) in grid_runs(&tmp.path().join("plain"), 2)
+        .iter()
+        .zip(grid_runs(&root, 2))
+    {
+        same_files(a, &b, &b.display().to_string());
+    }
+}

@@ -386,9 +386,9 @@ fn prepare(plan: &RunPlan, resume: bool) -> Result<(Vec<String>, PathBuf)> {
     Ok((args, dir.join(LOG_FILE)))
 }
 
-/// Starts `exe ARGS` as a child process, its output appended to `log`, with
-/// a run's lock handed over from process `handoff` (see
-/// [`rpsa_core::lock`]) and MPI off ([`NO_MPI_ENV`]).
+/// Starts `exe ARGS` as a child process in a process group of its own, its
+/// output appended to `log`, with a run's lock handed over from process
+/// `handoff` (see [`rpsa_core::lock`]) and MPI off ([`NO_MPI_ENV`]).
 pub fn spawn_child(exe: &Path, args: &[String], log: &Path, handoff: u32) -> Result<Child> {
     let file = std::fs::OpenOptions::new()
         .create(true)
@@ -401,8 +401,13 @@ pub fn spawn_child(exe: &Path, args: &[String], log: &Path, handoff: u32) -> Res
         let mut l = &file;
         let _ = writeln!(l, "$ rpsa {}", args.join(" "));
     }
+    use std::os::unix::process::CommandExt as _;
     Command::new(exe)
         .args(args)
+        // A process group of its own: a signal meant for the grid's group
+        // (Ctrl-C, or mpirun passing one on) reaches the run only through
+        // the grid, once.
+        .process_group(0)
         .env(lock::HANDOFF_ENV, handoff.to_string())
         .env(NO_MPI_ENV, "1")
         .stdin(Stdio::null())
