@@ -199,7 +199,7 @@ impl Coordinator {
     /// Starts the serving ranks on a run: sends them its config (TOML) and
     /// its ES state (JSON), as they stand now.
     pub fn start(
-        mut t: Box<dyn Transport>,
+        t: Box<dyn Transport>,
         config: String,
         es_state: Option<String>,
     ) -> Result<Self, ErlError> {
@@ -209,20 +209,16 @@ impl Coordinator {
                 t.rank()
             )));
         }
-        let msg = encode(&Msg::Init { config, es_state })?;
-        let mut sent = 0;
-        for r in 1..t.size() {
-            t.send(r, &msg)?;
-            sent += msg.len() as u64;
-        }
-        Ok(Self {
+        let mut c = Self {
             t,
             next_batch: 0,
-            bytes_sent: sent,
+            bytes_sent: 0,
             bytes_received: 0,
             remote_episodes: 0,
             shut: false,
-        })
+        };
+        c.send_all(&Msg::Init { config, es_state })?;
+        Ok(c)
     }
 
     /// Number of ranks.
@@ -243,12 +239,7 @@ impl Coordinator {
     /// Sends a `tell` to the replicas at once, so that they update and
     /// sample the next generation while rank 0 does the rest of its own.
     pub fn es_told(&mut self, tell: EsTell) -> Result<(), ErlError> {
-        let msg = encode(&Msg::Tell(tell))?;
-        for r in 1..self.t.size() {
-            self.t.send(r, &msg)?;
-            self.bytes_sent += msg.len() as u64;
-        }
-        Ok(())
+        self.send_all(&Msg::Tell(tell))
     }
 
     /// Plays `jobs` on this rank's `envs` and on the serving ranks; returns
@@ -292,17 +283,13 @@ impl Coordinator {
                 }
             })
             .collect();
-        let msg = encode(&Msg::Batch(Batch {
+        self.send_all(&Msg::Batch(Batch {
             id,
             generation,
             policies,
             jobs: wire,
             record,
         }))?;
-        for r in 1..self.t.size() {
-            self.t.send(r, &msg)?;
-            self.bytes_sent += msg.len() as u64;
-        }
         let next = AtomicUsize::new(0);
         let results: Vec<Mutex<Option<Result<Episode, ErlError>>>> =
             (0..jobs.len()).map(|_| Mutex::new(None)).collect();
@@ -428,6 +415,16 @@ impl Coordinator {
         }
     }
 
+    /// Sends `m` to every other rank, counting the bytes.
+    fn send_all(&mut self, m: &Msg) -> Result<(), ErlError> {
+        let bytes = encode(m)?;
+        for r in 1..self.t.size() {
+            self.t.send(r, &bytes)?;
+            self.bytes_sent += bytes.len() as u64;
+        }
+        Ok(())
+    }
+
     fn send(&mut self, to: usize, m: &Msg) -> Result<(), ErlError> {
         let bytes = encode(m)?;
         self.bytes_sent += bytes.len() as u64;
@@ -440,11 +437,7 @@ impl Coordinator {
             return;
         }
         self.shut = true;
-        if let Ok(bytes) = encode(&Msg::Shutdown) {
-            for r in 1..self.t.size() {
-                let _ = self.t.send(r, &bytes);
-            }
-        }
+        cancel(self.t.as_mut());
     }
 }
 
