@@ -8,7 +8,7 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use common::*;
 
@@ -140,17 +140,11 @@ fn sigusr1_to_mpirun_stops_the_run_at_a_checkpoint_and_it_resumes_without_mpi() 
     let whole = tmp.path().join("whole");
     ok(hybrid(0, &whole, 8000).output().unwrap(), "whole");
     let cut = tmp.path().join("cut");
-    let mut child = hybrid(2, &cut, 8000)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_piped(&mut hybrid(2, &cut, 8000));
     wait_for("two generations", || lines(&cut.join("metrics.jsonl")) >= 2);
     // mpirun passes SIGUSR1 on to every rank, as srun passes --signal's.
     signal(child.id(), "-USR1");
-    let code = wait_exit(&mut child);
-    let out = child.wait_with_output().unwrap();
-    let text = String::from_utf8_lossy(&out.stderr).to_string();
+    let (code, _, text) = finish(child);
     assert_eq!(code, Some(75), "{text}");
     assert!(lines(&cut.join("metrics.jsonl")) < lines(&whole.join("metrics.jsonl")));
     ok(
@@ -202,13 +196,7 @@ fn a_grid_across_ranks_survives_a_killed_rank_and_the_same_command_resumes_it() 
     );
     let spec = grid_file(tmp.path(), "ranks", 3, 8000, 1);
     let root = tmp.path().join("ranks");
-    let mut job = mpirun(3)
-        .arg("experiment")
-        .arg(&spec)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let mut job = spawn_piped(mpirun(3).arg("experiment").arg(&spec));
     // Three runs in progress (one per rank), each past its first checkpoint.
     wait_for("three runs with a checkpoint", || {
         grid_runs(&root, 3)
@@ -256,26 +244,15 @@ fn sigusr1_to_mpirun_stops_a_grid_across_ranks_and_the_same_command_continues() 
     );
     let spec = grid_file(tmp.path(), "ranks", 2, 12000, 1);
     let root = tmp.path().join("ranks");
-    let mut job = mpirun(3)
-        .arg("experiment")
-        .arg(&spec)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let job = spawn_piped(mpirun(3).arg("experiment").arg(&spec));
     // An rpsa-rl run in progress (the r1es runs are over in a second).
     let hybrid = root.join("Pendulum-v1/rpsa-rl/seed0");
     wait_for("a hybrid run with a checkpoint", || {
         hybrid.join("checkpoint.bin").exists()
     });
     signal(job.id(), "-USR1");
-    let code = wait_exit(&mut job);
-    let out = job.wait_with_output().unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (code, stdout, stderr) = finish(job);
+    let text = format!("{stdout}{stderr}");
     assert_eq!(code, Some(75), "{text}");
     assert!(text.contains("stop requested"), "{text}");
     assert!(!text.contains("FAILED"), "{text}");

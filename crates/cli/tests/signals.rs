@@ -5,7 +5,7 @@
 mod common;
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use common::*;
 
@@ -36,16 +36,10 @@ fn sigusr1_stops_train_with_a_checkpoint_and_resume_continues_bit_exactly() {
     ok(train_cmd(&full).output().unwrap(), "uninterrupted");
     for sig in ["-USR1", "-TERM"] {
         let cut = tmp.path().join(format!("cut{sig}"));
-        let mut child = train_cmd(&cut)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+        let child = spawn_piped(&mut train_cmd(&cut));
         wait_for("two generations", || lines(&cut.join("metrics.jsonl")) >= 2);
         signal(child.id(), sig);
-        let code = wait_exit(&mut child);
-        let out = child.wait_with_output().unwrap();
-        let stderr = String::from_utf8_lossy(&out.stderr);
+        let (code, _, stderr) = finish(child);
         assert_eq!(code, Some(STOPPED), "{sig}: {stderr}");
         assert!(stderr.contains("stopped on a signal"), "{sig}: {stderr}");
         assert!(cut.join("checkpoint.bin").exists());
@@ -79,23 +73,12 @@ fn a_signal_stops_a_grid_at_its_runs_checkpoints_and_the_same_command_continues(
         "whole grid",
     );
     let cut = grid_file(tmp.path(), "cut", 2, 6000, 2);
-    let mut child = Command::new(BIN)
-        .arg("experiment")
-        .arg(&cut)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap();
+    let child = spawn_piped(Command::new(BIN).arg("experiment").arg(&cut));
     let first = tmp.path().join("cut/Pendulum-v1/r1es/seed0");
     wait_for("a generation", || lines(&first.join("metrics.jsonl")) >= 1);
     signal(child.id(), "-USR1");
-    let code = wait_exit(&mut child);
-    let out = child.wait_with_output().unwrap();
-    let text = format!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let (code, stdout, stderr) = finish(child);
+    let text = format!("{stdout}{stderr}");
     assert_eq!(code, Some(STOPPED), "{text}");
     assert!(text.contains("stop requested"), "{text}");
     assert!(!text.contains("FAILED"), "{text}");

@@ -77,6 +77,23 @@ pub fn wait_exit(child: &mut std::process::Child) -> Option<i32> {
     code.unwrap()
 }
 
+/// Starts `c` with its stdout and stderr captured.
+pub fn spawn_piped(c: &mut std::process::Command) -> std::process::Child {
+    c.stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap()
+}
+
+/// Waits for a child started by [`spawn_piped`]: its exit code (`None`:
+/// killed by a signal), stdout and stderr.
+pub fn finish(mut child: std::process::Child) -> (Option<i32>, String, String) {
+    let code = wait_exit(&mut child);
+    let out = child.wait_with_output().unwrap();
+    let text = |b: &[u8]| String::from_utf8_lossy(b).into_owned();
+    (code, text(&out.stdout), text(&out.stderr))
+}
+
 /// Sends `sig` (e.g. "-USR1") to `pid` with kill(1).
 pub fn signal(pid: u32, sig: &str) {
     let st = std::process::Command::new("kill")
