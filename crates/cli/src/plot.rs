@@ -5,7 +5,9 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use rpsa_results::{Band, Policy, build_curves, load_runs_metric, load_runs_of, plot};
+use rpsa_results::{
+    Band, Policy, build_curves, load_runs_metric, load_runs_with_references, parse_reference, plot,
+};
 
 #[derive(Args)]
 pub struct PlotArgs {
@@ -37,19 +39,38 @@ pub struct PlotArgs {
     /// OUT/metric_<key>/
     #[arg(long, value_name = "KEY")]
     pub metric: Option<String>,
+    /// A reference row, LABEL=DIR (repeatable): the runs under DIR drawn as
+    /// the algorithm LABEL beside the grid's (e.g.
+    /// `sac-sb3=results/paper_grid/sac_sb3_runs`)
+    #[arg(long, value_name = "LABEL=DIR")]
+    pub reference: Vec<String>,
 }
 
 pub fn run(args: &PlotArgs) -> Result<()> {
     let band = Band::parse(&args.band)?;
     let policy = Policy::parse(&args.policy)?;
+    let references = args
+        .reference
+        .iter()
+        .map(|s| parse_reference(s))
+        .collect::<Result<Vec<_>, _>>()?;
     let (runs, dropped) = match &args.metric {
+        Some(_) if !references.is_empty() => {
+            anyhow::bail!("--reference draws evaluation returns; it does not go with --metric")
+        }
         Some(key) => {
             eprintln!("showing {key} from metrics.jsonl");
             load_runs_metric(&args.dirs, args.include_partial, args.steps, key)?
         }
         None => {
             eprintln!("showing {}", policy.describe());
-            load_runs_of(&args.dirs, args.include_partial, args.steps, policy)?
+            load_runs_with_references(
+                &args.dirs,
+                &references,
+                args.include_partial,
+                args.steps,
+                policy,
+            )?
         }
     };
     for d in &dropped {

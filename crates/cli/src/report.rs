@@ -1,18 +1,22 @@
 //! `rpsa report DIR...`: final and area-under-curve return per algorithm and
-//! task, mean ± std over seeds, Welch's t-test against SAC; Markdown and CSV.
+//! task (mean ± std and bootstrap 95% CI over seeds), the tests of the
+//! paper's two claims with a verdict per task, and further comparisons;
+//! Markdown and CSV.
 
 use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use rpsa_results::{Band, Policy, build_curves, load_runs_of, report};
+use rpsa_results::{
+    Band, Policy, build_curves, load_runs_with_references, parse_reference, report::Report,
+};
 
 #[derive(Args)]
 pub struct ReportArgs {
     /// Directories holding run directories (searched recursively)
     #[arg(required = true)]
     pub dirs: Vec<PathBuf>,
-    /// Output folder for report.md and report.csv (default: the first DIR)
+    /// Output folder for report.md, report.csv and tests.csv (default: the first DIR)
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Also use runs that have not reached their step budget
@@ -28,12 +32,28 @@ pub struct ReportArgs {
     /// (runs without that policy are left out)
     #[arg(long, default_value = "reported")]
     pub policy: String,
+    /// A reference row, LABEL=DIR (repeatable): the runs under DIR shown as
+    /// the algorithm LABEL beside the grid's, and RPSA-RL and SAC tested
+    /// against it (e.g. `sac-sb3=results/paper_grid/sac_sb3_runs`)
+    #[arg(long, value_name = "LABEL=DIR")]
+    pub reference: Vec<String>,
 }
 
 pub fn run(args: &ReportArgs) -> Result<()> {
     let policy = Policy::parse(&args.policy)?;
+    let references = args
+        .reference
+        .iter()
+        .map(|s| parse_reference(s))
+        .collect::<Result<Vec<_>, _>>()?;
     eprintln!("showing {}", policy.describe());
-    let (runs, dropped) = load_runs_of(&args.dirs, args.include_partial, args.steps, policy)?;
+    let (runs, dropped) = load_runs_with_references(
+        &args.dirs,
+        &references,
+        args.include_partial,
+        args.steps,
+        policy,
+    )?;
     for d in &dropped {
         eprintln!(
             "skipping unfinished run {} (use --include-partial to include it)",
@@ -41,7 +61,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         );
     }
     let envs = build_curves(&runs, Band::Std)?;
-    let rows = report::rows(&envs);
+    let rep = Report::new(&envs, &args.dirs, &references);
     let mut out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());
     if policy != Policy::Reported {
         // Not the reported policy: its own folder, so that it never stands
@@ -49,8 +69,8 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         out = out.join(format!("policy_{}", args.policy));
     }
     println!("Test returns of {}.\n", policy.describe());
-    print!("{}", report::markdown(&rows, &args.dirs));
-    for p in report::write(&rows, &args.dirs, &out)? {
+    print!("{}", rep.markdown());
+    for p in rep.write(&out)? {
         println!("wrote {}", p.display());
     }
     Ok(())

@@ -18,6 +18,9 @@ pub enum ResultsError {
     /// Nothing to aggregate, or data that cannot be put on a common grid.
     #[error("{0}")]
     Empty(String),
+    /// An atomic write that failed (the message names the file).
+    #[error(transparent)]
+    Write(#[from] rpsa_core::fsio::FsError),
     #[error("drawing {path}: {msg}")]
     Plot { path: PathBuf, msg: String },
 }

@@ -1,7 +1,8 @@
 //! Everything after training: loading run directories written by `rpsa train`
 //! (`run`), putting seeds on a common step grid (`curves`), statistics
 //! (`stats`: mean ± std, bootstrap CI, Welch's t-test), Figure 2 of the paper
-//! (`plot`) and the final/AUC tables (`report`).
+//! (`plot`) and the final/AUC tables with the tests of the paper's claims
+//! (`report`).
 //!
 //! The crate reads run directories as files (config.toml, eval.jsonl,
 //! metrics.jsonl, timing.jsonl); it does not link the trainer, so it builds
@@ -21,7 +22,7 @@ pub use curves::{Band, Curve, EnvCurves, build_curves};
 pub use error::{Result, ResultsError};
 pub use run::{
     EvalPoint, Policy, RunData, discover_runs, load_runs, load_runs_at, load_runs_metric,
-    load_runs_of,
+    load_runs_of, load_runs_with_references, parse_reference,
 };
 
 /// The paper's algorithms in the order of its legend ([`Algo::ALL`]); others

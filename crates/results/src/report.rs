@@ -1,12 +1,23 @@
-//! The results table: final and area-under-curve return per algorithm and
-//! task, mean ± std over seeds, and Welch's t-test against SAC.
+//! The results tables: final and area-under-curve return per algorithm and
+//! task (mean ± std over seeds and a seeded percentile-bootstrap 95% CI of
+//! the mean), and the tests of the paper's two claims.
 //!
 //! *Final return*: each seed's last evaluation, made once it reached the
 //! budget. *AUC*: the trapezoid integral of each seed's curve over the
 //! environment's report range (see `curves`) divided by its length, i.e. the
-//! mean evaluation return over training. Significance: Welch's unequal-variance
-//! t-test (two-sided) of the algorithm's seeds against SAC's on the same
-//! task; `*` marks p < 0.05, with ↑ (better than SAC) or ↓ (worse).
+//! mean evaluation return over training.
+//!
+//! *Claims* ([`CLAIMS`]): RPSA-RL against SAC, and RPSA-RL against R1-ES-RL
+//! (the same loop with λ fixed: the test of RPSA itself). Each is tested per
+//! task with Welch's unequal-variance t-test (two-sided) on the seeds' final
+//! returns and, separately, on their AUCs; the p-values of one claim and one
+//! statistic are Holm-adjusted over the tasks. A verdict is *supported* when
+//! the adjusted p < [`ALPHA`] and RPSA-RL is ahead, *contradicted* when
+//! adjusted p < [`ALPHA`] and it is behind, and *not shown* otherwise. The
+//! other comparisons ([`COMPARISONS`], and RPSA-RL and SAC against each
+//! reference row) are reported the same way, without a verdict.
+//! `*↑` / `*↓` in the tables marks a difference from SAC at unadjusted
+//! p < [`ALPHA`].
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -15,10 +26,86 @@ use crate::curves::EnvCurves;
 use crate::error::{Result, ResultsError};
 use crate::stats::{self, Welch};
 
-/// The algorithm the significance tests compare against.
+/// The algorithm the table marks compare against.
 pub const BASELINE: &str = rpsa_core::Algo::Sac.name();
-/// Significance level of the mark.
+/// Significance level of the marks and the verdicts.
 pub const ALPHA: f64 = 0.05;
+/// Bootstrap resamples of each CI.
+pub const RESAMPLES: usize = 10_000;
+
+/// A comparison `algo` against `against` on every task that has both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Pair {
+    pub algo: &'static str,
+    pub against: &'static str,
+    /// What it tests, in words.
+    pub what: &'static str,
+}
+
+/// The paper's two claims (section 5): RPSA-RL beats SAC, and RPSA-RL beats
+/// R1-ES-RL (RPSA's population-size control helps).
+pub const CLAIMS: [Pair; 2] = [
+    Pair {
+        algo: "rpsa-rl",
+        against: "sac",
+        what: "RPSA-RL beats SAC",
+    },
+    Pair {
+        algo: "rpsa-rl",
+        against: "r1es-rl",
+        what: "RPSA-RL beats R1-ES-RL (the test of RPSA's population-size control)",
+    },
+];
+
+/// Further comparisons, reported without a verdict: each hybrid against the
+/// parts it combines, and SAC against R1-ES alone.
+pub const COMPARISONS: [Pair; 4] = [
+    Pair {
+        algo: "r1es-rl",
+        against: "sac",
+        what: "R1-ES-RL against SAC",
+    },
+    Pair {
+        algo: "rpsa-rl",
+        against: "r1es",
+        what: "RPSA-RL against R1-ES alone",
+    },
+    Pair {
+        algo: "r1es-rl",
+        against: "r1es",
+        what: "R1-ES-RL against R1-ES alone",
+    },
+    Pair {
+        algo: "sac",
+        against: "r1es",
+        what: "SAC against R1-ES alone",
+    },
+];
+
+/// The two statistics of a row.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Metric {
+    Final,
+    Auc,
+}
+
+impl Metric {
+    pub const ALL: [Metric; 2] = [Metric::Final, Metric::Auc];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Metric::Final => "final",
+            Metric::Auc => "auc",
+        }
+    }
+
+    fn title(self) -> &'static str {
+        match self {
+            Metric::Final => "final return",
+            Metric::Auc => "AUC",
+        }
+    }
+}
 
 /// One statistic (final or AUC) of one algorithm on one task.
 #[derive(Debug, Clone, PartialEq)]
@@ -26,15 +113,19 @@ pub struct Stat {
     pub per_seed: Vec<f64>,
     pub mean: f64,
     pub std: f64,
+    /// Percentile bootstrap 95% CI of the mean over seeds ([`RESAMPLES`]
+    /// resamples, seeded by task, algorithm and statistic).
+    pub ci95: (f64, f64),
     /// Welch's test against SAC (None for SAC itself, without SAC, or n < 2).
     pub vs_sac: Option<Welch>,
 }
 
 impl Stat {
-    fn new(per_seed: Vec<f64>) -> Self {
+    fn new(per_seed: Vec<f64>, seed: u64) -> Self {
         Self {
             mean: stats::mean(&per_seed),
             std: stats::sample_std(&per_seed),
+            ci95: stats::bootstrap_ci(&per_seed, 0.95, RESAMPLES, seed),
             per_seed,
             vs_sac: None,
         }
@@ -62,6 +153,31 @@ pub struct Row {
     pub auc: Stat,
 }
 
+impl Row {
+    pub fn stat(&self, m: Metric) -> &Stat {
+        match m {
+            Metric::Final => &self.final_return,
+            Metric::Auc => &self.auc,
+        }
+    }
+}
+
+/// A stable seed for one (task, algorithm, statistic)'s bootstrap (FNV-1a).
+fn bootstrap_seed(env: &str, algo: &str, metric: Metric) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for b in env
+        .bytes()
+        .chain([0])
+        .chain(algo.bytes())
+        .chain([0])
+        .chain(metric.name().bytes())
+    {
+        h ^= b as u64;
+        h = h.wrapping_mul(0x0000_0100_0000_01b3);
+    }
+    h
+}
+
 /// Rows of every (task, algorithm), tests against SAC filled in.
 pub fn rows(envs: &[EnvCurves]) -> Vec<Row> {
     let mut out = Vec::new();
@@ -74,8 +190,14 @@ pub fn rows(envs: &[EnvCurves]) -> Vec<Row> {
                 algo: c.algo.clone(),
                 seeds: c.seeds.clone(),
                 range: e.range,
-                final_return: Stat::new(c.final_per_seed.clone()),
-                auc: Stat::new(c.auc_per_seed.clone()),
+                final_return: Stat::new(
+                    c.final_per_seed.clone(),
+                    bootstrap_seed(&e.env, &c.algo, Metric::Final),
+                ),
+                auc: Stat::new(
+                    c.auc_per_seed.clone(),
+                    bootstrap_seed(&e.env, &c.algo, Metric::Auc),
+                ),
             })
             .collect();
         if let Some(base) = rows.iter().find(|r| r.algo == BASELINE).cloned() {
@@ -86,6 +208,111 @@ pub fn rows(envs: &[EnvCurves]) -> Vec<Row> {
             }
         }
         out.extend(rows);
+    }
+    out
+}
+
+/// What a claim's test says on one task.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Adjusted p < α and the algorithm is ahead.
+    Supported,
+    /// Adjusted p < α and the algorithm is behind.
+    Contradicted,
+    /// Not significant after adjustment (or no test: n < 2).
+    NotShown,
+}
+
+impl Verdict {
+    pub fn name(self) -> &'static str {
+        match self {
+            Verdict::Supported => "supported",
+            Verdict::Contradicted => "contradicted",
+            Verdict::NotShown => "not shown",
+        }
+    }
+}
+
+/// One test of `algo` against `against` on one task and statistic.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Comparison {
+    pub env: String,
+    pub algo: String,
+    pub against: String,
+    pub metric: Metric,
+    /// mean(algo) − mean(against).
+    pub diff: f64,
+    pub welch: Option<Welch>,
+    /// Holm-adjusted p over the tasks of the same pair and statistic.
+    pub p_holm: f64,
+    /// Is this one of the paper's claims ([`CLAIMS`])?
+    pub claim: bool,
+}
+
+impl Comparison {
+    pub fn verdict(&self) -> Verdict {
+        match self.welch {
+            Some(_) if self.p_holm < ALPHA && self.diff > 0.0 => Verdict::Supported,
+            Some(_) if self.p_holm < ALPHA && self.diff < 0.0 => Verdict::Contradicted,
+            _ => Verdict::NotShown,
+        }
+    }
+}
+
+/// The tests of [`CLAIMS`], [`COMPARISONS`], and of RPSA-RL and SAC against
+/// each of `references` (labels of reference rows), on every task that has
+/// both algorithms; Holm-adjusted per (pair, statistic) over the tasks.
+pub fn comparisons(rows: &[Row], references: &[String]) -> Vec<Comparison> {
+    let mut pairs: Vec<(String, String, bool)> = CLAIMS
+        .iter()
+        .map(|p| (p.algo.to_string(), p.against.to_string(), true))
+        .chain(
+            COMPARISONS
+                .iter()
+                .map(|p| (p.algo.to_string(), p.against.to_string(), false)),
+        )
+        .collect();
+    for r in references {
+        for a in ["rpsa-rl", "sac"] {
+            pairs.push((a.to_string(), r.clone(), false));
+        }
+    }
+    let mut envs: Vec<&str> = Vec::new();
+    for r in rows {
+        if !envs.contains(&r.env.as_str()) {
+            envs.push(&r.env);
+        }
+    }
+    let mut out = Vec::new();
+    for (algo, against, claim) in &pairs {
+        for metric in Metric::ALL {
+            let mut family: Vec<Comparison> = Vec::new();
+            for env in &envs {
+                let find = |a: &str| rows.iter().find(|r| r.env == *env && r.algo == a);
+                let (Some(a), Some(b)) = (find(algo), find(against)) else {
+                    continue;
+                };
+                let (sa, sb) = (a.stat(metric), b.stat(metric));
+                family.push(Comparison {
+                    env: env.to_string(),
+                    algo: algo.clone(),
+                    against: against.clone(),
+                    metric,
+                    diff: sa.mean - sb.mean,
+                    welch: stats::welch_t_test(&sa.per_seed, &sb.per_seed),
+                    p_holm: f64::NAN,
+                    claim: *claim,
+                });
+            }
+            let ps: Vec<f64> = family
+                .iter()
+                .map(|c| c.welch.map_or(f64::NAN, |w| w.p))
+                .collect();
+            for (c, p) in family.iter_mut().zip(stats::holm_adjust(&ps)) {
+                c.p_holm = p;
+            }
+            out.extend(family);
+        }
     }
     out
 }
@@ -104,129 +331,435 @@ fn fmt_num(x: f64) -> String {
     }
 }
 
-/// The Markdown report: two task × algorithm tables (final, AUC) and a note
-/// on the test. `sources` lists the run roots it was made from.
-pub fn markdown(rows: &[Row], sources: &[PathBuf]) -> String {
-    let mut algos: Vec<&str> = Vec::new();
-    let mut envs: Vec<&str> = Vec::new();
-    for r in rows {
-        if !algos.contains(&r.algo.as_str()) {
-            algos.push(&r.algo);
-        }
-        if !envs.contains(&r.env.as_str()) {
-            envs.push(&r.env);
+fn fmt_p(p: f64) -> String {
+    if p.is_nan() {
+        "n/a".into()
+    } else if p < 1e-3 {
+        format!("{p:.1e}")
+    } else {
+        format!("{p:.3}")
+    }
+}
+
+fn fmt_diff(x: f64) -> String {
+    if x > 0.0 {
+        format!("+{}", fmt_num(x))
+    } else {
+        fmt_num(x)
+    }
+}
+
+/// Everything `rpsa report` writes: the rows, the tests, and where they came from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Report {
+    pub rows: Vec<Row>,
+    pub comparisons: Vec<Comparison>,
+    /// The run roots of the grid.
+    pub sources: Vec<PathBuf>,
+    /// Reference rows: (label, root); their runs carry the label as algorithm.
+    pub references: Vec<(String, PathBuf)>,
+}
+
+impl Report {
+    pub fn new(envs: &[EnvCurves], sources: &[PathBuf], references: &[(String, PathBuf)]) -> Self {
+        let rows = rows(envs);
+        let labels: Vec<String> = references.iter().map(|(l, _)| l.clone()).collect();
+        let comparisons = comparisons(&rows, &labels);
+        Self {
+            rows,
+            comparisons,
+            sources: sources.to_vec(),
+            references: references.to_vec(),
         }
     }
-    algos.sort_by_key(|a| crate::order_key(crate::ALGO_ORDER, a));
-    let mut s = String::new();
-    let src: Vec<String> = sources
-        .iter()
-        .map(|p| format!("`{}`", p.display()))
-        .collect();
-    let _ = writeln!(s, "# Results\n\nRuns under {}.\n", src.join(", "));
-    for (title, auc, pick) in [
-        (
-            "Final evaluation return",
-            false,
-            (|r: &Row| &r.final_return) as fn(&Row) -> &Stat,
-        ),
-        (
-            "Mean evaluation return over training (area under the curve / steps)",
-            true,
-            |r: &Row| &r.auc,
-        ),
-    ] {
-        let _ = writeln!(s, "## {title}\n");
-        let _ = writeln!(s, "| task | steps | {} |", algos.join(" | "));
-        let _ = writeln!(s, "|---|---:|{}", "---:|".repeat(algos.len()));
-        for env in &envs {
-            let range = rows
-                .iter()
-                .find(|r| r.env == *env)
-                .map(|r| r.range)
-                .unwrap_or((f64::NAN, f64::NAN));
-            let cell = if auc {
-                format!("{:.0}–{:.0}", range.0, range.1)
-            } else {
-                format!("{:.0}", range.1)
-            };
-            let mut line = format!("| {env} | {cell} |");
-            for a in &algos {
-                match rows.iter().find(|r| r.env == *env && r.algo == *a) {
-                    Some(r) => {
-                        let st = pick(r);
-                        let _ = write!(
-                            line,
-                            " {} ± {} (n={}){} |",
-                            fmt_num(st.mean),
-                            fmt_num(st.std),
-                            st.per_seed.len(),
-                            st.mark()
-                        );
-                    }
-                    None => line.push_str(" – |"),
-                }
+
+    fn algos_and_envs(&self) -> (Vec<&str>, Vec<&str>) {
+        let mut algos: Vec<&str> = Vec::new();
+        let mut envs: Vec<&str> = Vec::new();
+        for r in &self.rows {
+            if !algos.contains(&r.algo.as_str()) {
+                algos.push(&r.algo);
             }
-            let _ = writeln!(s, "{line}");
+            if !envs.contains(&r.env.as_str()) {
+                envs.push(&r.env);
+            }
+        }
+        algos.sort_by_key(|a| crate::order_key(crate::ALGO_ORDER, a));
+        (algos, envs)
+    }
+
+    /// The Markdown report: the two task × algorithm tables (final, AUC), the
+    /// claims with their verdicts, the other comparisons, and a note on the tests.
+    pub fn markdown(&self) -> String {
+        let (algos, envs) = self.algos_and_envs();
+        let mut s = String::new();
+        let src: Vec<String> = self
+            .sources
+            .iter()
+            .map(|p| format!("`{}`", p.display()))
+            .collect();
+        let _ = write!(s, "# Results\n\nRuns under {}", src.join(", "));
+        if !self.references.is_empty() {
+            let refs: Vec<String> = self
+                .references
+                .iter()
+                .map(|(l, p)| format!("`{l}` = `{}`", p.display()))
+                .collect();
+            let _ = write!(s, "; reference rows: {}", refs.join(", "));
+        }
+        let _ = writeln!(s, ".\n");
+        for (title, metric) in [
+            ("Final evaluation return", Metric::Final),
+            (
+                "Mean evaluation return over training (area under the curve / steps)",
+                Metric::Auc,
+            ),
+        ] {
+            let _ = writeln!(s, "## {title}\n");
+            let _ = writeln!(s, "| task | steps | {} |", algos.join(" | "));
+            let _ = writeln!(s, "|---|---:|{}", "---:|".repeat(algos.len()));
+            for env in &envs {
+                let range = self
+                    .rows
+                    .iter()
+                    .find(|r| r.env == *env)
+                    .map(|r| r.range)
+                    .unwrap_or((f64::NAN, f64::NAN));
+                let cell = match metric {
+                    Metric::Auc => format!("{:.0}–{:.0}", range.0, range.1),
+                    Metric::Final => format!("{:.0}", range.1),
+                };
+                let mut line = format!("| {env} | {cell} |");
+                for a in &algos {
+                    match self.rows.iter().find(|r| r.env == *env && r.algo == *a) {
+                        Some(r) => {
+                            let st = r.stat(metric);
+                            let _ = write!(
+                                line,
+                                " {} ± {} [{}, {}] (n={}){} |",
+                                fmt_num(st.mean),
+                                fmt_num(st.std),
+                                fmt_num(st.ci95.0),
+                                fmt_num(st.ci95.1),
+                                st.per_seed.len(),
+                                st.mark()
+                            );
+                        }
+                        None => line.push_str(" – |"),
+                    }
+                }
+                let _ = writeln!(s, "{line}");
+            }
+            let _ = writeln!(s);
+        }
+        let _ = writeln!(
+            s,
+            "Mean ± sample standard deviation over seeds (n − 1) [percentile bootstrap 95% CI of the \
+             mean, {RESAMPLES} seeded resamples]. *Final*: each seed's last evaluation return, made \
+             once the run reached its budget (`steps` column). *AUC*: the trapezoid integral of each \
+             seed's evaluation curve (linear between its evaluations, held at its ends) over the steps \
+             range shown, the same for every algorithm of the task, divided by the range's length. \
+             `*↑` / `*↓`: better / worse than SAC on the same task by Welch's two-sided t-test \
+             (unequal variances, Welch–Satterthwaite df), p < {ALPHA} before adjustment; no mark: not \
+             significant, or SAC itself. With few seeds the bootstrap CI is too narrow and the test \
+             has little power: an unmarked difference is not evidence of equality.\n"
+        );
+        self.claims_markdown(&mut s, &envs);
+        self.others_markdown(&mut s);
+        let _ = writeln!(
+            s,
+            "Δ: mean difference (first algorithm minus second). p: Welch's two-sided t-test on the \
+             seeds' values; in brackets, Holm–Bonferroni adjusted over the tasks of the same \
+             comparison and statistic. Verdict: *supported* if adjusted p < {ALPHA} and RPSA-RL is \
+             ahead, *contradicted* if adjusted p < {ALPHA} and it is behind, else *not shown* (this \
+             budget and these seeds cannot tell). t, df and both p of every test are in `tests.csv`."
+        );
+        s
+    }
+
+    fn claims_markdown(&self, s: &mut String, envs: &[&str]) {
+        let _ = writeln!(s, "## The paper's claims\n");
+        for pair in CLAIMS {
+            let _ = writeln!(
+                s,
+                "### {} (`{}` against `{}`)\n",
+                pair.what, pair.algo, pair.against
+            );
+            let tests: Vec<&Comparison> = self
+                .comparisons
+                .iter()
+                .filter(|c| c.claim && c.algo == pair.algo && c.against == pair.against)
+                .collect();
+            if tests.is_empty() {
+                let _ = writeln!(s, "Not tested: the runs lack one of the two algorithms.\n");
+                continue;
+            }
+            let _ = writeln!(
+                s,
+                "| task | final: Δ | p (Holm) | verdict | AUC: Δ | p (Holm) | verdict |"
+            );
+            let _ = writeln!(s, "|---|---:|---:|---|---:|---:|---|");
+            for env in envs {
+                let find = |m: Metric| tests.iter().find(|c| c.env == *env && c.metric == m);
+                let (Some(f), Some(a)) = (find(Metric::Final), find(Metric::Auc)) else {
+                    continue;
+                };
+                let p = |c: &Comparison| {
+                    format!(
+                        "{} ({})",
+                        fmt_p(c.welch.map_or(f64::NAN, |w| w.p)),
+                        fmt_p(c.p_holm)
+                    )
+                };
+                let _ = writeln!(
+                    s,
+                    "| {env} | {} | {} | {} | {} | {} | {} |",
+                    fmt_diff(f.diff),
+                    p(f),
+                    f.verdict().name(),
+                    fmt_diff(a.diff),
+                    p(a),
+                    a.verdict().name()
+                );
+            }
+            for m in Metric::ALL {
+                let of: Vec<&&Comparison> = tests.iter().filter(|c| c.metric == m).collect();
+                let count = |v: Verdict| of.iter().filter(|c| c.verdict() == v).count();
+                let _ = writeln!(
+                    s,
+                    "{}{}: supported on {} of {} tasks, contradicted on {}, not shown on {}.",
+                    if m == Metric::Final { "\n" } else { "" },
+                    m.title(),
+                    count(Verdict::Supported),
+                    of.len(),
+                    count(Verdict::Contradicted),
+                    count(Verdict::NotShown)
+                );
+            }
+            let _ = writeln!(s);
+        }
+    }
+
+    fn others_markdown(&self, s: &mut String) {
+        let others: Vec<&Comparison> = self.comparisons.iter().filter(|c| !c.claim).collect();
+        if others.is_empty() {
+            return;
+        }
+        let _ = writeln!(s, "## Other comparisons (no verdict)\n");
+        let _ = writeln!(
+            s,
+            "| comparison | task | final: Δ | p (Holm) | AUC: Δ | p (Holm) |"
+        );
+        let _ = writeln!(s, "|---|---|---:|---:|---:|---:|");
+        for f in others.iter().filter(|c| c.metric == Metric::Final) {
+            let Some(a) = others.iter().find(|c| {
+                c.metric == Metric::Auc
+                    && c.env == f.env
+                    && c.algo == f.algo
+                    && c.against == f.against
+            }) else {
+                continue;
+            };
+            let p = |c: &Comparison| {
+                format!(
+                    "{} ({})",
+                    fmt_p(c.welch.map_or(f64::NAN, |w| w.p)),
+                    fmt_p(c.p_holm)
+                )
+            };
+            let _ = writeln!(
+                s,
+                "| `{}` − `{}` | {} | {} | {} | {} | {} |",
+                f.algo,
+                f.against,
+                f.env,
+                fmt_diff(f.diff),
+                p(f),
+                fmt_diff(a.diff),
+                p(a)
+            );
         }
         let _ = writeln!(s);
     }
-    let _ = writeln!(
-        s,
-        "Mean ± sample standard deviation over seeds (n − 1). *Final*: each seed's last evaluation \
-         return, made once the run reached its budget (`steps` column). *AUC*: the trapezoid integral of \
-         each seed's evaluation curve (linear between its evaluations, held at its ends) over the steps \
-         range shown, the same for every algorithm of the task, divided by the range's length. \
-         `*↑` / `*↓`: better / worse than SAC on the same task by Welch's two-sided t-test \
-         (unequal variances, Welch–Satterthwaite df), p < {ALPHA}; no mark: not significant, or SAC \
-         itself. With 3 seeds the test has little power: an unmarked difference is not evidence of equality. \
-         t, df and p of every test are in `report.csv`."
-    );
-    s
-}
 
-/// The CSV report: one line per (task, algorithm, statistic).
-pub fn csv(rows: &[Row]) -> String {
-    let mut s = String::from(
-        "env,algo,metric,n,seeds,range_start,range_end,mean,std,t_vs_sac,df_vs_sac,p_vs_sac,significant,per_seed\n",
-    );
-    for r in rows {
-        for (metric, st) in [("final", &r.final_return), ("auc", &r.auc)] {
-            let (t, df, p) = st
-                .vs_sac
+    /// The CSV of the rows: one line per (task, algorithm, statistic).
+    pub fn csv(&self) -> String {
+        let mut s = String::from(
+            "env,algo,metric,n,seeds,range_start,range_end,mean,std,t_vs_sac,df_vs_sac,p_vs_sac,significant,per_seed,ci95_lo,ci95_hi\n",
+        );
+        for r in &self.rows {
+            for metric in Metric::ALL {
+                let st = r.stat(metric);
+                let (t, df, p) = st
+                    .vs_sac
+                    .map(|w| (w.t.to_string(), w.df.to_string(), w.p.to_string()))
+                    .unwrap_or_default();
+                let sig = match st.mark() {
+                    " *↑" => "better",
+                    " *↓" => "worse",
+                    _ => "",
+                };
+                let seeds: Vec<String> = r.seeds.iter().map(|x| x.to_string()).collect();
+                let vals: Vec<String> = st.per_seed.iter().map(|x| x.to_string()).collect();
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{},{},{},{},{},{},{t},{df},{p},{sig},{},{},{}",
+                    r.env,
+                    r.algo,
+                    metric.name(),
+                    st.per_seed.len(),
+                    seeds.join(";"),
+                    r.range.0,
+                    r.range.1,
+                    st.mean,
+                    st.std,
+                    vals.join(";"),
+                    st.ci95.0,
+                    st.ci95.1
+                );
+            }
+        }
+        s
+    }
+
+    /// The CSV of the tests: one line per (pair, statistic, task).
+    pub fn tests_csv(&self) -> String {
+        let mut s = String::from("algo,against,metric,env,claim,diff,t,df,p,p_holm,verdict\n");
+        for c in &self.comparisons {
+            let (t, df, p) = c
+                .welch
                 .map(|w| (w.t.to_string(), w.df.to_string(), w.p.to_string()))
                 .unwrap_or_default();
-            let sig = match st.mark() {
-                " *↑" => "better",
-                " *↓" => "worse",
-                _ => "",
+            let verdict = if c.claim { c.verdict().name() } else { "" };
+            let p_holm = if c.p_holm.is_nan() {
+                String::new()
+            } else {
+                c.p_holm.to_string()
             };
-            let seeds: Vec<String> = r.seeds.iter().map(|x| x.to_string()).collect();
-            let vals: Vec<String> = st.per_seed.iter().map(|x| x.to_string()).collect();
             let _ = writeln!(
                 s,
-                "{},{},{metric},{},{},{},{},{},{},{t},{df},{p},{sig},{}",
-                r.env,
-                r.algo,
-                st.per_seed.len(),
-                seeds.join(";"),
-                r.range.0,
-                r.range.1,
-                st.mean,
-                st.std,
-                vals.join(";")
+                "{},{},{},{},{},{},{t},{df},{p},{p_holm},{verdict}",
+                c.algo,
+                c.against,
+                c.metric.name(),
+                c.env,
+                c.claim,
+                c.diff
             );
         }
+        s
     }
-    s
+
+    /// Writes `report.md`, `report.csv` and `tests.csv` into `out`
+    /// (atomically); returns their paths.
+    pub fn write(&self, out: &Path) -> Result<Vec<PathBuf>> {
+        std::fs::create_dir_all(out).map_err(|e| ResultsError::io(out, e))?;
+        let mut paths = Vec::new();
+        for (name, text) in [
+            ("report.md", self.markdown()),
+            ("report.csv", self.csv()),
+            ("tests.csv", self.tests_csv()),
+        ] {
+            let path = out.join(name);
+            rpsa_core::fsio::atomic_write(&path, text.as_bytes())?;
+            paths.push(path);
+        }
+        Ok(paths)
+    }
 }
 
-/// Writes `report.md` and `report.csv` into `out`; returns their paths.
-pub fn write(rows: &[Row], sources: &[PathBuf], out: &Path) -> Result<Vec<PathBuf>> {
-    std::fs::create_dir_all(out).map_err(|e| ResultsError::io(out, e))?;
-    let md = out.join("report.md");
-    let cs = out.join("report.csv");
-    std::fs::write(&md, markdown(rows, sources)).map_err(|e| ResultsError::io(&md, e))?;
-    std::fs::write(&cs, csv(rows)).map_err(|e| ResultsError::io(&cs, e))?;
-    Ok(vec![md, cs])
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(env: &str, algo: &str, vals: &[f64]) -> Row {
+        Row {
+            env: env.into(),
+            algo: algo.into(),
+            seeds: (0..vals.len() as u64).collect(),
+            range: (0.0, 100.0),
+            final_return: Stat::new(vals.to_vec(), 1),
+            auc: Stat::new(vals.iter().map(|v| v / 2.0).collect(), 2),
+        }
+    }
+
+    #[test]
+    fn verdicts_use_holm_adjusted_p_per_claim_and_statistic() {
+        let up: Vec<f64> = (10..15).map(f64::from).collect();
+        let low: Vec<f64> = (0..5).map(f64::from).collect();
+        let base: Vec<f64> = (1..6).map(f64::from).collect();
+        let shifted: Vec<f64> = base.iter().map(|v| v + 2.5).collect();
+        let rows = vec![
+            row("A", "rpsa-rl", &up),
+            row("A", "sac", &low),
+            row("B", "rpsa-rl", &low),
+            row("B", "sac", &up),
+            row("C", "rpsa-rl", &[0.0, 5.0, 10.0]),
+            row("C", "sac", &[1.0, 6.0, 9.0]),
+            // t = 2.5 at df = 8: p ≈ 0.037 alone, above 0.05 once adjusted.
+            row("D", "rpsa-rl", &shifted),
+            row("D", "sac", &base),
+            row("D", "r1es-rl", &base),
+        ];
+        let cs = comparisons(&rows, &[]);
+        let of = |env: &str, against: &str, m: Metric| {
+            cs.iter()
+                .find(|c| c.env == env && c.against == against && c.metric == m && c.claim)
+                .unwrap()
+        };
+        assert_eq!(of("A", "sac", Metric::Final).verdict(), Verdict::Supported);
+        assert_eq!(
+            of("B", "sac", Metric::Final).verdict(),
+            Verdict::Contradicted
+        );
+        assert_eq!(of("C", "sac", Metric::Final).verdict(), Verdict::NotShown);
+        let d = of("D", "sac", Metric::Final);
+        let p = d.welch.unwrap().p;
+        assert!(p < ALPHA && d.p_holm >= ALPHA, "p {p}, Holm {}", d.p_holm);
+        assert_eq!(d.verdict(), Verdict::NotShown);
+        // The family is one claim and one statistic over the four tasks.
+        let fam: Vec<&Comparison> = cs
+            .iter()
+            .filter(|c| c.against == "sac" && c.algo == "rpsa-rl" && c.metric == Metric::Final)
+            .collect();
+        assert_eq!(fam.len(), 4);
+        let raw: Vec<f64> = fam.iter().map(|c| c.welch.unwrap().p).collect();
+        for (c, h) in fam.iter().zip(stats::holm_adjust(&raw)) {
+            assert_eq!(c.p_holm, h);
+            assert!(c.p_holm >= c.welch.unwrap().p);
+        }
+        // R1-ES-RL only on D: its claim is a family of one, so unadjusted.
+        let r = of("D", "r1es-rl", Metric::Final);
+        assert_eq!(r.p_holm, r.welch.unwrap().p);
+        assert_eq!(r.verdict(), Verdict::Supported);
+        assert_eq!(cs.iter().filter(|c| c.against == "r1es-rl").count(), 2);
+        // The AUC is its own family.
+        assert!(cs.iter().any(|c| c.metric == Metric::Auc && c.env == "A"));
+        // Markdown: the claim tables and the summary line.
+        let rep = Report {
+            rows: rows.clone(),
+            comparisons: cs,
+            sources: vec![PathBuf::from("runs")],
+            references: vec![],
+        };
+        let md = rep.markdown();
+        assert!(
+            md.contains(
+                "final return: supported on 1 of 4 tasks, contradicted on 1, not shown on 2."
+            ),
+            "{md}"
+        );
+        assert!(md.contains("| D | +2.50 |"), "{md}");
+        let tests = rep.tests_csv();
+        assert!(tests.contains("rpsa-rl,sac,final,A,true,10,"), "{tests}");
+    }
+
+    #[test]
+    fn bootstrap_seeds_differ_by_task_algorithm_and_statistic() {
+        let a = bootstrap_seed("Hopper-v5", "sac", Metric::Final);
+        assert_eq!(a, bootstrap_seed("Hopper-v5", "sac", Metric::Final));
+        assert_ne!(a, bootstrap_seed("Hopper-v5", "sac", Metric::Auc));
+        assert_ne!(a, bootstrap_seed("Hopper-v5", "rpsa-rl", Metric::Final));
+        assert_ne!(a, bootstrap_seed("Hopper-v", "5sac", Metric::Final));
+    }
 }

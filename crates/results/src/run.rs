@@ -422,6 +422,60 @@ pub fn load_runs_of(
     })
 }
 
+/// Parses a reference row, `LABEL=DIR`: the runs under DIR are shown and
+/// tested as the algorithm LABEL (e.g. `sac-sb3=results/paper_grid/sac_sb3_runs`,
+/// SAC with another preset beside the grid's own SAC). A label must be
+/// letters, digits, `-`, `_` or `.`, and not one of the algorithms' names
+/// (its runs would merge with the grid's).
+pub fn parse_reference(s: &str) -> Result<(String, PathBuf)> {
+    let bad = |why: &str| {
+        ResultsError::Config(format!(
+            "--reference {s:?}: {why} (expected LABEL=DIR, e.g. sac-sb3=results/paper_grid/sac_sb3_runs)"
+        ))
+    };
+    let (label, dir) = s.split_once('=').ok_or_else(|| bad("no '='"))?;
+    if label.is_empty() || dir.is_empty() {
+        return Err(bad("empty label or directory"));
+    }
+    if !label
+        .chars()
+        .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'))
+    {
+        return Err(bad(
+            "the label may hold only letters, digits, '-', '_' and '.'",
+        ));
+    }
+    if rpsa_core::Algo::NAMES.contains(&label) {
+        return Err(bad(
+            "the label is an algorithm's name; its runs would merge with the grid's",
+        ));
+    }
+    Ok((label.to_string(), PathBuf::from(dir)))
+}
+
+/// [`load_runs_of`] for the grid's `roots` and for each reference row
+/// (`(label, root)`, see [`parse_reference`]), whose runs take the label as
+/// their algorithm. Returns (kept, dropped), both relabelled.
+pub fn load_runs_with_references(
+    roots: &[PathBuf],
+    references: &[(String, PathBuf)],
+    include_partial: bool,
+    at: Option<u64>,
+    policy: Policy,
+) -> Result<(Vec<RunData>, Vec<RunData>)> {
+    let (mut kept, mut dropped) = load_runs_of(roots, include_partial, at, policy)?;
+    for (label, root) in references {
+        let (k, d) = load_runs_of(std::slice::from_ref(root), include_partial, at, policy)?;
+        let relabel = |mut r: RunData| {
+            r.algo = label.clone();
+            r
+        };
+        kept.extend(k.into_iter().map(relabel));
+        dropped.extend(d.into_iter().map(relabel));
+    }
+    Ok((kept, dropped))
+}
+
 /// Loads each of `dirs` with `load` (a run it gives `None` for is left out),
 /// cuts it at `at`, and splits kept from dropped (no points, or unfinished
 /// unless `include_partial`).

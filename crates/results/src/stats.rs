@@ -150,6 +150,22 @@ pub fn student_t_two_sided_p(t: f64, df: f64) -> f64 {
     statrs::function::beta::beta_reg(df / 2.0, 0.5, x).clamp(0.0, 1.0)
 }
 
+/// Holm–Bonferroni adjusted p-values of a family of tests, in the order
+/// given: the i-th smallest p is multiplied by (m − i) (i from 0), made
+/// monotone, and capped at 1. A NaN p stays NaN and does not count in m.
+pub fn holm_adjust(ps: &[f64]) -> Vec<f64> {
+    let mut idx: Vec<usize> = (0..ps.len()).filter(|&i| !ps[i].is_nan()).collect();
+    idx.sort_by(|&a, &b| ps[a].total_cmp(&ps[b]));
+    let m = idx.len();
+    let mut out = vec![f64::NAN; ps.len()];
+    let mut running = 0.0f64;
+    for (rank, &i) in idx.iter().enumerate() {
+        running = running.max(((m - rank) as f64 * ps[i]).min(1.0));
+        out[i] = running;
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -243,6 +259,18 @@ mod tests {
             s += f(a + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
         }
         2.0 * s * h / 3.0
+    }
+
+    #[test]
+    fn holm_by_hand() {
+        // p sorted 0.01, 0.02, 0.04 (m = 3): 0.03, 0.04, 0.04 (monotone).
+        let adj = holm_adjust(&[0.04, 0.01, f64::NAN, 0.02]);
+        assert_relative_eq!(adj[1], 0.03, epsilon = 1e-12);
+        assert_relative_eq!(adj[3], 0.04, epsilon = 1e-12);
+        assert_relative_eq!(adj[0], 0.04, epsilon = 1e-12);
+        assert!(adj[2].is_nan());
+        assert_eq!(holm_adjust(&[0.6, 0.9]), vec![1.0, 1.0]);
+        assert!(holm_adjust(&[]).is_empty());
     }
 
     #[test]

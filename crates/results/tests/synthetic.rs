@@ -118,12 +118,18 @@ fn load_group_report_and_plot() {
     assert!(s.final_return.vs_sac.is_none());
 
     let out = tmp.path().join("out");
-    let files = report::write(&rows, std::slice::from_ref(&root), &out).unwrap();
+    let rep = report::Report::new(&envs, std::slice::from_ref(&root), &[]);
+    let files = rep.write(&out).unwrap();
     let md = std::fs::read_to_string(&files[0]).unwrap();
+    // Seeds 600, 601, 602: every bootstrap mean lies in [600, 602].
+    let (lo, hi) = r.final_return.ci95;
+    assert!((600.0..=601.0).contains(&lo) && (601.0..=602.0).contains(&hi) && lo < hi);
     assert!(
         md.contains("| Hopper-v5 | 300 |")
-            && md.contains("601 ± 1.00 (n=3) *↑")
-            && md.contains("Welch"),
+            && md.contains("601 ± 1.00 [")
+            && md.contains("(n=3) *↑")
+            && md.contains("Welch")
+            && md.contains("### RPSA-RL beats SAC"),
         "{md}"
     );
     let csv = std::fs::read_to_string(&files[1]).unwrap();
@@ -131,6 +137,21 @@ fn load_group_report_and_plot() {
     assert!(
         csv.contains("Hopper-v5,rpsa-rl,final,3,0;1;2,0,300,601,1,"),
         "{csv}"
+    );
+    // tests.csv: the claim against SAC on both tasks and both statistics; no
+    // R1-ES-RL here, so the other claim is untested.
+    let tests = std::fs::read_to_string(&files[2]).unwrap();
+    assert_eq!(tests.lines().count(), 1 + 2 * 2, "{tests}");
+    assert!(
+        tests
+            .lines()
+            .skip(1)
+            .all(|l| l.starts_with("rpsa-rl,sac,") && l.ends_with(",supported")),
+        "{tests}"
+    );
+    assert!(
+        md.contains("Not tested: the runs lack one of the two algorithms."),
+        "{md}"
     );
 
     for band in [
@@ -289,4 +310,72 @@ fn metric_curves_and_policies_come_from_their_keys() {
         e.contains("metrics.jsonl") && e.contains("does not increase"),
         "{e}"
     );
+}
+
+#[test]
+fn reference_rows_take_their_label_and_are_tested_against() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("runs");
+    grid(&root);
+    let refs_root = tmp.path().join("sb3");
+    for seed in 0..3u64 {
+        let evals: Vec<(u64, u64, f64)> = [0u64, 100, 200, 300]
+            .iter()
+            .map(|&g| (g, g, 3.0 * g as f64 + seed as f64))
+            .collect();
+        write_run(
+            &refs_root.join(format!("Hopper-v5/sac/seed{seed}")),
+            "sac",
+            "Hopper-v5",
+            seed,
+            300,
+            &evals,
+            false,
+        );
+    }
+    let spec = format!("sac-sb3={}", refs_root.display());
+    let reference = rpsa_results::parse_reference(&spec).unwrap();
+    let (runs, _) = rpsa_results::load_runs_with_references(
+        std::slice::from_ref(&root),
+        std::slice::from_ref(&reference),
+        false,
+        None,
+        Policy::Reported,
+    )
+    .unwrap();
+    assert_eq!(runs.len(), 12 + 3);
+    assert_eq!(runs.iter().filter(|r| r.algo == "sac-sb3").count(), 3);
+    let envs = build_curves(&runs, Band::Std).unwrap();
+    let rep = report::Report::new(&envs, std::slice::from_ref(&root), &[reference]);
+    let md = rep.markdown();
+    assert!(
+        md.contains("| rpsa-rl | sac | sac-sb3 |") && md.contains("`sac-sb3` = `"),
+        "{md}"
+    );
+    // RPSA-RL and SAC against the reference, on Hopper only.
+    let against: Vec<(&str, &str)> = rep
+        .comparisons
+        .iter()
+        .filter(|c| c.against == "sac-sb3" && c.metric == report::Metric::Final)
+        .map(|c| (c.algo.as_str(), c.env.as_str()))
+        .collect();
+    assert_eq!(
+        against,
+        vec![("rpsa-rl", "Hopper-v5"), ("sac", "Hopper-v5")]
+    );
+    let sac = rep
+        .comparisons
+        .iter()
+        .find(|c| c.algo == "sac" && c.against == "sac-sb3" && c.metric == report::Metric::Final)
+        .unwrap();
+    assert_relative_eq!(sac.diff, 301.0 - 901.0);
+    assert!(!sac.claim);
+
+    for bad in ["sac=x", "nolabel", "=x", "a b=x", "lbl="] {
+        let e = rpsa_results::parse_reference(bad).unwrap_err().to_string();
+        assert!(
+            e.contains("--reference") && e.contains("LABEL=DIR"),
+            "{bad}: {e}"
+        );
+    }
 }
