@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use rpsa_results::{
-    Band, Policy, build_curves, load_runs_metric, load_runs_with_references, parse_reference, plot,
+    Band, Policy, build_curves, keep_algos, load_runs_metric, load_runs_with_references,
+    parse_reference, plot,
 };
 
 #[derive(Args)]
@@ -44,6 +45,10 @@ pub struct PlotArgs {
     /// `sac-sb3=results/paper_grid/sac_sb3_runs`)
     #[arg(long, value_name = "LABEL=DIR")]
     pub reference: Vec<String>,
+    /// Only these algorithms (comma-separated, e.g. `rpsa-rl,r1es-rl`;
+    /// reference labels count as algorithms); default: all
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    pub algos: Vec<String>,
 }
 
 pub fn run(args: &PlotArgs) -> Result<()> {
@@ -54,7 +59,7 @@ pub fn run(args: &PlotArgs) -> Result<()> {
         .iter()
         .map(|s| parse_reference(s))
         .collect::<Result<Vec<_>, _>>()?;
-    let (runs, dropped) = match &args.metric {
+    let (mut runs, dropped) = match &args.metric {
         Some(_) if !references.is_empty() => {
             anyhow::bail!("--reference draws evaluation returns; it does not go with --metric")
         }
@@ -79,6 +84,7 @@ pub fn run(args: &PlotArgs) -> Result<()> {
             d.dir.display()
         );
     }
+    keep_algos(&mut runs, &args.algos)?;
     let envs = build_curves(&runs, band)?;
     let mut out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());
     if policy != Policy::Reported {

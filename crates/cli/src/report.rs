@@ -8,7 +8,8 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use rpsa_results::{
-    Band, Policy, build_curves, load_runs_with_references, parse_reference, report::Report,
+    Band, Policy, build_curves, keep_algos, load_runs_with_references, parse_reference,
+    report::Report,
 };
 
 #[derive(Args)]
@@ -37,6 +38,10 @@ pub struct ReportArgs {
     /// against it (e.g. `sac-sb3=results/paper_grid/sac_sb3_runs`)
     #[arg(long, value_name = "LABEL=DIR")]
     pub reference: Vec<String>,
+    /// Only these algorithms (comma-separated, e.g. `rpsa-rl,r1es-rl`;
+    /// reference labels count as algorithms); default: all
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    pub algos: Vec<String>,
 }
 
 pub fn run(args: &ReportArgs) -> Result<()> {
@@ -47,7 +52,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         .map(|s| parse_reference(s))
         .collect::<Result<Vec<_>, _>>()?;
     eprintln!("showing {}", policy.describe());
-    let (runs, dropped) = load_runs_with_references(
+    let (mut runs, dropped) = load_runs_with_references(
         &args.dirs,
         &references,
         args.include_partial,
@@ -60,6 +65,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
             d.dir.display()
         );
     }
+    keep_algos(&mut runs, &args.algos)?;
     let envs = build_curves(&runs, Band::Std)?;
     let rep = Report::new(&envs, &args.dirs, &references);
     let mut out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());

@@ -21,8 +21,8 @@ pub mod stats;
 pub use curves::{Band, Curve, EnvCurves, build_curves};
 pub use error::{Result, ResultsError};
 pub use run::{
-    EvalPoint, Policy, RunData, discover_runs, load_runs, load_runs_at, load_runs_metric,
-    load_runs_of, load_runs_with_references, parse_reference,
+    EvalPoint, Policy, RunData, discover_runs, keep_algos, load_runs, load_runs_at,
+    load_runs_metric, load_runs_of, load_runs_with_references, parse_reference,
 };
 
 /// The paper's algorithms in the order of its legend ([`Algo::ALL`]); others

@@ -162,7 +162,14 @@ where
     if !y0.is_finite() {
         (y0, y1) = (0.0, 1.0);
     }
-    let pad = ((y1 - y0) * 0.06).max(1e-6 + y1.abs() * 1e-3);
+    // A flat curve (λ of R1-ES, fixed at 10) gets a range of ±5% of its
+    // value, so that its tick labels stay distinct.
+    let (span, mag) = (y1 - y0, y0.abs().max(y1.abs()));
+    let pad = if span < 1e-2 * mag || span == 0.0 {
+        0.05 * mag.max(1.0)
+    } else {
+        span * 0.06
+    };
     let (y0, y1) = (y0 - pad, y1 + pad);
     let mut chart = ChartBuilder::on(area)
         .caption(&e.env, (FONT, px(22.0)))

@@ -476,6 +476,25 @@ pub fn load_runs_with_references(
     Ok((kept, dropped))
 }
 
+/// Keeps the runs of the algorithms in `algos` (all when it is empty). A name
+/// without any run is an error that lists the algorithms there are.
+pub fn keep_algos(runs: &mut Vec<RunData>, algos: &[String]) -> Result<()> {
+    if algos.is_empty() {
+        return Ok(());
+    }
+    let mut present: Vec<&str> = runs.iter().map(|r| r.algo.as_str()).collect();
+    present.sort_unstable();
+    present.dedup();
+    if let Some(a) = algos.iter().find(|a| !present.contains(&a.as_str())) {
+        return Err(ResultsError::Config(format!(
+            "--algos: no run of {a:?}; the runs have: {}",
+            present.join(", ")
+        )));
+    }
+    runs.retain(|r| algos.contains(&r.algo));
+    Ok(())
+}
+
 /// Loads each of `dirs` with `load` (a run it gives `None` for is left out),
 /// cuts it at `at`, and splits kept from dropped (no points, or unfinished
 /// unless `include_partial`).
@@ -516,6 +535,34 @@ mod tests {
             .to_string();
         assert!(e.contains("x.jsonl") && e.contains("line 2"), "{e}");
         assert!(parse_jsonl(p, "[1]\n").is_err());
+    }
+
+    #[test]
+    fn keep_algos_filters_and_names_a_missing_one() {
+        let run = |algo: &str| RunData {
+            dir: PathBuf::from(algo),
+            algo: algo.into(),
+            env: "Hopper-v5".into(),
+            seed: 0,
+            steps: 1,
+            evals: vec![],
+        };
+        let all = vec![run("sac"), run("rpsa-rl"), run("r1es-rl")];
+        let mut r = all.clone();
+        keep_algos(&mut r, &[]).unwrap();
+        assert_eq!(r, all);
+        keep_algos(&mut r, &["rpsa-rl".into(), "r1es-rl".into()]).unwrap();
+        let kept: Vec<&str> = r.iter().map(|x| x.algo.as_str()).collect();
+        assert_eq!(kept, ["rpsa-rl", "r1es-rl"]);
+        let mut r = all.clone();
+        let e = keep_algos(&mut r, &["r1es".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("\"r1es\"") && e.contains("r1es-rl, rpsa-rl, sac"),
+            "{e}"
+        );
+        assert_eq!(r, all);
     }
 
     #[test]
