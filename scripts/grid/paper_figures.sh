@@ -1,0 +1,36 @@
+#!/usr/bin/env bash
+# Every figure and table of REPORT.md section 1 (issue #13), from the run
+# logs under results/paper_grid/, every run cut at the same step:
+#   scripts/grid/paper_figures.sh [STEPS]        # default 100000
+# - figure2.{png,svg} (+ one per task): evaluation return, mean ± std over
+#   seeds, the SB3-preset SAC as the reference row `sac-sb3` where its runs
+#   reached STEPS; figure2 with bootstrap 95% CI bands under ci95/;
+# - metric_es_lambda/, metric_es_sigma/: RPSA's population size and the step
+#   size, rpsa-rl against r1es-rl;
+# - policy_es_mean/, policy_sac/: the same figure and tables for each of the
+#   hybrids' two policies instead of the reported one;
+# - report.md, report.csv, tests.csv: final return and AUC with CIs, the
+#   paper's two claims with a verdict per task;
+# - lambda.md: lambda_table.py's summary of where lambda grew.
+# RPSA=path/to/rpsa picks the binary (default target/release/rpsa).
+set -euo pipefail
+steps=${1:-100000}
+bin=${RPSA:-target/release/rpsa}
+runs=results/paper_grid/runs
+out=results/paper_grid
+ref=()
+if [ -d results/paper_grid/sac_sb3_runs ]; then
+  ref=(--reference sac-sb3=results/paper_grid/sac_sb3_runs)
+fi
+"$bin" plot "$runs" --steps "$steps" --out "$out" "${ref[@]}"
+"$bin" plot "$runs" --steps "$steps" --out "$out/ci95" --band ci95 "${ref[@]}"
+for key in es/lambda es/sigma; do
+  "$bin" plot "$runs" --steps "$steps" --metric "$key" --algos rpsa-rl,r1es-rl --out "$out"
+done
+for policy in es_mean sac; do
+  "$bin" plot "$runs" --steps "$steps" --policy "$policy" --out "$out"
+  "$bin" report "$runs" --steps "$steps" --policy "$policy" --out "$out" >/dev/null
+done
+"$bin" report "$runs" --steps "$steps" --out "$out" "${ref[@]}" >/dev/null
+python3 results/paper_grid/lambda_table.py --steps "$steps" "$runs" >"$out/lambda.md"
+echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,lambda.md}"
