@@ -161,5 +161,39 @@ parallel = 2
     );
     let csv = std::fs::read_to_string(grid.join("report.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 2, "{csv}");
-    assert!(grid.join("report.md").exists());
+    assert!(grid.join("report.md").exists() && grid.join("tests.csv").exists());
+
+    // The grid's r1es runs as a reference row beside the whole grid, one
+    // algorithm kept: `sac` and the label `ref`.
+    let refs = format!("ref={}", grid.join("Pendulum-v1/r1es").display());
+    let with_ref = stdout(&rpsa(&[
+        "report",
+        grid.to_str().unwrap(),
+        "--reference",
+        &refs,
+        "--algos",
+        "sac,ref",
+        "--out",
+        tmp.path().join("rref").to_str().unwrap(),
+    ]));
+    assert!(
+        with_ref.contains("| task | steps | sac | ref |") && with_ref.contains("`sac` − `ref`"),
+        "{with_ref}"
+    );
+    for (args, want) in [
+        (vec!["--algos", "nope"], "no run of \"nope\""),
+        (vec!["--reference", "sac=x"], "algorithm's name"),
+    ] {
+        let out = Command::new(BIN)
+            .arg("report")
+            .arg(&grid)
+            .args(&args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            !out.status.success() && err.contains(want),
+            "{args:?}: {err}"
+        );
+    }
 }
