@@ -30,6 +30,8 @@ use crate::stats::{self, Welch};
 pub const BASELINE: &str = rpsa_core::Algo::Sac.name();
 /// Significance level of the marks and the verdicts.
 pub const ALPHA: f64 = 0.05;
+/// The power at which [`Comparison::mde`] is given.
+pub const POWER: f64 = 0.8;
 /// Bootstrap resamples of each CI.
 pub const RESAMPLES: usize = 10_000;
 
@@ -247,6 +249,9 @@ pub struct Comparison {
     pub p_holm: f64,
     /// Is this one of the paper's claims ([`CLAIMS`])?
     pub claim: bool,
+    /// The smallest |Δ| this test would detect with 80% power at p < α
+    /// (unadjusted), given the two samples' spread ([`stats::welch_mde`]).
+    pub mde: Option<f64>,
 }
 
 impl Comparison {
@@ -302,6 +307,7 @@ pub fn comparisons(rows: &[Row], references: &[String]) -> Vec<Comparison> {
                     welch: stats::welch_t_test(&sa.per_seed, &sb.per_seed),
                     p_holm: f64::NAN,
                     claim: *claim,
+                    mde: stats::welch_mde(&sa.per_seed, &sb.per_seed, ALPHA, POWER),
                 });
             }
             let ps: Vec<f64> = family
@@ -468,11 +474,15 @@ impl Report {
         self.others_markdown(&mut s);
         let _ = writeln!(
             s,
-            "Δ: mean difference (first algorithm minus second). p: Welch's two-sided t-test on the \
+            "Δ: mean difference (first algorithm minus second). MDE: the smallest |Δ| the test \
+             would detect with {:.0}% power at p < {ALPHA} before adjustment, given the two \
+             samples' spread (a larger one is needed after it). p: Welch's two-sided t-test on the \
              seeds' values; in brackets, Holm–Bonferroni adjusted over the tasks of the same \
              comparison and statistic. Verdict: *supported* if adjusted p < {ALPHA} and RPSA-RL is \
              ahead, *contradicted* if adjusted p < {ALPHA} and it is behind, else *not shown* (this \
-             budget and these seeds cannot tell). t, df and both p of every test are in `tests.csv`."
+             budget and these seeds cannot tell). t, df, both p and the MDE of every test are in \
+             `tests.csv`.",
+            POWER * 100.0
         );
         s
     }
@@ -496,9 +506,9 @@ impl Report {
             }
             let _ = writeln!(
                 s,
-                "| task | final: Δ | p (Holm) | verdict | AUC: Δ | p (Holm) | verdict |"
+                "| task | final: Δ | MDE | p (Holm) | verdict | AUC: Δ | MDE | p (Holm) | verdict |"
             );
-            let _ = writeln!(s, "|---|---:|---:|---|---:|---:|---|");
+            let _ = writeln!(s, "|---|---:|---:|---:|---|---:|---:|---:|---|");
             for env in envs {
                 let find = |m: Metric| tests.iter().find(|c| c.env == *env && c.metric == m);
                 let (Some(f), Some(a)) = (find(Metric::Final), find(Metric::Auc)) else {
@@ -511,13 +521,16 @@ impl Report {
                         fmt_p(c.p_holm)
                     )
                 };
+                let mde = |c: &Comparison| c.mde.map_or("n/a".into(), fmt_num);
                 let _ = writeln!(
                     s,
-                    "| {env} | {} | {} | {} | {} | {} | {} |",
+                    "| {env} | {} | {} | {} | {} | {} | {} | {} | {} |",
                     fmt_diff(f.diff),
+                    mde(f),
                     p(f),
                     f.verdict().name(),
                     fmt_diff(a.diff),
+                    mde(a),
                     p(a),
                     a.verdict().name()
                 );
@@ -624,7 +637,7 @@ impl Report {
 
     /// The CSV of the tests: one line per (pair, statistic, task).
     pub fn tests_csv(&self) -> String {
-        let mut s = String::from("algo,against,metric,env,claim,diff,t,df,p,p_holm,verdict\n");
+        let mut s = String::from("algo,against,metric,env,claim,diff,t,df,p,p_holm,verdict,mde\n");
         for c in &self.comparisons {
             let (t, df, p) = c
                 .welch
@@ -636,9 +649,10 @@ impl Report {
             } else {
                 c.p_holm.to_string()
             };
+            let mde = c.mde.map(|m| m.to_string()).unwrap_or_default();
             let _ = writeln!(
                 s,
-                "{},{},{},{},{},{},{t},{df},{p},{p_holm},{verdict}",
+                "{},{},{},{},{},{},{t},{df},{p},{p_holm},{verdict},{mde}",
                 c.algo,
                 c.against,
                 c.metric.name(),
@@ -717,6 +731,7 @@ mod tests {
         let p = d.welch.unwrap().p;
         assert!(p < ALPHA && d.p_holm >= ALPHA, "p {p}, Holm {}", d.p_holm);
         assert_eq!(d.verdict(), Verdict::NotShown);
+        assert!(d.mde.is_some_and(|m| (m - 3.195).abs() < 1e-3));
         // The family is one claim and one statistic over the four tasks.
         let fam: Vec<&Comparison> = cs
             .iter()
@@ -749,7 +764,8 @@ mod tests {
             ),
             "{md}"
         );
-        assert!(md.contains("| D | +2.50 |"), "{md}");
+        // D: variances 2.5, n = 5 each, so se = 1 and df = 8: MDE = 2.306 + 0.889.
+        assert!(md.contains("| D | +2.50 | 3.19 |"), "{md}");
         let tests = rep.tests_csv();
         assert!(tests.contains("rpsa-rl,sac,final,A,true,10,"), "{tests}");
     }

@@ -150,6 +150,27 @@ pub fn student_t_two_sided_p(t: f64, df: f64) -> f64 {
     statrs::function::beta::beta_reg(df / 2.0, 0.5, x).clamp(0.0, 1.0)
 }
 
+/// The smallest difference of means that Welch's two-sided test at level
+/// `alpha` detects with probability `power`, for samples with the spread of
+/// `a` and `b`: (t_{1−α/2, df} + t_{power, df}) · se, with se and df as in
+/// [`welch_t_test`] (the usual approximation of the noncentral t). `None`
+/// when either sample has fewer than 2 values; 0 when both have no spread.
+pub fn welch_mde(a: &[f64], b: &[f64], alpha: f64, power: f64) -> Option<f64> {
+    use statrs::distribution::{ContinuousCDF, StudentsT};
+    if a.len() < 2 || b.len() < 2 {
+        return None;
+    }
+    let (na, nb) = (a.len() as f64, b.len() as f64);
+    let (va, vb) = (sample_var(a) / na, sample_var(b) / nb);
+    let se2 = va + vb;
+    if se2 <= 0.0 {
+        return Some(0.0);
+    }
+    let df = se2 * se2 / (va * va / (na - 1.0) + vb * vb / (nb - 1.0));
+    let t = StudentsT::new(0.0, 1.0, df).ok()?;
+    Some((t.inverse_cdf(1.0 - alpha / 2.0) + t.inverse_cdf(power)) * se2.sqrt())
+}
+
 /// Holm–Bonferroni adjusted p-values of a family of tests, in the order
 /// given: the i-th smallest p is multiplied by (m − i) (i from 0), made
 /// monotone, and capped at 1. A NaN p stays NaN and does not count in m.
@@ -259,6 +280,20 @@ mod tests {
             s += f(a + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
         }
         2.0 * s * h / 3.0
+    }
+
+    #[test]
+    fn mde_by_hand() {
+        // Variances 2.5, n = 5 each: se = 1, df = 8; t_0.975 = 2.306, t_0.8 = 0.889.
+        let a = [1.0, 2.0, 3.0, 4.0, 5.0];
+        let b = [11.0, 12.0, 13.0, 14.0, 15.0];
+        let m = welch_mde(&a, &b, 0.05, 0.8).unwrap();
+        assert_relative_eq!(m, 2.306_004 + 0.888_9, epsilon = 1e-3);
+        // Stricter level or more power: larger; no spread: 0; n < 2: none.
+        assert!(welch_mde(&a, &b, 0.01, 0.8).unwrap() > m);
+        assert!(welch_mde(&a, &b, 0.05, 0.9).unwrap() > m);
+        assert_eq!(welch_mde(&[1.0, 1.0], &[2.0, 2.0], 0.05, 0.8), Some(0.0));
+        assert_eq!(welch_mde(&[1.0], &b, 0.05, 0.8), None);
     }
 
     #[test]

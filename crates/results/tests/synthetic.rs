@@ -146,7 +146,7 @@ fn load_group_report_and_plot() {
         tests
             .lines()
             .skip(1)
-            .all(|l| l.starts_with("rpsa-rl,sac,") && l.ends_with(",supported")),
+            .all(|l| l.starts_with("rpsa-rl,sac,") && l.contains(",supported,")),
         "{tests}"
     );
     assert!(
