@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Every figure and table of REPORT.md section 1 (issue #13), from the run
 # logs under results/paper_grid/, every run cut at the same step:
-#   scripts/grid/paper_figures.sh [STEPS]        # default 100000
+#   scripts/grid/paper_figures.sh [STEPS [OUT]]   # default 100000, results/paper_grid
 # - figure2.{png,svg} (+ one per task): evaluation return, mean ± std over
 #   seeds, the SB3-preset SAC as the reference row `sac-sb3` where its runs
 #   reached STEPS; figure2 with bootstrap 95% CI bands under ci95/;
@@ -17,7 +17,7 @@ set -euo pipefail
 steps=${1:-100000}
 bin=${RPSA:-target/release/rpsa}
 runs=results/paper_grid/runs
-out=results/paper_grid
+out=${2:-results/paper_grid}
 ref=()
 if [ -d results/paper_grid/sac_sb3_runs ]; then
   ref=(--reference sac-sb3=results/paper_grid/sac_sb3_runs)

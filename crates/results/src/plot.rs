@@ -10,6 +10,7 @@ use std::error::Error;
 use std::path::{Path, PathBuf};
 
 use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
 use plotters::prelude::*;
 use rpsa_core::Algo;
 
@@ -35,6 +36,15 @@ fn color(algo: &str, k: usize) -> RGBColor {
             RGBColor(127, 127, 127),
         ][k % 4],
     }
+}
+
+/// R1-ES-RL (the same loop as RPSA-RL with λ fixed) and reference rows are
+/// dashed lines.
+fn dashed(algo: &str) -> bool {
+    !matches!(
+        Algo::parse(algo),
+        Ok(Algo::RpsaRl) | Ok(Algo::R1es) | Ok(Algo::Sac)
+    )
 }
 
 /// Axis label of a step count: 0, 500, 10k, 1.5M.
@@ -207,10 +217,22 @@ where
         let col = color(&c.algo, k);
         let style = col.stroke_width(2);
         let line: Vec<(f64, f64)> = c.grid.iter().copied().zip(c.mean.iter().copied()).collect();
-        chart
-            .draw_series(LineSeries::new(line.clone(), style))?
-            .label(format!("{} (n={})", c.algo, c.seeds.len()))
-            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
+        let label = format!("{} (n={})", c.algo, c.seeds.len());
+        if dashed(&c.algo) {
+            // Drawn over RPSA-RL's solid line, whose red shows in the gaps
+            // where the two are the same (λ never moved).
+            chart
+                .draw_series(DashedLineSeries::new(line.clone(), 7, 5, style))?
+                .label(label)
+                .legend(move |(x, y)| {
+                    DashedPathElement::new(vec![(x, y), (x + 22, y)], 7, 5, style)
+                });
+        } else {
+            chart
+                .draw_series(LineSeries::new(line.clone(), style))?
+                .label(label)
+                .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 22, y)], style));
+        }
         if line.len() == 1 {
             chart.draw_series(line.iter().map(|&p| Circle::new(p, 3, col.filled())))?;
         }
