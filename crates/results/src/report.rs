@@ -255,6 +255,15 @@ pub struct Comparison {
 }
 
 impl Comparison {
+    /// "raw p (Holm-adjusted p)", as the tables show it.
+    fn p_text(&self) -> String {
+        format!(
+            "{} ({})",
+            fmt_p(self.welch.map_or(f64::NAN, |w| w.p)),
+            fmt_p(self.p_holm)
+        )
+    }
+
     pub fn verdict(&self) -> Verdict {
         match self.welch {
             Some(_) if self.p_holm < ALPHA && self.diff > 0.0 => Verdict::Supported,
@@ -514,13 +523,7 @@ impl Report {
                 let (Some(f), Some(a)) = (find(Metric::Final), find(Metric::Auc)) else {
                     continue;
                 };
-                let p = |c: &Comparison| {
-                    format!(
-                        "{} ({})",
-                        fmt_p(c.welch.map_or(f64::NAN, |w| w.p)),
-                        fmt_p(c.p_holm)
-                    )
-                };
+                let p = Comparison::p_text;
                 let mde = |c: &Comparison| c.mde.map_or("n/a".into(), fmt_num);
                 let _ = writeln!(
                     s,
@@ -573,13 +576,7 @@ impl Report {
             }) else {
                 continue;
             };
-            let p = |c: &Comparison| {
-                format!(
-                    "{} ({})",
-                    fmt_p(c.welch.map_or(f64::NAN, |w| w.p)),
-                    fmt_p(c.p_holm)
-                )
-            };
+            let p = Comparison::p_text;
             let _ = writeln!(
                 s,
                 "| `{}` − `{}` | {} | {} | {} | {} | {} |",
