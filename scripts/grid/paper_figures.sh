@@ -12,11 +12,12 @@
 # - report.md, report.csv, tests.csv: final return and AUC with CIs, the
 #   paper's two claims with a verdict per task;
 # - lambda.md: lambda_table.py's summary of where lambda grew.
-# RPSA=path/to/rpsa picks the binary (default target/release/rpsa).
+# RPSA=path/to/rpsa picks the binary (default target/release/rpsa); RUNS=dir
+# the run logs (default results/paper_grid/runs: a copy of them, say).
 set -euo pipefail
 steps=${1:-100000}
 bin=${RPSA:-target/release/rpsa}
-runs=results/paper_grid/runs
+runs=${RUNS:-results/paper_grid/runs}
 out=${2:-results/paper_grid}
 ref=()
 if [ -d results/paper_grid/sac_sb3_runs ]; then
