@@ -89,6 +89,15 @@ pub struct EvalArgs {
     /// Seed of the episodes' initial states
     #[arg(long, default_value_t = 12345)]
     pub seed: u64,
+    /// The policy to evaluate: es_mean (the ES mean) or sac (the SAC actor);
+    /// default: the one the run's last evaluation chose
+    #[arg(long, value_parser = ["es_mean", "sac"])]
+    pub policy: Option<String>,
+    /// Also show what each episode did: its length, how it ended, the sums of
+    /// the task's reward terms (reward_forward, reward_survive, ...), the mean
+    /// x velocity and the last x position
+    #[arg(long)]
+    pub breakdown: bool,
 }
 
 fn progress(quiet: bool, target: u64, done: u64) -> ProgressBar {
@@ -339,10 +348,16 @@ pub fn serve(ranks: &Ranks) -> Result<()> {
 pub fn eval(args: &EvalArgs) -> Result<()> {
     let mut trainer =
         Trainer::resume(&args.dir).with_context(|| format!("loading {}", args.dir.display()))?;
-    let (name, returns) = trainer.evaluate_deployed(args.episodes, args.seed)?;
-    let n = returns.len() as f64;
-    let mean = returns.iter().sum::<f64>() / n;
-    let std = (returns.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
+    let (name, returns, breakdown) = if args.breakdown || args.policy.is_some() {
+        let (name, eps) =
+            trainer.evaluate_breakdown(args.policy.as_deref(), args.episodes, args.seed)?;
+        let returns: Vec<f64> = eps.iter().map(|e| e.ret).collect();
+        (name, returns, Some(eps))
+    } else {
+        let (name, returns) = trainer.evaluate_deployed(args.episodes, args.seed)?;
+        (name, returns, None)
+    };
+    let (mean, std) = mean_std(&returns);
     println!(
         "{} {} ({name} policy, {} steps): {mean:.2} ± {std:.2} over {} episodes",
         trainer.config().algo.name(),
@@ -350,9 +365,91 @@ pub fn eval(args: &EvalArgs) -> Result<()> {
         trainer.total_steps(),
         returns.len()
     );
-    println!(
-        "{}",
-        serde_json::json!({"mean": mean, "std": std, "episodes": returns.len(), "policy": name, "returns": returns})
-    );
+    let mut json = serde_json::json!({"mean": mean, "std": std, "episodes": returns.len(), "policy": name, "returns": returns});
+    if let (true, Some(eps)) = (args.breakdown, breakdown) {
+        print!("{}", breakdown_table(&eps));
+        json["breakdown"] = serde_json::to_value(&eps)?;
+    }
+    println!("{json}");
     Ok(())
+}
+
+/// Mean and population standard deviation (the evaluation's convention).
+fn mean_std(xs: &[f64]) -> (f64, f64) {
+    let n = xs.len() as f64;
+    let mean = xs.iter().sum::<f64>() / n;
+    let std = (xs.iter().map(|r| (r - mean).powi(2)).sum::<f64>() / n).sqrt();
+    (mean, std)
+}
+
+/// One line per episode and a mean line: length, how it ended, each reward
+/// term's sum, mean x velocity, last x position.
+fn breakdown_table(eps: &[rpsa_envs::rollout::EpisodeBreakdown]) -> String {
+    use std::fmt::Write as _;
+    let keys: Vec<&str> = eps
+        .first()
+        .map(|e| e.terms.iter().map(|(k, _)| k.as_str()).collect())
+        .unwrap_or_default();
+    let opt = |x: Option<f64>| x.map_or_else(|| "-".to_string(), |v| format!("{v:.3}"));
+    let mut out = format!(
+        "{:>8} {:>10} {:>6} {:>10}",
+        "episode", "return", "len", "ended"
+    );
+    for k in &keys {
+        write!(out, " {k:>15}").unwrap();
+    }
+    writeln!(out, " {:>11} {:>11}", "x_velocity", "x_final").unwrap();
+    let mut row = |label: String,
+                   ret: f64,
+                   len: f64,
+                   ended: &str,
+                   terms: Vec<f64>,
+                   xv: Option<f64>,
+                   xf: Option<f64>| {
+        write!(out, "{label:>8} {ret:>10.2} {len:>6.0} {ended:>10}").unwrap();
+        for t in terms {
+            write!(out, " {t:>15.2}").unwrap();
+        }
+        writeln!(out, " {:>11} {:>11}", opt(xv), opt(xf)).unwrap();
+    };
+    for (i, e) in eps.iter().enumerate() {
+        let ended = if e.terminated {
+            "terminated"
+        } else if e.truncated {
+            "truncated"
+        } else {
+            "-"
+        };
+        let terms = keys.iter().map(|k| e.term(k).unwrap_or(f64::NAN)).collect();
+        row(
+            i.to_string(),
+            e.ret,
+            e.len as f64,
+            ended,
+            terms,
+            e.mean_x_velocity,
+            e.final_x_position,
+        );
+    }
+    let n = eps.len().max(1) as f64;
+    let mean_of =
+        |f: &dyn Fn(&rpsa_envs::rollout::EpisodeBreakdown) -> Option<f64>| -> Option<f64> {
+            let v: Option<Vec<f64>> = eps.iter().map(f).collect();
+            v.map(|v| v.iter().sum::<f64>() / n)
+        };
+    let terminated = eps.iter().filter(|e| e.terminated).count();
+    let terms = keys
+        .iter()
+        .map(|k| mean_of(&|e| e.term(k)).unwrap_or(f64::NAN))
+        .collect();
+    row(
+        "mean".into(),
+        mean_of(&|e| Some(e.ret)).unwrap_or(f64::NAN),
+        mean_of(&|e| Some(e.len as f64)).unwrap_or(f64::NAN),
+        &format!("{terminated}/{} term", eps.len()),
+        terms,
+        mean_of(&|e| e.mean_x_velocity),
+        mean_of(&|e| e.final_x_position),
+    );
+    out
 }

@@ -201,6 +201,82 @@ pub fn run_episode<E: Env + ?Sized>(
     })
 }
 
+/// What an episode did, beyond its return: its length and how it ended, the
+/// sum over its steps of every scalar `reward_*` term of `info` (Gymnasium's
+/// decomposition of the reward: `reward_forward`, `reward_survive`,
+/// `reward_ctrl`, ...), and, where the task reports them, the mean
+/// `x_velocity` and the last `x_position`. It tells a policy that walks from
+/// one that stands still collecting the healthy reward.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EpisodeBreakdown {
+    pub ret: f64,
+    pub len: usize,
+    pub terminated: bool,
+    pub truncated: bool,
+    /// `(key, sum over the steps)` of every `reward_*` scalar, in the order
+    /// the task first reported them.
+    pub terms: Vec<(String, f64)>,
+    pub mean_x_velocity: Option<f64>,
+    pub final_x_position: Option<f64>,
+}
+
+impl EpisodeBreakdown {
+    /// The sum of `key` over the episode, if the task reports it.
+    pub fn term(&self, key: &str) -> Option<f64> {
+        self.terms.iter().find(|(k, _)| k == key).map(|(_, v)| *v)
+    }
+}
+
+/// [`run_episode`] (no recording), also summing `info`'s reward terms; the
+/// same actions, so the same return.
+pub fn run_episode_breakdown<E: Env + ?Sized>(
+    env: &mut E,
+    seed: u64,
+    policy: &mut dyn FnMut(&[f64], &mut [f64]),
+) -> Result<EpisodeBreakdown, EnvError> {
+    let act_dim = env.action_space().dim();
+    let mut obs = env.reset(seed);
+    let mut action = vec![0.0; act_dim];
+    let mut b = EpisodeBreakdown {
+        ret: 0.0,
+        len: 0,
+        terminated: false,
+        truncated: false,
+        terms: Vec::new(),
+        mean_x_velocity: None,
+        final_x_position: None,
+    };
+    let mut x_velocity_sum: Option<f64> = None;
+    loop {
+        policy(&obs, &mut action);
+        let s = env.step(&action)?;
+        b.ret += s.reward;
+        b.len += 1;
+        for (key, value) in &s.info.items {
+            let crate::InfoValue::Scalar(v) = value else {
+                continue;
+            };
+            if key.starts_with("reward_") {
+                match b.terms.iter_mut().find(|(k, _)| k == key) {
+                    Some((_, sum)) => *sum += v,
+                    None => b.terms.push((key.to_string(), *v)),
+                }
+            } else if *key == "x_velocity" {
+                *x_velocity_sum.get_or_insert(0.0) += v;
+            } else if *key == "x_position" {
+                b.final_x_position = Some(*v);
+            }
+        }
+        if s.terminated || s.truncated {
+            b.terminated = s.terminated;
+            b.truncated = s.truncated;
+            b.mean_x_velocity = x_velocity_sum.map(|v| v / b.len as f64);
+            return Ok(b);
+        }
+        obs = s.obs;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -247,6 +323,71 @@ mod tests {
             assert_eq!(tr.len(), one[0].len);
             assert_eq!(tr.obs.len(), tr.len() * tr.obs_dim);
         }
+    }
+
+    /// The breakdown's episode is `run_episode`'s, bit for bit, and its
+    /// reward terms add up to the return (Gymnasium's decomposition).
+    #[test]
+    fn breakdown_is_the_same_episode_and_its_terms_add_up() {
+        if !cfg!(feature = "mujoco") {
+            return;
+        }
+        // (task, the reward terms it reports, whether it reports x)
+        let cases = [
+            (
+                "Hopper-v5",
+                &["reward_forward", "reward_ctrl", "reward_survive"][..],
+                true,
+            ),
+            (
+                "HalfCheetah-v5",
+                &["reward_forward", "reward_ctrl"][..],
+                true,
+            ),
+            (
+                "Ant-v5",
+                &[
+                    "reward_forward",
+                    "reward_ctrl",
+                    "reward_contact",
+                    "reward_survive",
+                ][..],
+                true,
+            ),
+            ("Reacher-v5", &["reward_dist", "reward_ctrl"][..], false),
+        ];
+        for (id, keys, has_x) in cases {
+            for (w, seed) in [(0.3, 7u64), (-0.2, 8)] {
+                let mut env = make(id, &Kwargs::default(), Some(200)).unwrap();
+                let ep = run_episode(env.as_mut(), seed, None, false, &mut linear(w)).unwrap();
+                let b = run_episode_breakdown(env.as_mut(), seed, &mut linear(w)).unwrap();
+                assert_eq!(
+                    (b.ret, b.len, b.terminated, b.truncated),
+                    (ep.ret, ep.len, ep.terminated, ep.truncated),
+                    "{id}"
+                );
+                let names: Vec<&str> = b.terms.iter().map(|(k, _)| k.as_str()).collect();
+                let mut sorted = names.clone();
+                sorted.sort_unstable();
+                let mut want = keys.to_vec();
+                want.sort_unstable();
+                assert_eq!(sorted, want, "{id}");
+                let sum: f64 = b.terms.iter().map(|(_, v)| v).sum();
+                assert!(
+                    (sum - b.ret).abs() <= 1e-9 * (1.0 + b.ret.abs()),
+                    "{id}: terms {sum} vs return {}",
+                    b.ret
+                );
+                assert_eq!(b.mean_x_velocity.is_some(), has_x, "{id}");
+                assert_eq!(b.final_x_position.is_some(), has_x, "{id}");
+            }
+        }
+        // Hopper: the healthy reward is 1 per step it stays healthy.
+        let mut env = make("Hopper-v5", &Kwargs::default(), Some(200)).unwrap();
+        let b = run_episode_breakdown(env.as_mut(), 3, &mut linear(0.0)).unwrap();
+        let survive = b.term("reward_survive").unwrap();
+        let healthy_steps = if b.terminated { b.len - 1 } else { b.len };
+        assert_eq!(survive, healthy_steps as f64);
     }
 
     #[test]

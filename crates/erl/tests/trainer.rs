@@ -138,3 +138,49 @@ fn refuses_to_overwrite_a_run() {
         .to_string();
     assert!(e.contains("already holds a run"), "{e}");
 }
+
+/// `evaluate_breakdown` plays `evaluate_deployed`'s episodes (same returns,
+/// bit for bit) and can pick either policy of a hybrid; asking a run for a
+/// policy it does not have is an error that names it.
+#[test]
+fn breakdown_plays_the_deployed_episodes_and_picks_a_policy() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(small(Algo::RpsaRl, 1200, 1), tmp.path()).unwrap();
+    t.run(|_| {}).unwrap();
+    let (name, returns) = t.evaluate_deployed(3, 5).unwrap();
+    let (name_b, eps) = t.evaluate_breakdown(None, 3, 5).unwrap();
+    assert_eq!(name, name_b);
+    assert_eq!(returns, eps.iter().map(|e| e.ret).collect::<Vec<_>>());
+    // Pendulum-v1: 200 steps, always truncated, no reward terms, no x.
+    assert!(
+        eps.iter()
+            .all(|e| e.len == 200 && e.truncated && !e.terminated)
+    );
+    assert!(
+        eps.iter()
+            .all(|e| e.terms.is_empty() && e.mean_x_velocity.is_none())
+    );
+    let (es, es_eps) = t.evaluate_breakdown(Some("es_mean"), 3, 5).unwrap();
+    let (sac, sac_eps) = t.evaluate_breakdown(Some("sac"), 3, 5).unwrap();
+    assert_eq!((es.as_str(), sac.as_str()), ("es_mean", "sac"));
+    assert_ne!(
+        es_eps, sac_eps,
+        "the ES mean and the SAC actor are different policies"
+    );
+    let chosen = if name == "sac" { &sac_eps } else { &es_eps };
+    assert_eq!(chosen, &eps);
+    let e = t
+        .evaluate_breakdown(Some("nope"), 1, 5)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("unknown policy \"nope\""), "{e}");
+
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(small(Algo::Sac, 600, 1), tmp.path()).unwrap();
+    t.run(|_| {}).unwrap();
+    let e = t
+        .evaluate_breakdown(Some("es_mean"), 1, 5)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("has no ES") && e.contains("sac run"), "{e}");
+}

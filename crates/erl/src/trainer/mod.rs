@@ -57,6 +57,7 @@ use rand::RngCore;
 use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer, Sac};
 use rpsa_core::rng::{derive_rng, mix64, streams};
 use rpsa_core::{Checkpoint, LogOffsets, Metrics, Rng, RunDir, RunLogs};
+use rpsa_envs::rollout::EpisodeBreakdown;
 use rpsa_envs::{Env, Kwargs, TimeLimit, make};
 use rpsa_es::{Maximize, R1es, Strategy};
 use serde::{Deserialize, Serialize};
@@ -603,13 +604,72 @@ impl Trainer {
         } else {
             self.c.deployed.as_str()
         };
-        let policy = match (name, &self.es, &self.sac) {
-            ("es_mean", Some(es), _) => FlatPolicy::from_f64(self.layout.clone(), es.mean())?,
-            (_, _, Some(sac)) => sac.flat_policy()?,
-            (_, Some(es), None) => FlatPolicy::from_f64(self.layout.clone(), es.mean())?,
-            _ => return Err(ErlError::Data("no policy to deploy".into())),
-        };
-        Ok((name.to_string(), policy))
+        self.policy(Some(name))
+    }
+
+    /// The policy `name` ("es_mean": the ES mean, "sac": the SAC actor), or
+    /// the deployed one for `None` ([`Self::deployed_policy`]).
+    pub fn policy(&self, name: Option<&str>) -> Result<(String, FlatPolicy), ErlError> {
+        match name {
+            None => self.deployed_policy(),
+            Some("es_mean") => match &self.es {
+                Some(es) => Ok((
+                    "es_mean".into(),
+                    FlatPolicy::from_f64(self.layout.clone(), es.mean())?,
+                )),
+                None => Err(ErlError::Data(format!(
+                    "policy es_mean: {} has no ES (it is a {} run)",
+                    self.dir.path().display(),
+                    self.cfg.algo.name()
+                ))),
+            },
+            Some("sac") => match &self.sac {
+                Some(sac) => Ok(("sac".into(), sac.flat_policy()?)),
+                None => Err(ErlError::Data(format!(
+                    "policy sac: {} has no SAC actor (it is a {} run)",
+                    self.dir.path().display(),
+                    self.cfg.algo.name()
+                ))),
+            },
+            Some(other) => Err(ErlError::Data(format!(
+                "unknown policy {other:?}: expected es_mean or sac"
+            ))),
+        }
+    }
+
+    /// [`Self::evaluate_deployed`]'s episodes (the same seeds, so the same
+    /// returns) of the policy `name` ([`Self::policy`]), with what each did:
+    /// length, reward terms, x velocity ([`EpisodeBreakdown`]).
+    pub fn evaluate_breakdown(
+        &mut self,
+        name: Option<&str>,
+        episodes: usize,
+        seed: u64,
+    ) -> Result<(String, Vec<EpisodeBreakdown>), ErlError> {
+        let (name, policy) = self.policy(name)?;
+        let mut scratch = rpsa_agents::Scratch::new(policy.layout());
+        let env = self
+            .envs
+            .first_mut()
+            .ok_or_else(|| ErlError::Data("no environment".into()))?;
+        let mut out = Vec::with_capacity(episodes);
+        for e in 0..episodes as u64 {
+            let mut err = None;
+            let mut act = |obs: &[f64], a: &mut [f64]| {
+                if err.is_none()
+                    && let Err(x) = policy.act_with(obs, a, &mut scratch)
+                {
+                    err = Some(x);
+                }
+            };
+            let seed = episode_seed(seed, &[streams::EVAL, u64::MAX, e]);
+            let b = rpsa_envs::rollout::run_episode_breakdown(env.as_mut(), seed, &mut act)?;
+            if let Some(x) = err {
+                return Err(x.into());
+            }
+            out.push(b);
+        }
+        Ok((name, out))
     }
 
     /// Runs `episodes` deterministic episodes of the deployed policy from
