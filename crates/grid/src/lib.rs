@@ -26,16 +26,20 @@
 //! `threads = 1`: the grid uses the cores by running runs side by side.
 //!
 //! State of a run ([`status::classify`]): *done* when its last evaluation and
-//! its last metrics line are at `step >= steps` and its checkpoint exists;
-//! *running* when its lock file names a live process; *partial* when it has a
-//! checkpoint (it is resumed with `rpsa resume`); *left* otherwise (files of a
-//! run killed before its first checkpoint are removed and it starts again).
+//! its last metrics line are at `step >= steps` (with or without its
+//! checkpoint: a finished run whose logs were copied without the checkpoint
+//! is never trained again); *running* when its lock file names a live
+//! process; *partial* when it has a checkpoint (it is resumed with `rpsa
+//! resume`); *left* otherwise: a run never started, or one with logs but no
+//! checkpoint (killed before its first one, or its checkpoint lost), whose
+//! files are removed before it starts again from 0; the runner says so, with
+//! the step its logs had reached.
 //!
 //! Grids too large for one sitting can be run breadth-first: with `until = N`
 //! (the file's key, or `rpsa experiment --until N`) each run trains to its
 //! first checkpoint at or after N steps and stops there (`rpsa train
 //! --pause-at N`); such a run is *paused* and counts as finished for that
-//! sitting. A later sitting with a larger `until`, or none, resumes it from
+//! sitting (so is a run whose logs reach N without a checkpoint). A later sitting with a larger `until`, or none, resumes it from
 //! that checkpoint, bit for bit as if it had never stopped. `rpsa plot` and
 //! `rpsa report` with `--steps N` cut every run at N for a common budget.
 //! [`run_grid`] takes a run's lock exclusively and classifies it again just

@@ -128,7 +128,17 @@ pub fn run_grid_on(
                 ));
             }
             RunState::Partial => queue.push((st.plan, true)),
-            RunState::Left => queue.push((st.plan, false)),
+            RunState::Left => {
+                if st.steps_done > 0 {
+                    progress(&format!(
+                        "{}: its logs reach step {} but it has no checkpoint to resume from: \
+                         starting it again from 0",
+                        st.plan.label(),
+                        st.steps_done
+                    ));
+                }
+                queue.push((st.plan, false))
+            }
         }
     }
     let slots = remote.slots();

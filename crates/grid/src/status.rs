@@ -89,17 +89,25 @@ pub(crate) fn classify_with(plan: &RunPlan, own_lock: bool) -> Result<RunStatus>
         _ => None,
     };
     let checkpoint = dir.join(CHECKPOINT_FILE).exists();
-    let state = if checkpoint
-        && metrics_step.is_some_and(|s| s >= plan.steps)
-        && eval_step.is_some_and(|s| s >= plan.steps)
-    {
+    // Logs (metrics and evaluations) at or past step `t`.
+    let logged = |t: u64| metrics_step.is_some_and(|s| s >= t) && eval_step.is_some_and(|s| s >= t);
+    let state = if checkpoint && logged(plan.steps) {
         RunState::Done
     } else if !own_lock && crate::lock::live_lock(dir).is_some() {
         RunState::Running
+    } else if logged(plan.steps) {
+        // Finished, and its checkpoint is gone (not copied along with the
+        // logs, say): nothing left to train, and its logs must not be lost.
+        RunState::Done
     } else if checkpoint
         && plan.target() < plan.steps
         && metrics_step.is_some_and(|s| s >= plan.target())
     {
+        RunState::Paused
+    } else if !checkpoint && plan.target() < plan.steps && logged(plan.target()) {
+        // Its logs reach this sitting's `until` but it has no checkpoint:
+        // nothing to do in this sitting. A later one with a larger `until`
+        // starts it again from 0 (it cannot be resumed).
         RunState::Paused
     } else if checkpoint {
         RunState::Partial

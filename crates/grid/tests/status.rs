@@ -82,3 +82,54 @@ fn a_missing_experiment_file_is_named() {
         .to_string();
     assert!(e.contains("/nonexistent/x.toml"), "{e}");
 }
+
+/// A run whose logs reach the budget (or this sitting's `until`) without its
+/// checkpoint, say copied to another machine without the multi-GB
+/// checkpoints, is not trained again (its logs would be removed); one whose
+/// logs stop short of the target is started again from 0.
+#[test]
+fn logs_without_a_checkpoint_are_kept_when_they_reach_the_target() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("grid");
+    let spec_text = |until: &str| {
+        format!(
+            "name = \"s\"\nout = {:?}\nalgos = [\"sac\"]\nenvs = [\"Pendulum-v1\"]\nseeds = [0, 1, 2]\nsteps = 300\n{until}",
+            out.display().to_string()
+        )
+    };
+    let spec = ExperimentSpec::parse(&spec_text("")).unwrap();
+    let plan = spec.plan();
+    // seed0: finished, no checkpoint. seed1: logs to 200, no checkpoint.
+    // seed2: logs to 100 with a checkpoint at 100.
+    write_run(&plan[0].dir, 0, 300, &[0, 150, 300], false);
+    write_run(&plan[1].dir, 1, 300, &[0, 100, 200], false);
+    write_run(&plan[2].dir, 2, 300, &[0, 100], true);
+    let states = |spec: &ExperimentSpec| -> Vec<RunState> {
+        rpsa_grid::status(spec)
+            .unwrap()
+            .iter()
+            .map(|s| s.state)
+            .collect()
+    };
+    assert_eq!(
+        states(&spec),
+        [RunState::Done, RunState::Left, RunState::Partial]
+    );
+    let at_200 = ExperimentSpec::parse(&spec_text("until = 200\n")).unwrap();
+    assert_eq!(
+        states(&at_200),
+        [RunState::Done, RunState::Paused, RunState::Partial]
+    );
+    let at_250 = ExperimentSpec::parse(&spec_text("until = 250\n")).unwrap();
+    assert_eq!(
+        states(&at_250),
+        [RunState::Done, RunState::Left, RunState::Partial]
+    );
+    // Metrics at the target but the evaluation short of it is not finished.
+    std::fs::write(
+        plan[0].dir.join("eval.jsonl"),
+        "{\"step\":150,\"grid_step\":150,\"eval/return\":1.0}\n",
+    )
+    .unwrap();
+    assert_eq!(states(&spec)[0], RunState::Left);
+}
