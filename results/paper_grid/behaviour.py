@@ -3,7 +3,7 @@
 a checkpoint, summarised per task, algorithm and policy.
 
     python3 results/paper_grid/behaviour.py [--bin target/release/rpsa]
-        [--episodes 10] [--tasks Hopper-v5,Walker2d-v5] RUNS > behaviour.md
+        [--episodes 10] [--steps 100000] [--tasks Hopper-v5,Walker2d-v5] RUNS > behaviour.md
 
 A return says how much reward a policy got, not how: on Hopper, Walker2d and
 Ant the healthy reward (1 per step) alone gives about 1000 to a policy that
@@ -23,6 +23,7 @@ that trained the runs.
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -41,6 +42,19 @@ def evaluate(binary, run, policy, episodes):
     steps = int(lines[0].split(" policy, ")[1].split(" steps")[0])
     name = lines[0].split("(")[1].split(" policy")[0]
     return steps, name, json.loads(lines[-1])
+
+
+def finished(run, steps):
+    """Whether the run's logs reach `steps` and no live process holds it."""
+    lock = run / "run.lock"
+    if lock.exists():
+        try:
+            os.kill(int(lock.read_text().split()[0]), 0)
+            return False
+        except (ValueError, IndexError, ProcessLookupError, PermissionError):
+            pass
+    lines = (run / "eval.jsonl").read_text().splitlines() if (run / "eval.jsonl").exists() else []
+    return bool(lines) and json.loads(lines[-1])["step"] >= steps
 
 
 def summarise(doc):
@@ -66,6 +80,8 @@ def main():
     ap.add_argument("runs", type=Path)
     ap.add_argument("--bin", default="target/release/rpsa")
     ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--steps", type=int, default=100000,
+                    help="only runs whose logs reach this step (and that no process is training)")
     ap.add_argument("--tasks", default=None, help="comma-separated; default: every task with checkpoints")
     a = ap.parse_args()
     tasks = a.tasks.split(",") if a.tasks else sorted(p.name for p in a.runs.iterdir() if p.is_dir())
@@ -79,7 +95,8 @@ def main():
         keys = []
         for algo_dir in sorted((a.runs / task).iterdir()):
             algo = algo_dir.name
-            seeds = sorted(d for d in algo_dir.iterdir() if (d / "checkpoint.bin").exists())
+            seeds = sorted(d for d in algo_dir.iterdir()
+                           if (d / "checkpoint.bin").exists() and finished(d, a.steps))
             if not seeds:
                 continue
             for policy in POLICIES.get(algo, ["deployed"]):
