@@ -16,7 +16,7 @@ Per task, up to step S (default 100000; every run must have reached it):
   (eval/return), mean over seeds, with the number of seeds where RPSA-RL is ahead / behind / equal;
 - r: Pearson's correlation over seeds between RPSA-RL's mean lambda over its generations and the
   paired difference of the ES mean's return (n/a when lambda never moved or n < 3).
-  python3 results/paper_grid/lambda_table.py [--steps S] [runs dir] > results/paper_grid/lambda.md"""
+  python3 results/paper_grid/lambda_table.py [--steps S] [--envs A,B] [runs dir] > results/paper_grid/lambda.md"""
 import argparse
 import json
 import math
@@ -72,7 +72,9 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("runs", nargs="?", default=os.path.join(os.path.dirname(os.path.abspath(__file__)), "runs"))
     ap.add_argument("--steps", type=int, default=100000)
+    ap.add_argument("--envs", default=None, help="comma-separated tasks; default: all six")
     a = ap.parse_args()
+    tasks = a.envs.split(",") if a.envs else TASKS
     s = a.steps
     print(f"RPSA-RL's population size and step size by step {s}, against R1-ES-RL (lambda fixed at "
           f"{LAMBDA0:.0f}), seeds {SEEDS.start}-{SEEDS.stop - 1}. Paired differences are rpsa-rl minus "
@@ -81,7 +83,7 @@ def main():
           "| paired Δ ES mean (+/-/=) | paired Δ reported (+/-/=) | r(mean lambda, Δ ES mean) |")
     print("|---|---:|---|---|---:|---:|---|---|---|---:|")
     missing = []
-    for task in TASKS:
+    for task in tasks:
         gens, lam_s, lam_max, grew, total, first, mean_lam = [], [], [], 0, 0, [], []
         sig_p, sig_r, d_es, d_rep = [], [], [], []
         for seed in SEEDS:

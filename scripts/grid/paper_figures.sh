@@ -13,25 +13,28 @@
 #   paper's two claims with a verdict per task;
 # - lambda.md: lambda_table.py's summary of where lambda grew.
 # RPSA=path/to/rpsa picks the binary (default target/release/rpsa); RUNS=dir
-# the run logs (default results/paper_grid/runs: a copy of them, say).
+# the run logs (default results/paper_grid/runs: a copy of them, say); ENVS=A,B
+# only those tasks (default: all).
 set -euo pipefail
 steps=${1:-100000}
 bin=${RPSA:-target/release/rpsa}
 runs=${RUNS:-results/paper_grid/runs}
 out=${2:-results/paper_grid}
 ref=()
+envs=()
+[ -n "${ENVS:-}" ] && envs=(--envs "$ENVS")
 if [ -d results/paper_grid/sac_sb3_runs ]; then
   ref=(--reference sac-sb3=results/paper_grid/sac_sb3_runs)
 fi
-"$bin" plot "$runs" --steps "$steps" --out "$out" "${ref[@]}"
-"$bin" plot "$runs" --steps "$steps" --out "$out/ci95" --band ci95 "${ref[@]}"
+"$bin" plot "$runs" --steps "$steps" --out "$out" "${ref[@]}" "${envs[@]}"
+"$bin" plot "$runs" --steps "$steps" --out "$out/ci95" --band ci95 "${ref[@]}" "${envs[@]}"
 for key in es/lambda es/sigma; do
-  "$bin" plot "$runs" --steps "$steps" --metric "$key" --algos rpsa-rl,r1es-rl --out "$out"
+  "$bin" plot "$runs" --steps "$steps" --metric "$key" --algos rpsa-rl,r1es-rl --out "$out" "${envs[@]}"
 done
 for policy in es_mean sac; do
-  "$bin" plot "$runs" --steps "$steps" --policy "$policy" --out "$out"
-  "$bin" report "$runs" --steps "$steps" --policy "$policy" --out "$out" >/dev/null
+  "$bin" plot "$runs" --steps "$steps" --policy "$policy" --out "$out" "${envs[@]}"
+  "$bin" report "$runs" --steps "$steps" --policy "$policy" --out "$out" "${envs[@]}" >/dev/null
 done
-"$bin" report "$runs" --steps "$steps" --out "$out" "${ref[@]}" >/dev/null
-python3 results/paper_grid/lambda_table.py --steps "$steps" "$runs" >"$out/lambda.md"
+"$bin" report "$runs" --steps "$steps" --out "$out" "${ref[@]}" "${envs[@]}" >/dev/null
+python3 results/paper_grid/lambda_table.py --steps "$steps" ${ENVS:+--envs "$ENVS"} "$runs" >"$out/lambda.md"
 echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,lambda.md}"

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use rpsa_results::{
-    Band, Policy, build_curves, keep_algos, load_runs_metric, load_runs_with_references,
+    Band, Policy, build_curves, keep_algos, keep_envs, load_runs_metric, load_runs_with_references,
     parse_reference, plot,
 };
 
@@ -49,6 +49,9 @@ pub struct PlotArgs {
     /// reference labels count as algorithms); default: all
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     pub algos: Vec<String>,
+    /// Only these tasks (comma-separated, e.g. `Hopper-v5,Walker2d-v5`); default: all
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    pub envs: Vec<String>,
 }
 
 pub fn run(args: &PlotArgs) -> Result<()> {
@@ -78,6 +81,10 @@ pub fn run(args: &PlotArgs) -> Result<()> {
             )?
         }
     };
+    let mut dropped = dropped;
+    if !args.envs.is_empty() {
+        dropped.retain(|d| args.envs.contains(&d.env));
+    }
     for d in &dropped {
         eprintln!(
             "skipping unfinished run {} (use --include-partial to plot it)",
@@ -85,6 +92,7 @@ pub fn run(args: &PlotArgs) -> Result<()> {
         );
     }
     keep_algos(&mut runs, &args.algos)?;
+    keep_envs(&mut runs, &args.envs)?;
     let envs = build_curves(&runs, band)?;
     let mut out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());
     if policy != Policy::Reported {

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use anyhow::Result;
 use clap::Args;
 use rpsa_results::{
-    Band, Policy, build_curves, keep_algos, load_runs_with_references, parse_reference,
+    Band, Policy, build_curves, keep_algos, keep_envs, load_runs_with_references, parse_reference,
     report::Report,
 };
 
@@ -42,6 +42,9 @@ pub struct ReportArgs {
     /// reference labels count as algorithms); default: all
     #[arg(long, value_delimiter = ',', value_name = "LIST")]
     pub algos: Vec<String>,
+    /// Only these tasks (comma-separated, e.g. `Hopper-v5,Walker2d-v5`); default: all
+    #[arg(long, value_delimiter = ',', value_name = "LIST")]
+    pub envs: Vec<String>,
 }
 
 pub fn run(args: &ReportArgs) -> Result<()> {
@@ -59,6 +62,10 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         args.steps,
         policy,
     )?;
+    let mut dropped = dropped;
+    if !args.envs.is_empty() {
+        dropped.retain(|d| args.envs.contains(&d.env));
+    }
     for d in &dropped {
         eprintln!(
             "skipping unfinished run {} (use --include-partial to include it)",
@@ -66,6 +73,7 @@ pub fn run(args: &ReportArgs) -> Result<()> {
         );
     }
     keep_algos(&mut runs, &args.algos)?;
+    keep_envs(&mut runs, &args.envs)?;
     let envs = build_curves(&runs, Band::Std)?;
     let rep = Report::new(&envs, &args.dirs, &references);
     let mut out = args.out.clone().unwrap_or_else(|| args.dirs[0].clone());

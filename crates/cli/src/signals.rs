@@ -46,6 +46,26 @@ pub fn install() -> Result<Arc<AtomicBool>> {
     Ok(FLAG.get_or_init(|| flag).clone())
 }
 
+/// A run started by a grid runner starts with the stop signals blocked
+/// (`rpsa_grid::spawn_child`), so that one sent while it was loading waits
+/// for the handlers; they are in place now: unblock them (a pending one is
+/// delivered now). Elsewhere this changes nothing.
+fn unblock_stop_signals() -> Result<()> {
+    // SAFETY: sigemptyset, sigaddset and pthread_sigmask on a local set.
+    let rc = unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for sig in STOP_SIGNALS {
+            libc::sigaddset(&mut set, sig);
+        }
+        libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut())
+    };
+    if rc != 0 {
+        anyhow::bail!("unblocking the stop signals: error {rc}");
+    }
+    Ok(())
+}
+
 fn install_new() -> Result<Arc<AtomicBool>> {
     let flag = Arc::new(AtomicBool::new(false));
     let mut signals = Signals::new(STOP_SIGNALS).context("installing signal handlers")?;
@@ -78,6 +98,7 @@ fn install_new() -> Result<Arc<AtomicBool>> {
             }
         })
         .context("starting the signal thread")?;
+    unblock_stop_signals()?;
     Ok(flag)
 }
 

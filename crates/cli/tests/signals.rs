@@ -97,3 +97,42 @@ fn a_signal_stops_a_grid_at_its_runs_checkpoints_and_the_same_command_continues(
         same_files(a, &b, &b.display().to_string());
     }
 }
+
+/// A stop asked for the moment a grid starts a run, before the run has its
+/// handlers in place, stops it with a checkpoint (it starts with the stop
+/// signals blocked and unblocks them once it can act on them) instead of
+/// killing it by SIGUSR1's default action.
+#[test]
+fn a_stop_sent_as_the_grid_starts_a_run_waits_for_its_handlers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let log = tmp.path().join("train.log");
+    let mut args: Vec<String> = [
+        "train",
+        "--algo",
+        "rpsa-rl",
+        "--env",
+        "Pendulum-v1",
+        "--quiet",
+        "--steps",
+        "6000",
+        "--seed",
+        "5",
+        "--threads",
+        "1",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .collect();
+    for s in SMALL {
+        args.extend(["--set".to_string(), s.to_string()]);
+    }
+    args.extend(["--out".to_string(), out.display().to_string()]);
+    let mut child =
+        rpsa_grid::spawn_child(Path::new(BIN), &args, &log, std::process::id()).unwrap();
+    rpsa_grid::ask_to_stop(child.id());
+    let code = wait_exit(&mut child);
+    let text = std::fs::read_to_string(&log).unwrap();
+    assert_eq!(code, Some(STOPPED), "{text}");
+    assert!(out.join("checkpoint.bin").exists(), "{text}");
+}

@@ -396,9 +396,14 @@ fn prepare(plan: &RunPlan, resume: bool) -> Result<(Vec<String>, PathBuf)> {
     Ok((args, dir.join(LOG_FILE)))
 }
 
+/// The signals a run starts with blocked ([`spawn_child`]): the ones that ask
+/// it to stop.
+pub const CHILD_BLOCKED_SIGNALS: [i32; 3] = [libc::SIGTERM, libc::SIGINT, libc::SIGUSR1];
+
 /// Starts `exe ARGS` as a child process in a process group of its own, its
 /// output appended to `log`, with a run's lock handed over from process
-/// `handoff` (see [`rpsa_core::lock`]) and MPI off ([`NO_MPI_ENV`]).
+/// `handoff` (see [`rpsa_core::lock`]) and MPI off ([`NO_MPI_ENV`]), and the
+/// stop signals blocked until it unblocks them ([`CHILD_BLOCKED_SIGNALS`]).
 pub fn spawn_child(exe: &Path, args: &[String], log: &Path, handoff: u32) -> Result<Child> {
     let file = std::fs::OpenOptions::new()
         .create(true)
@@ -412,8 +417,27 @@ pub fn spawn_child(exe: &Path, args: &[String], log: &Path, handoff: u32) -> Res
         let _ = writeln!(l, "$ rpsa {}", args.join(" "));
     }
     use std::os::unix::process::CommandExt as _;
-    Command::new(exe)
-        .args(args)
+    let mut cmd = Command::new(exe);
+    // The child starts with the stop signals blocked, and unblocks them once
+    // its handlers are in place (rpsa's `signals::install`): a stop asked for
+    // while it is still loading is held until then, not its death by the
+    // default action of SIGUSR1.
+    // SAFETY: the closure runs in the forked child before exec and only calls
+    // sigemptyset, sigaddset and pthread_sigmask, which are async-signal-safe.
+    unsafe {
+        cmd.pre_exec(|| {
+            let mut set: libc::sigset_t = std::mem::zeroed();
+            libc::sigemptyset(&mut set);
+            for sig in CHILD_BLOCKED_SIGNALS {
+                libc::sigaddset(&mut set, sig);
+            }
+            if libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    cmd.args(args)
         // A process group of its own: a signal meant for the grid's group
         // (Ctrl-C, or mpirun passing one on) reaches the run only through
         // the grid, once.

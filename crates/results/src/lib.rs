@@ -21,7 +21,7 @@ pub mod stats;
 pub use curves::{Band, Curve, EnvCurves, build_curves};
 pub use error::{Result, ResultsError};
 pub use run::{
-    EvalPoint, Policy, RunData, discover_runs, keep_algos, load_runs, load_runs_at,
+    EvalPoint, Policy, RunData, discover_runs, keep_algos, keep_envs, load_runs, load_runs_at,
     load_runs_metric, load_runs_of, load_runs_with_references, parse_reference,
 };
 

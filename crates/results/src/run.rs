@@ -479,19 +479,34 @@ pub fn load_runs_with_references(
 /// Keeps the runs of the algorithms in `algos` (all when it is empty). A name
 /// without any run is an error that lists the algorithms there are.
 pub fn keep_algos(runs: &mut Vec<RunData>, algos: &[String]) -> Result<()> {
-    if algos.is_empty() {
+    keep_by(runs, algos, "--algos", |r| &r.algo)
+}
+
+/// Keeps the runs of the tasks in `envs` (all when it is empty). A name
+/// without any run is an error that lists the tasks there are.
+pub fn keep_envs(runs: &mut Vec<RunData>, envs: &[String]) -> Result<()> {
+    keep_by(runs, envs, "--envs", |r| &r.env)
+}
+
+fn keep_by(
+    runs: &mut Vec<RunData>,
+    names: &[String],
+    flag: &str,
+    key: fn(&RunData) -> &String,
+) -> Result<()> {
+    if names.is_empty() {
         return Ok(());
     }
-    let mut present: Vec<&str> = runs.iter().map(|r| r.algo.as_str()).collect();
+    let mut present: Vec<&str> = runs.iter().map(|r| key(r).as_str()).collect();
     present.sort_unstable();
     present.dedup();
-    if let Some(a) = algos.iter().find(|a| !present.contains(&a.as_str())) {
+    if let Some(a) = names.iter().find(|a| !present.contains(&a.as_str())) {
         return Err(ResultsError::Config(format!(
-            "--algos: no run of {a:?}; the runs have: {}",
+            "{flag}: no run of {a:?}; the runs have: {}",
             present.join(", ")
         )));
     }
-    runs.retain(|r| algos.contains(&r.algo));
+    runs.retain(|r| names.contains(key(r)));
     Ok(())
 }
 
@@ -563,6 +578,18 @@ mod tests {
             "{e}"
         );
         assert_eq!(r, all);
+        let mut r = all.clone();
+        r[0].env = "Walker2d-v5".into();
+        keep_envs(&mut r, &["Walker2d-v5".into()]).unwrap();
+        assert_eq!(r.len(), 1);
+        assert_eq!(r[0].algo, "sac");
+        let e = keep_envs(&mut r, &["Ant-v5".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("--envs") && e.contains("\"Ant-v5\"") && e.contains("Walker2d-v5"),
+            "{e}"
+        );
     }
 
     #[test]
