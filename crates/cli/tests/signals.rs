@@ -107,27 +107,11 @@ fn a_stop_sent_as_the_grid_starts_a_run_waits_for_its_handlers() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("run");
     let log = tmp.path().join("train.log");
-    let mut args: Vec<String> = [
-        "train",
-        "--algo",
-        "rpsa-rl",
-        "--env",
-        "Pendulum-v1",
-        "--quiet",
-        "--steps",
-        "6000",
-        "--seed",
-        "5",
-        "--threads",
-        "1",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    for s in SMALL {
-        args.extend(["--set".to_string(), s.to_string()]);
-    }
-    args.extend(["--out".to_string(), out.display().to_string()]);
+    // The arguments of the other tests' run, started the way the grid starts one.
+    let args: Vec<String> = train_cmd(&out)
+        .get_args()
+        .map(|a| a.to_string_lossy().into_owned())
+        .collect();
     let mut child =
         rpsa_grid::spawn_child(Path::new(BIN), &args, &log, std::process::id()).unwrap();
     rpsa_grid::ask_to_stop(child.id());
