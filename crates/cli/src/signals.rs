@@ -51,19 +51,8 @@ pub fn install() -> Result<Arc<AtomicBool>> {
 /// for the handlers; they are in place now: unblock them (a pending one is
 /// delivered now). Elsewhere this changes nothing.
 fn unblock_stop_signals() -> Result<()> {
-    // SAFETY: sigemptyset, sigaddset and pthread_sigmask on a local set.
-    let rc = unsafe {
-        let mut set: libc::sigset_t = std::mem::zeroed();
-        libc::sigemptyset(&mut set);
-        for sig in STOP_SIGNALS {
-            libc::sigaddset(&mut set, sig);
-        }
-        libc::pthread_sigmask(libc::SIG_UNBLOCK, &set, std::ptr::null_mut())
-    };
-    if rc != 0 {
-        anyhow::bail!("unblocking the stop signals: error {rc}");
-    }
-    Ok(())
+    debug_assert_eq!(STOP_SIGNALS, rpsa_grid::CHILD_BLOCKED_SIGNALS);
+    rpsa_grid::mask_stop_signals(false).context("unblocking the stop signals")
 }
 
 fn install_new() -> Result<Arc<AtomicBool>> {

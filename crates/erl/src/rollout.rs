@@ -13,7 +13,7 @@ use rpsa_envs::Env;
 
 use crate::ErlError;
 
-pub use rpsa_envs::rollout::{Episode, Transitions};
+pub use rpsa_envs::rollout::{Episode, EpisodeBreakdown, Transitions};
 
 /// Pushes every transition of an episode into `buffer`.
 pub fn push_transitions(
@@ -45,6 +45,37 @@ pub fn run_episode(
     record: bool,
     policy: &mut PolicyFn<'_>,
 ) -> Result<Episode, ErlError> {
+    let ep = with_fallible_policy(env, policy, |env, act| {
+        rpsa_envs::rollout::run_episode(env, seed, None, record, act)
+    })?;
+    check_return(env, ep.ret, ep.len)?;
+    Ok(ep)
+}
+
+/// [`run_episode`] (no recording) with what the episode did
+/// ([`rpsa_envs::rollout::run_episode_breakdown`]), with the same errors.
+pub fn run_episode_breakdown(
+    env: &mut dyn Env,
+    seed: u64,
+    policy: &mut PolicyFn<'_>,
+) -> Result<EpisodeBreakdown, ErlError> {
+    let b = with_fallible_policy(env, policy, |env, act| {
+        rpsa_envs::rollout::run_episode_breakdown(env, seed, act)
+    })?;
+    check_return(env, b.ret, b.len)?;
+    Ok(b)
+}
+
+/// Plays `play` with actions from the fallible `policy`; the policy's first
+/// error is the result's.
+fn with_fallible_policy<T>(
+    env: &mut dyn Env,
+    policy: &mut PolicyFn<'_>,
+    play: impl FnOnce(
+        &mut dyn Env,
+        &mut dyn FnMut(&[f64], &mut [f64]),
+    ) -> Result<T, rpsa_envs::EnvError>,
+) -> Result<T, ErlError> {
     let mut err: Option<ErlError> = None;
     let mut act = |obs: &[f64], out: &mut [f64]| {
         if err.is_none()
@@ -53,19 +84,21 @@ pub fn run_episode(
             err = Some(e);
         }
     };
-    let ep = rpsa_envs::rollout::run_episode(env, seed, None, record, &mut act)?;
-    if let Some(e) = err {
-        return Err(e);
+    let r = play(env, &mut act)?;
+    match err {
+        Some(e) => Err(e),
+        None => Ok(r),
     }
-    if !ep.ret.is_finite() {
+}
+
+fn check_return(env: &dyn Env, ret: f64, len: usize) -> Result<(), ErlError> {
+    if !ret.is_finite() {
         return Err(ErlError::Data(format!(
-            "{}: non-finite episode return {} after {} steps",
-            env.id(),
-            ep.ret,
-            ep.len
+            "{}: non-finite episode return {ret} after {len} steps",
+            env.id()
         )));
     }
-    Ok(ep)
+    Ok(())
 }
 
 /// One deterministic-policy episode to run.

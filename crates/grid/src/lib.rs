@@ -56,8 +56,8 @@ pub mod status;
 pub use error::{GridError, Result};
 pub use lock::{LOCK_FILE, live_lock};
 pub use scheduler::{
-    GridOutcome, LOG_FILE, NO_MPI_ENV, NoRemote, Remote, STOPPED_EXIT, ask_to_stop, run_grid,
-    run_grid_on, spawn_child,
+    CHILD_BLOCKED_SIGNALS, GridOutcome, LOG_FILE, NO_MPI_ENV, NoRemote, Remote, STOPPED_EXIT,
+    ask_to_stop, mask_stop_signals, run_grid, run_grid_on, spawn_child,
 };
 pub use spec::{ExperimentSpec, RunPlan};
 pub use status::{RunState, RunStatus, classify, eta_s, fmt_duration, status, status_table};

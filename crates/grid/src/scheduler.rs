@@ -400,6 +400,31 @@ fn prepare(plan: &RunPlan, resume: bool) -> Result<(Vec<String>, PathBuf)> {
 /// it to stop.
 pub const CHILD_BLOCKED_SIGNALS: [i32; 3] = [libc::SIGTERM, libc::SIGINT, libc::SIGUSR1];
 
+/// Blocks (`block`) or unblocks [`CHILD_BLOCKED_SIGNALS`] in the calling
+/// thread. Async-signal-safe (sigemptyset, sigaddset, pthread_sigmask), so
+/// it may run between fork and exec. A run unblocks them once its handlers
+/// are in place.
+pub fn mask_stop_signals(block: bool) -> std::io::Result<()> {
+    let how = if block {
+        libc::SIG_BLOCK
+    } else {
+        libc::SIG_UNBLOCK
+    };
+    // SAFETY: sigemptyset, sigaddset and pthread_sigmask on a local set.
+    let rc = unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        for sig in CHILD_BLOCKED_SIGNALS {
+            libc::sigaddset(&mut set, sig);
+        }
+        libc::pthread_sigmask(how, &set, std::ptr::null_mut())
+    };
+    if rc != 0 {
+        return Err(std::io::Error::from_raw_os_error(rc));
+    }
+    Ok(())
+}
+
 /// Starts `exe ARGS` as a child process in a process group of its own, its
 /// output appended to `log`, with a run's lock handed over from process
 /// `handoff` (see [`rpsa_core::lock`]) and MPI off ([`NO_MPI_ENV`]), and the
@@ -423,19 +448,9 @@ pub fn spawn_child(exe: &Path, args: &[String], log: &Path, handoff: u32) -> Res
     // while it is still loading is held until then, not its death by the
     // default action of SIGUSR1.
     // SAFETY: the closure runs in the forked child before exec and only calls
-    // sigemptyset, sigaddset and pthread_sigmask, which are async-signal-safe.
+    // mask_stop_signals, which is async-signal-safe.
     unsafe {
-        cmd.pre_exec(|| {
-            let mut set: libc::sigset_t = std::mem::zeroed();
-            libc::sigemptyset(&mut set);
-            for sig in CHILD_BLOCKED_SIGNALS {
-                libc::sigaddset(&mut set, sig);
-            }
-            if libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut()) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
-            Ok(())
-        });
+        cmd.pre_exec(|| mask_stop_signals(true));
     }
     cmd.args(args)
         // A process group of its own: a signal meant for the grid's group

@@ -654,20 +654,16 @@ impl Trainer {
             .ok_or_else(|| ErlError::Data("no environment".into()))?;
         let mut out = Vec::with_capacity(episodes);
         for e in 0..episodes as u64 {
-            let mut err = None;
-            let mut act = |obs: &[f64], a: &mut [f64]| {
-                if err.is_none()
-                    && let Err(x) = policy.act_with(obs, a, &mut scratch)
-                {
-                    err = Some(x);
-                }
+            let mut act = |obs: &[f64], a: &mut [f64]| -> Result<(), ErlError> {
+                policy.act_with(obs, a, &mut scratch)?;
+                Ok(())
             };
             let seed = episode_seed(seed, &[streams::EVAL, u64::MAX, e]);
-            let b = rpsa_envs::rollout::run_episode_breakdown(env.as_mut(), seed, &mut act)?;
-            if let Some(x) = err {
-                return Err(x.into());
-            }
-            out.push(b);
+            out.push(crate::rollout::run_episode_breakdown(
+                env.as_mut(),
+                seed,
+                &mut act,
+            )?);
         }
         Ok((name, out))
     }
