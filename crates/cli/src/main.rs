@@ -13,6 +13,7 @@ mod experiment;
 mod plot;
 mod ranks;
 mod report;
+mod selection;
 mod signals;
 mod train_cmd;
 
