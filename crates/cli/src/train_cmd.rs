@@ -306,6 +306,19 @@ pub fn resume(args: &ResumeArgs, ranks: &Ranks) -> Result<()> {
         let _lock = RunLock::acquire_handed(&args.dir, lock::handed_by_env())?;
         let mut trainer = Trainer::resume(&args.dir)
             .with_context(|| format!("resuming {}", args.dir.display()))?;
+        if let Some(ch) = trainer.isa_change()
+            && trainer.config().algo.uses_sac()
+        {
+            eprintln!(
+                "note: {}'s checkpoint was written on a {} machine and this one is {}: SAC's \
+                 matmuls round differently on the two, so from step {} on this run is not the \
+                 same bits as one made on either alone (recorded in meta.json's isa_changes)",
+                args.dir.display(),
+                ch.from,
+                ch.to,
+                ch.step
+            );
+        }
         if let Some(n) = args.steps {
             trainer
                 .extend_steps(n)

@@ -173,3 +173,53 @@ mod tests {
         }
     }
 }
+
+/// The machine a run's numbers were computed on, as far as its bits depend on
+/// it: the instruction set (a SAC-using run rounds differently on AVX2 and
+/// AVX-512, through gemm's kernels) and the CPU's model name.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct Machine {
+    /// [`Isa::name`] of [`Isa::detect`].
+    pub isa: String,
+    /// `model name` of `/proc/cpuinfo` (Linux), else the target architecture.
+    pub cpu: String,
+}
+
+impl Machine {
+    /// This machine (detected once per process).
+    pub fn this() -> &'static Machine {
+        static M: OnceLock<Machine> = OnceLock::new();
+        M.get_or_init(|| Machine {
+            isa: Isa::detect().name().to_string(),
+            cpu: cpu_model(),
+        })
+    }
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|text| {
+            text.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split_once(':'))
+                .map(|(_, v)| v.trim().to_string())
+        })
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+#[cfg(test)]
+mod machine_tests {
+    use super::*;
+
+    #[test]
+    fn this_machine_names_the_detected_isa_and_a_cpu() {
+        let m = Machine::this();
+        assert_eq!(m.isa, Isa::detect().name());
+        assert!(!m.cpu.is_empty());
+        let json = serde_json::to_string(m).unwrap();
+        let back: Machine = serde_json::from_str(&json).unwrap();
+        assert_eq!(&back, m);
+    }
+}

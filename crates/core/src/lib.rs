@@ -22,7 +22,7 @@ pub mod rundir;
 pub use algo::{Algo, UnknownAlgo};
 pub use checkpoint::{Checkpoint, CheckpointError};
 pub use fsio::{FsError, atomic_write};
-pub use isa::Isa;
+pub use isa::{Isa, Machine};
 pub use lock::{LockError, RunLock};
 pub use metrics::Metrics;
 pub use rng::{Rng, derive_rng};

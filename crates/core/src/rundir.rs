@@ -6,7 +6,7 @@
 //! | file | written by | content |
 //! |---|---|---|
 //! | `config.toml` | create | the resolved `TrainConfig` |
-//! | `meta.json` | create | program, version, algo, env, seed |
+//! | `meta.json` | create; the first checkpoint after a move to another instruction set | program, version, algo, env, seed, machine (instruction set, CPU); `isa_changes`: each such move (step, from, to) |
 //! | `checkpoint.bin` | each checkpoint (atomic) | everything to continue bit-exactly, including the byte lengths of the logs below |
 //! | `metrics.jsonl` / `metrics.csv` | each generation | one record per generation |
 //! | `eval.jsonl` / `eval.csv` | each evaluation | one record per evaluation |

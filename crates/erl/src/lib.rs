@@ -13,4 +13,4 @@ pub mod trainer;
 
 pub use config::{Algo, InjectionMode, TrainConfig};
 pub use error::ErlError;
-pub use trainer::{EnvFactory, GenerationReport, RunEnd, Trainer};
+pub use trainer::{EnvFactory, GenerationReport, IsaChange, RunEnd, Trainer};

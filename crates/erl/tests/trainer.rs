@@ -184,3 +184,86 @@ fn breakdown_plays_the_deployed_episodes_and_picks_a_policy() {
         .to_string();
     assert!(e.contains("has no ES") && e.contains("sac run"), "{e}");
 }
+
+/// Rewrites the `machine` section of a run's checkpoint, as if another
+/// machine had written it.
+fn pretend_checkpoint_from(dir: &Path, isa: &str) {
+    let path = dir.join("checkpoint.bin");
+    let mut ck = rpsa_core::Checkpoint::read(&path, rpsa_erl::trainer::CHECKPOINT_KIND).unwrap();
+    let section = ck
+        .sections
+        .iter_mut()
+        .find(|(n, _)| n == "machine")
+        .expect("a checkpoint says which machine wrote it");
+    section.1 = serde_json::to_vec(&serde_json::json!({"isa": isa, "cpu": "elsewhere"})).unwrap();
+    ck.write(&path).unwrap();
+}
+
+#[test]
+fn a_move_to_another_instruction_set_is_recorded_once_in_meta() {
+    let here = rpsa_core::Machine::this().clone();
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(small(Algo::Sac, 3000, 1), tmp.path()).unwrap();
+    t.stop_after_checkpoint_at = Some(1000);
+    t.run(|_| {}).unwrap();
+    let stopped_at = t.total_steps();
+    drop(t);
+    let meta = |dir: &Path| -> serde_json::Value {
+        serde_json::from_str(&read(dir, "meta.json")).unwrap()
+    };
+    assert_eq!(meta(tmp.path())["machine"]["isa"], here.isa.as_str());
+    assert!(meta(tmp.path()).get("isa_changes").is_none());
+
+    // Resumed where it was written: no move.
+    let t = Trainer::resume(tmp.path()).unwrap();
+    assert!(t.isa_change().is_none());
+    drop(t);
+
+    pretend_checkpoint_from(tmp.path(), "other-isa");
+    // Evaluating a checkpoint is not a move: nothing is written.
+    let t = Trainer::resume(tmp.path()).unwrap();
+    let change = t.isa_change().cloned().expect("the move is seen");
+    assert_eq!(
+        (change.step, change.from.as_str(), change.to.as_str()),
+        (stopped_at, "other-isa", here.isa.as_str())
+    );
+    drop(t);
+    assert!(meta(tmp.path()).get("isa_changes").is_none());
+
+    // Training on records it at the next checkpoint, and only once.
+    let mut t = Trainer::resume(tmp.path()).unwrap();
+    t.stop_after_checkpoint_at = Some(2000);
+    t.run(|_| {}).unwrap();
+    drop(t);
+    let expected = serde_json::json!([{"step": stopped_at, "from": "other-isa", "to": here.isa}]);
+    assert_eq!(meta(tmp.path())["isa_changes"], expected);
+    // That checkpoint was written here: the next resume sees no move.
+    let mut t = Trainer::resume(tmp.path()).unwrap();
+    assert!(t.isa_change().is_none());
+    t.run(|_| {}).unwrap();
+    assert_eq!(meta(tmp.path())["isa_changes"], expected);
+    assert_eq!(meta(tmp.path())["seed"], 7);
+}
+
+#[test]
+fn a_move_with_a_corrupt_meta_is_an_error_naming_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(small(Algo::Sac, 2000, 1), tmp.path()).unwrap();
+    t.stop_after_checkpoint_at = Some(500);
+    t.run(|_| {}).unwrap();
+    drop(t);
+    pretend_checkpoint_from(tmp.path(), "other-isa");
+    std::fs::write(tmp.path().join("meta.json"), b"{ not json").unwrap();
+    let ck_before = std::fs::read(tmp.path().join("checkpoint.bin")).unwrap();
+    let mut t = Trainer::resume(tmp.path()).unwrap();
+    let Err(e) = t.run(|_| {}) else {
+        panic!("the move cannot be recorded with a corrupt meta.json");
+    };
+    let e = e.to_string();
+    assert!(e.contains("meta.json") && e.contains("not JSON"), "{e}");
+    // The checkpoint it would have replaced is still there, unchanged.
+    assert_eq!(
+        std::fs::read(tmp.path().join("checkpoint.bin")).unwrap(),
+        ck_before
+    );
+}

@@ -56,7 +56,7 @@ use std::time::Instant;
 use rand::RngCore;
 use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer, Sac};
 use rpsa_core::rng::{derive_rng, mix64, streams};
-use rpsa_core::{Checkpoint, LogOffsets, Metrics, Rng, RunDir, RunLogs};
+use rpsa_core::{Checkpoint, LogOffsets, Machine, Metrics, Rng, RunDir, RunLogs};
 use rpsa_envs::rollout::EpisodeBreakdown;
 use rpsa_envs::{Env, Kwargs, TimeLimit, make};
 use rpsa_es::{Maximize, R1es, Strategy};
@@ -206,6 +206,65 @@ pub struct Trainer {
     /// or before it used a later step.
     #[doc(hidden)]
     pub tamper_after: Option<u64>,
+    /// Set when the checkpoint this run resumed from was written on a
+    /// machine of another instruction set ([`Trainer::isa_change`]); the
+    /// flag says whether `meta.json` has it yet.
+    isa_change: Option<(IsaChange, bool)>,
+}
+
+/// A run continued on a machine of another instruction set than the one that
+/// wrote its checkpoint. A SAC-using run's matmuls round differently on AVX2
+/// and AVX-512 (gemm's kernels), so from `step` on it is not the same bits as
+/// the run made on either machine alone; the ES and the environments are the
+/// same bits on both. Kept in `meta.json`'s `isa_changes`.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct IsaChange {
+    /// The environment steps taken when the run moved.
+    pub step: u64,
+    /// The instruction set of the machine that wrote the checkpoint.
+    pub from: String,
+    /// This machine's.
+    pub to: String,
+}
+
+/// Appends `change` to `meta.json`'s `isa_changes` (once: a run cut between
+/// this and its checkpoint sees the same move again).
+fn record_isa_change(dir: &RunDir, change: &IsaChange) -> Result<(), ErlError> {
+    let path = dir.meta();
+    let mut meta: serde_json::Value = match std::fs::read(&path) {
+        Ok(bytes) => serde_json::from_slice(&bytes).map_err(|e| {
+            ErlError::Data(format!(
+                "{}: not JSON ({e}); cannot record that the run moved from {} to {} at step {}",
+                path.display(),
+                change.from,
+                change.to,
+                change.step
+            ))
+        })?,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => serde_json::json!({}),
+        Err(e) => return Err(ErlError::Data(format!("{}: {e}", path.display()))),
+    };
+    let Some(obj) = meta.as_object_mut() else {
+        return Err(ErlError::Data(format!(
+            "{}: not a JSON object",
+            path.display()
+        )));
+    };
+    let entry = serde_json::to_value(change).map_err(json_err)?;
+    let list = obj
+        .entry("isa_changes")
+        .or_insert_with(|| serde_json::Value::Array(Vec::new()));
+    let Some(list) = list.as_array_mut() else {
+        return Err(ErlError::Data(format!(
+            "{}: isa_changes is not a list",
+            path.display()
+        )));
+    };
+    if !list.contains(&entry) {
+        list.push(entry);
+    }
+    dir.write_meta(&meta)?;
+    Ok(())
 }
 
 pub(crate) fn sub_seed(seed: u64, stream: u64) -> u64 {
@@ -324,6 +383,7 @@ impl Trainer {
             "algo": cfg.algo.name(),
             "env": cfg.env,
             "seed": cfg.seed,
+            "machine": Machine::this(),
         });
         if cfg.foreign_env {
             meta["env_source"] = "factory".into();
@@ -396,6 +456,20 @@ impl Trainer {
         let c: Counters = serde_json::from_slice(ck.require(&path, "counters")?)
             .map_err(|e| bad("counters", e.to_string()))?;
         let mut t = Self::build(cfg, rd, c, factory)?;
+        // Checkpoints of older versions do not say where they were written.
+        if let Some(bytes) = ck.get("machine") {
+            let then: Machine =
+                serde_json::from_slice(bytes).map_err(|e| bad("machine", e.to_string()))?;
+            let here = Machine::this();
+            if then.isa != here.isa {
+                let change = IsaChange {
+                    step: t.c.total_steps,
+                    from: then.isa,
+                    to: here.isa.clone(),
+                };
+                t.isa_change = Some((change, false));
+            }
+        }
         for (name, rng) in [
             ("rng_warmup", &mut t.rng_warmup),
             ("rng_act", &mut t.rng_act),
@@ -505,7 +579,14 @@ impl Trainer {
             stop_flag: None,
             dist: None,
             tamper_after: None,
+            isa_change: None,
         })
+    }
+
+    /// Whether this run resumed from a checkpoint written on a machine of
+    /// another instruction set (see [`IsaChange`]).
+    pub fn isa_change(&self) -> Option<&IsaChange> {
+        self.isa_change.as_ref().map(|(c, _)| c)
     }
 
     pub fn config(&self) -> &TrainConfig {
@@ -692,8 +773,18 @@ impl Trainer {
         self.c.offsets = self.logs.sync()?;
         let mut c = self.c.clone();
         c.wall_before += self.started.elapsed().as_secs_f64();
+        // The move goes into meta.json before the checkpoint that hides it
+        // (the next resume compares with this machine).
+        if let Some((change, recorded @ false)) = &mut self.isa_change {
+            record_isa_change(&self.dir, change)?;
+            *recorded = true;
+        }
         let mut ck = Checkpoint::new(CHECKPOINT_KIND);
         ck.add("counters", serde_json::to_vec(&c).map_err(json_err)?);
+        ck.add(
+            "machine",
+            serde_json::to_vec(Machine::this()).map_err(json_err)?,
+        );
         ck.add(
             "rng_warmup",
             serde_json::to_vec(&self.rng_warmup).map_err(json_err)?,
