@@ -310,7 +310,7 @@ pub fn resume(args: &ResumeArgs, ranks: &Ranks) -> Result<()> {
             && trainer.config().algo.uses_sac()
         {
             eprintln!(
-                "note: {}'s checkpoint was written on a {} machine and this one is {}: SAC's \
+                "note: {}'s checkpoint was written on a machine with {}, this one has {}: SAC's \
                  matmuls round differently on the two, so from step {} on this run is not the \
                  same bits as one made on either alone (recorded in meta.json's isa_changes)",
                 args.dir.display(),

@@ -163,3 +163,70 @@ fn config_errors_name_the_key() {
         "{err}"
     );
 }
+
+#[test]
+fn resume_on_another_instruction_set_says_so_and_records_it() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    let mut c = Command::new(BIN);
+    c.args([
+        "train",
+        "--algo",
+        "sac",
+        "--env",
+        "Pendulum-v1",
+        "--steps",
+        "3000",
+        "--seed",
+        "1",
+        "--quiet",
+        "--pause-at",
+        "1000",
+    ]);
+    for s in SMALL {
+        c.args(["--set", s]);
+    }
+    let st = c.arg("--out").arg(&dir).output().unwrap();
+    assert!(
+        st.status.success(),
+        "{}",
+        String::from_utf8_lossy(&st.stderr)
+    );
+    // As if a machine of another kind had written the checkpoint.
+    let here = rpsa_core::Machine::this().isa.clone();
+    let other = if here == "avx512" { "avx2" } else { "avx512" };
+    let path = dir.join("checkpoint.bin");
+    let mut ck = rpsa_core::Checkpoint::read(&path, rpsa_erl::trainer::CHECKPOINT_KIND).unwrap();
+    let machine = ck
+        .sections
+        .iter_mut()
+        .find(|(n, _)| n == "machine")
+        .unwrap();
+    machine.1 = format!(r#"{{"isa":"{other}","cpu":"elsewhere"}}"#).into_bytes();
+    ck.write(&path).unwrap();
+    let st = Command::new(BIN)
+        .args(["resume", "--quiet"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&st.stderr);
+    assert!(st.status.success(), "{err}");
+    let meta: serde_json::Value = serde_json::from_str(&read(&dir, "meta.json")).unwrap();
+    assert_eq!(meta["machine"]["isa"], here.as_str());
+    let changes = meta["isa_changes"]
+        .as_array()
+        .expect("the move is recorded");
+    assert_eq!(changes.len(), 1, "{changes:?}");
+    let step = changes[0]["step"].as_u64().unwrap();
+    assert!((1000..1200).contains(&step), "{step}");
+    assert_eq!(
+        (changes[0]["from"].as_str(), changes[0]["to"].as_str()),
+        (Some(other), Some(here.as_str()))
+    );
+    assert!(
+        err.contains(&format!(
+            "written on a machine with {other}, this one has {here}"
+        )) && err.contains(&format!("from step {step} on")),
+        "{err}"
+    );
+}
