@@ -7,7 +7,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use rpsa_results::{Band, build_curves, report::Report};
+use rpsa_results::{Band, build_curves, provenance, report::Report};
 
 use crate::selection::{RunSelection, Shown};
 
@@ -23,7 +23,8 @@ pub struct ReportArgs {
 pub fn run(args: &ReportArgs) -> Result<()> {
     let selected = args.select.load(Shown::Returns, "include it")?;
     let envs = build_curves(&selected.runs, Band::Std)?;
-    let rep = Report::new(&envs, &args.select.dirs, &selected.references);
+    let rep = Report::new(&envs, &args.select.dirs, &selected.references)
+        .with_machines(provenance::machines(&selected.runs)?);
     let out = args.select.out_dir(args.out.as_deref(), selected.policy);
     println!("Test returns of {}.\n", selected.policy.describe());
     print!("{}", rep.markdown());

@@ -162,6 +162,15 @@ parallel = 2
     let csv = std::fs::read_to_string(grid.join("report.csv")).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 2, "{csv}");
     assert!(grid.join("report.md").exists() && grid.join("tests.csv").exists());
+    // The grid's 4 runs were all made here, and each says so.
+    let here = rpsa_core::Machine::this();
+    assert!(
+        rep.contains(&format!(
+            "| Pendulum-v1 | {} ({}): 4 | none |",
+            here.isa, here.cpu
+        )),
+        "{rep}"
+    );
 
     // The grid's r1es runs as a reference row beside the whole grid, one
     // algorithm kept: `sac` and the label `ref`.

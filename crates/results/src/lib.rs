@@ -14,6 +14,7 @@ use rpsa_core::Algo;
 pub mod curves;
 pub mod error;
 pub mod plot;
+pub mod provenance;
 pub mod report;
 pub mod run;
 pub mod stats;

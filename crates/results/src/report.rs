@@ -373,6 +373,9 @@ pub struct Report {
     pub sources: Vec<PathBuf>,
     /// Reference rows: (label, root); their runs carry the label as algorithm.
     pub references: Vec<(String, PathBuf)>,
+    /// The machines behind each task's runs ([`Report::with_machines`]);
+    /// empty: no such section.
+    pub machines: Vec<crate::provenance::TaskMachines>,
 }
 
 impl Report {
@@ -385,7 +388,15 @@ impl Report {
             comparisons,
             sources: sources.to_vec(),
             references: references.to_vec(),
+            machines: Vec::new(),
         }
+    }
+
+    /// Adds the section on the machines the runs were computed on
+    /// ([`crate::provenance::machines`]).
+    pub fn with_machines(mut self, machines: Vec<crate::provenance::TaskMachines>) -> Self {
+        self.machines = machines;
+        self
     }
 
     fn algos_and_envs(&self) -> (Vec<&str>, Vec<&str>) {
@@ -493,6 +504,9 @@ impl Report {
              `tests.csv`.",
             POWER * 100.0
         );
+        if !self.machines.is_empty() {
+            let _ = write!(s, "\n{}", crate::provenance::markdown(&self.machines));
+        }
         s
     }
 
@@ -753,6 +767,7 @@ mod tests {
             comparisons: cs,
             sources: vec![PathBuf::from("runs")],
             references: vec![],
+            machines: vec![],
         };
         let md = rep.markdown();
         assert!(
