@@ -19,6 +19,8 @@ pub enum FsError {
         #[source]
         source: std::io::Error,
     },
+    #[error("{path}: not JSON ({reason})")]
+    NotJson { path: PathBuf, reason: String },
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder,

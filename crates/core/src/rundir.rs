@@ -101,6 +101,22 @@ impl RunDir {
         atomic_write(&self.config(), toml_text.as_bytes())
     }
 
+    /// Reads `meta.json`; `None` when there is none (a directory made by
+    /// hand or by another program), an error naming it when it is not JSON.
+    pub fn read_meta(&self) -> Result<Option<serde_json::Value>, FsError> {
+        let path = self.meta();
+        match std::fs::read(&path) {
+            Ok(bytes) => serde_json::from_slice(&bytes)
+                .map(Some)
+                .map_err(|e| FsError::NotJson {
+                    path,
+                    reason: e.to_string(),
+                }),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(None),
+            Err(source) => Err(FsError::Read { path, source }),
+        }
+    }
+
     /// Writes `meta.json` atomically.
     pub fn write_meta(&self, meta: &serde_json::Value) -> Result<(), FsError> {
         let text = serde_json::to_string_pretty(meta).unwrap_or_else(|_| "{}".into());

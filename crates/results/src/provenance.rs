@@ -9,7 +9,9 @@ use std::path::{Path, PathBuf};
 use serde_json::Value;
 
 use crate::run::RunData;
-use crate::{ENV_ORDER, Result, ResultsError, order_key};
+use rpsa_core::RunDir;
+
+use crate::{ENV_ORDER, Result, order_key};
 
 /// What the runs of one task were computed on.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -27,16 +29,9 @@ const NOT_RECORDED: &str = "not recorded";
 /// The machine label of one run and whether it moved; a missing `meta.json`
 /// is "not recorded", one that is not JSON an error naming it.
 fn machine_of(dir: &Path) -> Result<(String, bool)> {
-    let path = dir.join("meta.json");
-    let bytes = match std::fs::read(&path) {
-        Ok(b) => b,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
-            return Ok((NOT_RECORDED.into(), false));
-        }
-        Err(e) => return Err(ResultsError::io(&path, e)),
+    let Some(meta) = RunDir::new(dir).read_meta()? else {
+        return Ok((NOT_RECORDED.into(), false));
     };
-    let meta: Value = serde_json::from_slice(&bytes)
-        .map_err(|e| ResultsError::data(&path, format!("not JSON: {e}")))?;
     let label = match (
         meta.pointer("/machine/isa").and_then(Value::as_str),
         meta.pointer("/machine/cpu").and_then(Value::as_str),

@@ -231,19 +231,15 @@ pub struct IsaChange {
 /// this and its checkpoint sees the same move again).
 fn record_isa_change(dir: &RunDir, change: &IsaChange) -> Result<(), ErlError> {
     let path = dir.meta();
-    let mut meta: serde_json::Value = match std::fs::read(&path) {
-        Ok(bytes) => serde_json::from_slice(&bytes).map_err(|e| {
+    let mut meta = dir
+        .read_meta()
+        .map_err(|e| {
             ErlError::Data(format!(
-                "{}: not JSON ({e}); cannot record that the run moved from {} to {} at step {}",
-                path.display(),
-                change.from,
-                change.to,
-                change.step
+                "{e}; cannot record that the run moved from {} to {} at step {}",
+                change.from, change.to, change.step
             ))
-        })?,
-        Err(e) if e.kind() == std::io::ErrorKind::NotFound => serde_json::json!({}),
-        Err(e) => return Err(ErlError::Data(format!("{}: {e}", path.display()))),
-    };
+        })?
+        .unwrap_or_else(|| serde_json::json!({}));
     let Some(obj) = meta.as_object_mut() else {
         return Err(ErlError::Data(format!(
             "{}: not a JSON object",
