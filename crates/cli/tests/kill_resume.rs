@@ -10,15 +10,20 @@ use std::time::{Duration, Instant};
 use common::{BIN, SMALL, read};
 
 fn train_cmd(out: &Path) -> Command {
+    train_cmd_of("rpsa-rl", "8000", out)
+}
+
+/// `rpsa train` of `algo` on Pendulum-v1 for `steps`, seed 3, with the small settings.
+fn train_cmd_of(algo: &str, steps: &str, out: &Path) -> Command {
     let mut c = Command::new(BIN);
     c.args([
         "train",
         "--algo",
-        "rpsa-rl",
+        algo,
         "--env",
         "Pendulum-v1",
         "--steps",
-        "8000",
+        steps,
         "--seed",
         "3",
         "--quiet",
@@ -168,25 +173,10 @@ fn config_errors_name_the_key() {
 fn resume_on_another_instruction_set_says_so_and_records_it() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    let mut c = Command::new(BIN);
-    c.args([
-        "train",
-        "--algo",
-        "sac",
-        "--env",
-        "Pendulum-v1",
-        "--steps",
-        "3000",
-        "--seed",
-        "1",
-        "--quiet",
-        "--pause-at",
-        "1000",
-    ]);
-    for s in SMALL {
-        c.args(["--set", s]);
-    }
-    let st = c.arg("--out").arg(&dir).output().unwrap();
+    let st = train_cmd_of("sac", "3000", &dir)
+        .args(["--pause-at", "1000"])
+        .output()
+        .unwrap();
     assert!(
         st.status.success(),
         "{}",
