@@ -7,7 +7,7 @@ use std::path::Path;
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{BIN, SMALL, read};
+use common::{BIN, SMALL, ok, read};
 
 fn train_cmd(out: &Path) -> Command {
     train_cmd_of("rpsa-rl", "8000", out)
@@ -173,14 +173,12 @@ fn config_errors_name_the_key() {
 fn resume_on_another_instruction_set_says_so_and_records_it() {
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("run");
-    let st = train_cmd_of("sac", "3000", &dir)
-        .args(["--pause-at", "1000"])
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
+    ok(
+        train_cmd_of("sac", "3000", &dir)
+            .args(["--pause-at", "1000"])
+            .output()
+            .unwrap(),
+        "rpsa train",
     );
     // As if a machine of another kind had written the checkpoint.
     let here = rpsa_core::Machine::this().isa.clone();
@@ -194,13 +192,15 @@ fn resume_on_another_instruction_set_says_so_and_records_it() {
         .unwrap();
     machine.1 = format!(r#"{{"isa":"{other}","cpu":"elsewhere"}}"#).into_bytes();
     ck.write(&path).unwrap();
-    let st = Command::new(BIN)
-        .args(["resume", "--quiet"])
-        .arg(&dir)
-        .output()
-        .unwrap();
+    let st = ok(
+        Command::new(BIN)
+            .args(["resume", "--quiet"])
+            .arg(&dir)
+            .output()
+            .unwrap(),
+        "rpsa resume",
+    );
     let err = String::from_utf8_lossy(&st.stderr);
-    assert!(st.status.success(), "{err}");
     let meta: serde_json::Value = serde_json::from_str(&read(&dir, "meta.json")).unwrap();
     assert_eq!(meta["machine"]["isa"], here.as_str());
     let changes = meta["isa_changes"]
