@@ -3,7 +3,12 @@
 a checkpoint, summarised per task, algorithm and policy.
 
     python3 results/paper_grid/behaviour.py [--bin target/release/rpsa]
-        [--episodes 10] [--steps 100000] [--tasks Hopper-v5,Walker2d-v5] RUNS > behaviour.md
+        [--episodes 10] [--steps 100000] [--tasks Hopper-v5,Walker2d-v5]
+        [--reference sac-sb3=results/paper_grid/sac_sb3_runs] RUNS > behaviour.md
+
+(`scripts/grid/paper_figures.sh` runs it when BEHAVIOUR=1.) With
+`--reference`, a second set of tables follows for those runs (the grid's
+reference row), under its own heading.
 
 A return says how much reward a policy got, not how: on Hopper, Walker2d and
 Ant the healthy reward (1 per step) alone gives about 1000 to a policy that
@@ -75,25 +80,14 @@ def fmt(x):
     return "-" if x is None else f"{x:.3g}" if abs(x) < 10 else f"{x:.0f}"
 
 
-def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("runs", type=Path)
-    ap.add_argument("--bin", default="target/release/rpsa")
-    ap.add_argument("--episodes", type=int, default=10)
-    ap.add_argument("--steps", type=int, default=100000,
-                    help="only runs whose logs reach this step (and that no process is training)")
-    ap.add_argument("--tasks", default=None, help="comma-separated; default: every task with checkpoints")
-    a = ap.parse_args()
-    tasks = a.tasks.split(",") if a.tasks else sorted(p.name for p in a.runs.iterdir() if p.is_dir())
-    print("What the policies do, at each run's checkpoint (`results/paper_grid/behaviour.py`). "
-          f"Mean over seeds of each run's mean over {a.episodes} deterministic episodes of `rpsa eval --breakdown` "
-          "(seed 12345). *terminated*: share of episodes that ended by falling (unhealthy), the others ran to the "
-          "1000-step limit. The reward terms add up to the return. *chosen*: which policy the last evaluation chose, "
-          "per seed.\n")
+def tables(a, runs, tasks, heading="###"):
+    """One table per task of `runs` that has finished runs with checkpoints."""
     for task in tasks:
         rows = []
         keys = []
-        for algo_dir in sorted((a.runs / task).iterdir()):
+        if not (runs / task).is_dir():
+            continue
+        for algo_dir in sorted((runs / task).iterdir()):
             algo = algo_dir.name
             seeds = sorted(d for d in algo_dir.iterdir()
                            if (d / "checkpoint.bin").exists() and finished(d, a.steps))
@@ -115,12 +109,38 @@ def main():
                 rows.append((algo, label, len(seeds), f"{min(steps)}-{max(steps)}", mean))
         if not rows:
             continue
-        print(f"### {task}\n")
+        print(f"{heading} {task}\n")
         print("| algorithm | policy | seeds | step | " + " | ".join(keys) + " |")
         print("|---|---|---:|---|" + "---:|" * len(keys))
         for algo, label, n, steps, mean in rows:
             print(f"| {algo} | {label} | {n} | {steps} | " + " | ".join(fmt(mean.get(k)) for k in keys) + " |")
         print()
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("runs", type=Path)
+    ap.add_argument("--bin", default="target/release/rpsa")
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--steps", type=int, default=100000,
+                    help="only runs whose logs reach this step (and that no process is training)")
+    ap.add_argument("--tasks", default=None, help="comma-separated; default: every task with checkpoints")
+    ap.add_argument("--reference", action="append", default=[], metavar="NAME=DIR",
+                    help="a reference row's runs, tabulated after the grid's (repeatable)")
+    a = ap.parse_args()
+    tasks = a.tasks.split(",") if a.tasks else sorted(p.name for p in a.runs.iterdir() if p.is_dir())
+    print("What the policies do, at each run's checkpoint (`results/paper_grid/behaviour.py`). "
+          f"Mean over seeds of each run's mean over {a.episodes} deterministic episodes of `rpsa eval --breakdown` "
+          "(seed 12345). *terminated*: share of episodes that ended by falling (unhealthy), the others ran to the "
+          "1000-step limit. The reward terms add up to the return. *chosen*: which policy the last evaluation chose, "
+          "per seed.\n")
+    tables(a, a.runs, tasks)
+    for ref in a.reference:
+        name, _, path = ref.partition("=")
+        if not path:
+            ap.error(f"--reference {ref!r}: expected NAME=DIR")
+        print(f"### The {name} reference row (`{path}`)\n")
+        tables(a, Path(path), tasks, heading="####")
     print("*chosen* lists the policy of each seed (E: ES mean, S: SAC actor).")
 
 

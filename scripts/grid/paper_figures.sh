@@ -11,7 +11,10 @@
 #   hybrids' two policies instead of the reported one;
 # - report.md, report.csv, tests.csv: final return and AUC with CIs, the
 #   paper's two claims with a verdict per task;
-# - lambda.md: lambda_table.py's summary of where lambda grew.
+# - lambda.md: lambda_table.py's summary of where lambda grew;
+# - with BEHAVIOUR=1, behaviour.md: behaviour.py's split of each policy's
+#   return into its reward terms, the reference row's after the grid's. It
+#   evaluates the runs' checkpoints, so it needs the machine that trained them.
 # RPSA=path/to/rpsa picks the binary (default target/release/rpsa); RUNS=dir
 # the run logs (default results/paper_grid/runs: a copy of them, say); ENVS=A,B
 # only those tasks (default: all).
@@ -37,4 +40,10 @@ for policy in es_mean sac; do
 done
 "$bin" report "$runs" --steps "$steps" --out "$out" "${ref[@]}" "${envs[@]}" >/dev/null
 python3 results/paper_grid/lambda_table.py --steps "$steps" ${ENVS:+--envs "$ENVS"} "$runs" >"$out/lambda.md"
-echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,lambda.md}"
+if [ "${BEHAVIOUR:-0}" = 1 ]; then
+  bref=()
+  [ -d results/paper_grid/sac_sb3_runs ] && bref=(--reference sac-sb3=results/paper_grid/sac_sb3_runs)
+  python3 results/paper_grid/behaviour.py --bin "$bin" --steps "$steps" ${ENVS:+--tasks "$ENVS"} "${bref[@]}" "$runs" >"$out/behaviour.md.tmp"
+  mv "$out/behaviour.md.tmp" "$out/behaviour.md"
+fi
+echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,lambda.md${BEHAVIOUR:+,behaviour.md}}"
