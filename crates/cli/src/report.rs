@@ -15,7 +15,7 @@ use crate::selection::{RunSelection, Shown};
 pub struct ReportArgs {
     #[command(flatten)]
     pub select: RunSelection,
-    /// Output folder for report.md, report.csv and tests.csv (default: the first DIR)
+    /// Output folder for report.md, report.csv, tests.csv and aggregates.csv (default: the first DIR)
     #[arg(long)]
     pub out: Option<PathBuf>,
 }

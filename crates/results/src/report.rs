@@ -332,6 +332,77 @@ pub fn comparisons(rows: &[Row], references: &[String]) -> Vec<Comparison> {
     out
 }
 
+/// The probability of improvement of `algo` over `against` across every
+/// task that has both ([`stats::prob_improvement`]), with its stratified
+/// bootstrap 95% CI: the pooled answer to a comparison that five seeds per
+/// task leave open task by task.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Aggregate {
+    pub algo: String,
+    pub against: String,
+    pub metric: Metric,
+    /// The tasks pooled.
+    pub envs: Vec<String>,
+    /// P(algo > against): the mean over tasks of the share of seed pairs won.
+    pub prob: f64,
+    pub ci95: (f64, f64),
+    /// Is this one of the paper's claims ([`CLAIMS`])?
+    pub claim: bool,
+}
+
+impl Aggregate {
+    /// *supported* when the CI lies above one half, *contradicted* when it
+    /// lies below, else *not shown*.
+    pub fn verdict(&self) -> Verdict {
+        if self.ci95.0 > 0.5 {
+            Verdict::Supported
+        } else if self.ci95.1 < 0.5 {
+            Verdict::Contradicted
+        } else {
+            Verdict::NotShown
+        }
+    }
+}
+
+/// [`Aggregate`]s of the pairs of `comparisons` (claims first), one per pair
+/// and statistic, over the tasks that pair was tested on.
+pub fn aggregates(rows: &[Row], comparisons: &[Comparison]) -> Vec<Aggregate> {
+    let mut out: Vec<Aggregate> = Vec::new();
+    for c in comparisons {
+        if out
+            .iter()
+            .any(|a| a.algo == c.algo && a.against == c.against && a.metric == c.metric)
+        {
+            continue;
+        }
+        let envs: Vec<String> = comparisons
+            .iter()
+            .filter(|d| d.algo == c.algo && d.against == c.against && d.metric == c.metric)
+            .map(|d| d.env.clone())
+            .collect();
+        let find = |env: &str, a: &str| {
+            rows.iter()
+                .find(|r| r.env == env && r.algo == a)
+                .map(|r| r.stat(c.metric).per_seed.as_slice())
+        };
+        let tasks: Vec<(&[f64], &[f64])> = envs
+            .iter()
+            .filter_map(|e| Some((find(e, &c.algo)?, find(e, &c.against)?)))
+            .collect();
+        let seed = bootstrap_seed(&c.algo, &c.against, c.metric) ^ 0x5052_4f42;
+        out.push(Aggregate {
+            algo: c.algo.clone(),
+            against: c.against.clone(),
+            metric: c.metric,
+            prob: stats::prob_improvement(&tasks),
+            ci95: stats::prob_improvement_ci(&tasks, 0.95, RESAMPLES, seed),
+            envs,
+            claim: c.claim,
+        });
+    }
+    out
+}
+
 fn fmt_num(x: f64) -> String {
     if !x.is_finite() {
         return "n/a".into();
@@ -369,6 +440,8 @@ fn fmt_diff(x: f64) -> String {
 pub struct Report {
     pub rows: Vec<Row>,
     pub comparisons: Vec<Comparison>,
+    /// Each comparison pooled over its tasks ([`aggregates`]).
+    pub aggregates: Vec<Aggregate>,
     /// The run roots of the grid.
     pub sources: Vec<PathBuf>,
     /// Reference rows: (label, root); their runs carry the label as algorithm.
@@ -383,9 +456,11 @@ impl Report {
         let rows = rows(envs);
         let labels: Vec<String> = references.iter().map(|(l, _)| l.clone()).collect();
         let comparisons = comparisons(&rows, &labels);
+        let aggregates = aggregates(&rows, &comparisons);
         Self {
             rows,
             comparisons,
+            aggregates,
             sources: sources.to_vec(),
             references: references.to_vec(),
             machines: Vec::new(),
@@ -492,6 +567,7 @@ impl Report {
         );
         self.claims_markdown(&mut s, &envs);
         self.others_markdown(&mut s);
+        self.aggregates_markdown(&mut s);
         let _ = writeln!(
             s,
             "Δ: mean difference (first algorithm minus second). MDE: the smallest |Δ| the test \
@@ -606,6 +682,56 @@ impl Report {
         let _ = writeln!(s);
     }
 
+    fn aggregates_markdown(&self, s: &mut String) {
+        if self.aggregates.is_empty() {
+            return;
+        }
+        let _ = writeln!(s, "## Across tasks: probability of improvement\n");
+        let _ = writeln!(
+            s,
+            "| comparison | tasks | final: P(X > Y) | 95% CI | verdict | AUC: P(X > Y) | 95% CI | verdict |"
+        );
+        let _ = writeln!(s, "|---|---:|---:|---|---|---:|---|---|");
+        for f in self.aggregates.iter().filter(|a| a.metric == Metric::Final) {
+            let Some(a) = self
+                .aggregates
+                .iter()
+                .find(|a| a.metric == Metric::Auc && a.algo == f.algo && a.against == f.against)
+            else {
+                continue;
+            };
+            let verdict = |x: &Aggregate| {
+                if x.claim { x.verdict().name() } else { "–" }
+            };
+            let ci = |x: &Aggregate| format!("[{:.2}, {:.2}]", x.ci95.0, x.ci95.1);
+            let _ = writeln!(
+                s,
+                "| `{}` over `{}`{} | {} | {:.2} | {} | {} | {:.2} | {} | {} |",
+                f.algo,
+                f.against,
+                if f.claim { " (claim)" } else { "" },
+                f.envs.len(),
+                f.prob,
+                ci(f),
+                verdict(f),
+                a.prob,
+                ci(a),
+                verdict(a)
+            );
+        }
+        let _ = writeln!(
+            s,
+            "\nP(X > Y): over the tasks that have both algorithms, the mean of each task's share \
+             of seed pairs (one run of X, one of Y) in which X's value is higher, ties counting \
+             one half (Agarwal et al. 2021, `rliable`'s probability of improvement). It does not \
+             depend on the tasks' return scales, and it pools the tasks where the tests above \
+             look at one at a time. 95% CI: percentile stratified bootstrap ({RESAMPLES} seeded \
+             resamples of the seeds within each task and algorithm). Verdict (claims only): \
+             *supported* if the CI lies above 0.5, *contradicted* if below, else *not shown*. \
+             With 5 seeds a task the bootstrap is too narrow, as above.\n"
+        );
+    }
+
     /// The CSV of the rows: one line per (task, algorithm, statistic).
     pub fn csv(&self) -> String {
         let mut s = String::from(
@@ -675,7 +801,30 @@ impl Report {
         s
     }
 
-    /// Writes `report.md`, `report.csv` and `tests.csv` into `out`
+    /// The CSV of the across-task comparisons: one line per (pair, statistic).
+    pub fn aggregates_csv(&self) -> String {
+        let mut s =
+            String::from("algo,against,metric,claim,n_tasks,envs,prob,ci95_lo,ci95_hi,verdict\n");
+        for a in &self.aggregates {
+            let verdict = if a.claim { a.verdict().name() } else { "" };
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{},{},{},{},{verdict}",
+                a.algo,
+                a.against,
+                a.metric.name(),
+                a.claim,
+                a.envs.len(),
+                a.envs.join(";"),
+                a.prob,
+                a.ci95.0,
+                a.ci95.1
+            );
+        }
+        s
+    }
+
+    /// Writes `report.md`, `report.csv`, `tests.csv` and `aggregates.csv` into `out`
     /// (atomically); returns their paths.
     pub fn write(&self, out: &Path) -> Result<Vec<PathBuf>> {
         std::fs::create_dir_all(out).map_err(|e| ResultsError::io(out, e))?;
@@ -684,6 +833,7 @@ impl Report {
             ("report.md", self.markdown()),
             ("report.csv", self.csv()),
             ("tests.csv", self.tests_csv()),
+            ("aggregates.csv", self.aggregates_csv()),
         ] {
             let path = out.join(name);
             rpsa_core::fsio::atomic_write(&path, text.as_bytes())?;
@@ -762,9 +912,28 @@ mod tests {
         // The AUC is its own family.
         assert!(cs.iter().any(|c| c.metric == Metric::Auc && c.env == "A"));
         // Markdown: the claim tables and the summary line.
+        let ags = aggregates(&rows, &cs);
+        let ag = |against: &str, m: Metric| {
+            ags.iter()
+                .find(|a| a.algo == "rpsa-rl" && a.against == against && a.metric == m)
+                .unwrap()
+        };
+        // A: 1, B: 0, C: 4/9, D: 22/25 of the seed pairs won.
+        let vs_sac = ag("sac", Metric::Final);
+        assert_eq!(vs_sac.envs, ["A", "B", "C", "D"]);
+        assert!((vs_sac.prob - (1.0 + 0.0 + 4.0 / 9.0 + 0.88) / 4.0).abs() < 1e-12);
+        assert!(vs_sac.claim && vs_sac.ci95.0 < 0.5 && vs_sac.ci95.1 > 0.5);
+        assert_eq!(vs_sac.verdict(), Verdict::NotShown);
+        let vs_r1 = ag("r1es-rl", Metric::Final);
+        assert_eq!((vs_r1.envs.len(), vs_r1.prob), (1, 0.88));
+        assert_eq!(vs_r1.verdict(), Verdict::Supported, "{vs_r1:?}");
+        // The two claims and R1-ES-RL against SAC (on D), each × two statistics.
+        assert_eq!(ags.len(), 6, "{ags:?}");
+        assert!(ags[..4].iter().all(|a| a.claim) && !ags[4].claim);
         let rep = Report {
             rows: rows.clone(),
             comparisons: cs,
+            aggregates: ags,
             sources: vec![PathBuf::from("runs")],
             references: vec![],
             machines: vec![],
@@ -780,6 +949,16 @@ mod tests {
         assert!(md.contains("| D | +2.50 | 3.19 |"), "{md}");
         let tests = rep.tests_csv();
         assert!(tests.contains("rpsa-rl,sac,final,A,true,10,"), "{tests}");
+        assert!(
+            md.contains("| `rpsa-rl` over `r1es-rl` (claim) | 1 | 0.88 | ["),
+            "{md}"
+        );
+        let agg = rep.aggregates_csv();
+        assert!(
+            agg.contains("rpsa-rl,r1es-rl,final,true,1,D,0.88,"),
+            "{agg}"
+        );
+        assert!(agg.lines().nth(1).unwrap().ends_with(",not shown"), "{agg}");
     }
 
     #[test]

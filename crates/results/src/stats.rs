@@ -1,6 +1,9 @@
 //! Statistics over seeds: mean, sample standard deviation, linear
 //! interpolation, the trapezoid mean of a curve, a seeded bootstrap CI of the
-//! mean, and Welch's unequal-variance t-test.
+//! mean, Welch's unequal-variance t-test, and the probability of improvement
+//! across tasks with its stratified bootstrap CI (Agarwal et al. 2021, "Deep
+//! reinforcement learning at the edge of the statistical precipice", the
+//! `rliable` library's `probability_of_improvement`).
 
 /// Arithmetic mean (NaN for an empty slice).
 pub fn mean(xs: &[f64]) -> f64 {
@@ -87,12 +90,78 @@ pub fn bootstrap_ci(xs: &[f64], level: f64, resamples: usize, seed: u64) -> (f64
         .collect();
     means.sort_by(f64::total_cmp);
     let alpha = (1.0 - level) / 2.0;
-    let q = |p: f64| {
-        let pos = p * (means.len() - 1) as f64;
-        let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
-        means[lo] + (means[hi] - means[lo]) * (pos - lo as f64)
-    };
-    (q(alpha), q(1.0 - alpha))
+    (quantile(&means, alpha), quantile(&means, 1.0 - alpha))
+}
+
+/// P(X > Y) on one task: the share of (x, y) pairs, one seed of each, with
+/// x > y, ties counting one half (the Mann–Whitney U statistic over n·m).
+/// NaN when either sample is empty.
+pub fn prob_greater(xs: &[f64], ys: &[f64]) -> f64 {
+    if xs.is_empty() || ys.is_empty() {
+        return f64::NAN;
+    }
+    let wins: f64 = xs
+        .iter()
+        .flat_map(|x| {
+            ys.iter().map(move |y| match x.partial_cmp(y) {
+                Some(std::cmp::Ordering::Greater) => 1.0,
+                Some(std::cmp::Ordering::Equal) => 0.5,
+                _ => 0.0,
+            })
+        })
+        .sum();
+    wins / (xs.len() * ys.len()) as f64
+}
+
+/// The probability of improvement of X over Y across tasks: the mean over
+/// tasks of [`prob_greater`], each task given as (X's seeds, Y's seeds).
+pub fn prob_improvement(tasks: &[(&[f64], &[f64])]) -> f64 {
+    mean(
+        &tasks
+            .iter()
+            .map(|(x, y)| prob_greater(x, y))
+            .collect::<Vec<_>>(),
+    )
+}
+
+/// Percentile CI at `level` of [`prob_improvement`] by the stratified
+/// bootstrap: each resample draws, within every task and independently for X
+/// and Y, as many seeds as it has, with replacement. (p, p) when no task has
+/// two seeds on either side.
+pub fn prob_improvement_ci(
+    tasks: &[(&[f64], &[f64])],
+    level: f64,
+    resamples: usize,
+    seed: u64,
+) -> (f64, f64) {
+    let p = prob_improvement(tasks);
+    if resamples == 0 || tasks.iter().all(|(x, y)| x.len() < 2 && y.len() < 2) {
+        return (p, p);
+    }
+    let mut rng = SplitMix64(seed);
+    let mut draw =
+        |v: &[f64]| -> Vec<f64> { (0..v.len()).map(|_| v[rng.below(v.len())]).collect() };
+    let mut ps: Vec<f64> = (0..resamples)
+        .map(|_| {
+            let re: Vec<(Vec<f64>, Vec<f64>)> =
+                tasks.iter().map(|(x, y)| (draw(x), draw(y))).collect();
+            let views: Vec<(&[f64], &[f64])> = re
+                .iter()
+                .map(|(x, y)| (x.as_slice(), y.as_slice()))
+                .collect();
+            prob_improvement(&views)
+        })
+        .collect();
+    ps.sort_by(f64::total_cmp);
+    let alpha = (1.0 - level) / 2.0;
+    (quantile(&ps, alpha), quantile(&ps, 1.0 - alpha))
+}
+
+/// Linear-interpolated quantile of sorted values.
+fn quantile(sorted: &[f64], p: f64) -> f64 {
+    let pos = p * (sorted.len() - 1) as f64;
+    let (lo, hi) = (pos.floor() as usize, pos.ceil() as usize);
+    sorted[lo] + (sorted[hi] - sorted[lo]) * (pos - lo as f64)
 }
 
 /// The result of Welch's t-test of mean(a) − mean(b).
@@ -318,5 +387,50 @@ mod tests {
             "{lo} {hi}"
         );
         assert_eq!(bootstrap_ci(&[3.0], 0.95, 100, 0), (3.0, 3.0));
+    }
+
+    #[test]
+    fn prob_greater_counts_pairs_and_half_ties() {
+        // x = 1: beats 0 only; x = 2: ties 2 twice, beats 0; x = 3: beats all.
+        assert_relative_eq!(
+            prob_greater(&[1.0, 2.0, 3.0], &[2.0, 2.0, 0.0]),
+            6.0 / 9.0,
+            epsilon = 1e-12
+        );
+        assert_eq!(prob_greater(&[5.0], &[1.0, 2.0]), 1.0);
+        assert_eq!(prob_greater(&[1.0, 2.0], &[5.0]), 0.0);
+        assert!(prob_greater(&[], &[1.0]).is_nan());
+        // Symmetry: P(X > Y) + P(Y > X) = 1.
+        let (x, y) = ([0.3, 1.7, 2.0, 2.0], [2.0, 0.1, 5.0]);
+        assert_relative_eq!(
+            prob_greater(&x, &y) + prob_greater(&y, &x),
+            1.0,
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn prob_improvement_averages_tasks_and_its_ci_is_seeded_and_brackets_it() {
+        let (a1, b1) = ([10.0, 11.0, 12.0, 9.0, 13.0], [1.0, 2.0, 3.0, 4.0, 5.0]);
+        let (a2, b2) = ([1.0, 2.0, 3.0, 4.0, 5.0], [1.5, 2.5, 3.5, 4.5, 0.5]);
+        let tasks: [(&[f64], &[f64]); 2] = [(&a1, &b1), (&a2, &b2)];
+        let p = prob_improvement(&tasks);
+        assert_relative_eq!(p, 0.5 * (1.0 + prob_greater(&a2, &b2)), epsilon = 1e-12);
+        let ci = prob_improvement_ci(&tasks, 0.95, 2000, 3);
+        assert_eq!(ci, prob_improvement_ci(&tasks, 0.95, 2000, 3));
+        assert_ne!(ci, prob_improvement_ci(&tasks, 0.95, 2000, 4));
+        assert!(
+            ci.0 <= p && p <= ci.1 && ci.0 >= 0.5 && ci.1 <= 1.0,
+            "{ci:?} {p}"
+        );
+        // Task 1 is always won, so no resample falls below one half.
+        assert!(ci.0 > 0.5, "{ci:?}");
+        // One seed a side: nothing to resample.
+        let one: [(&[f64], &[f64]); 1] = [(&[2.0], &[1.0])];
+        assert_eq!(prob_improvement_ci(&one, 0.95, 100, 0), (1.0, 1.0));
+        // Each task counts once, whatever its number of seeds.
+        let (c, d) = ([1.0; 8], [0.0; 2]);
+        let uneven: [(&[f64], &[f64]); 2] = [(&c, &d), (&d, &c)];
+        assert_relative_eq!(prob_improvement(&uneven), 0.5, epsilon = 1e-12);
     }
 }
