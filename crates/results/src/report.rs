@@ -567,7 +567,6 @@ impl Report {
         );
         self.claims_markdown(&mut s, &envs);
         self.others_markdown(&mut s);
-        self.aggregates_markdown(&mut s);
         let _ = writeln!(
             s,
             "Δ: mean difference (first algorithm minus second). MDE: the smallest |Δ| the test \
@@ -580,6 +579,7 @@ impl Report {
              `tests.csv`.",
             POWER * 100.0
         );
+        self.aggregates_markdown(&mut s);
         if !self.machines.is_empty() {
             let _ = write!(s, "\n{}", crate::provenance::markdown(&self.machines));
         }
@@ -686,7 +686,7 @@ impl Report {
         if self.aggregates.is_empty() {
             return;
         }
-        let _ = writeln!(s, "## Across tasks: probability of improvement\n");
+        let _ = writeln!(s, "\n## Across tasks: probability of improvement\n");
         let _ = writeln!(
             s,
             "| comparison | tasks | final: P(X > Y) | 95% CI | verdict | AUC: P(X > Y) | 95% CI | verdict |"
@@ -728,7 +728,8 @@ impl Report {
              look at one at a time. 95% CI: percentile stratified bootstrap ({RESAMPLES} seeded \
              resamples of the seeds within each task and algorithm). Verdict (claims only): \
              *supported* if the CI lies above 0.5, *contradicted* if below, else *not shown*. \
-             With 5 seeds a task the bootstrap is too narrow, as above.\n"
+             With 5 seeds a task the bootstrap is too narrow, as above, and where every \
+             pair of a task goes one way no resample moves that task's share.\n"
         );
     }
 
