@@ -148,6 +148,53 @@ pub struct Episode {
     pub transitions: Option<Transitions>,
 }
 
+/// How an episode ended: its return, length and end flags.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Ending {
+    ret: f64,
+    len: usize,
+    terminated: bool,
+    truncated: bool,
+}
+
+/// The one episode loop: from `env.reset(seed)` until terminated or
+/// truncated, or `limit` steps, with actions from `policy(obs, action_out)`;
+/// `on_step(obs, action, step)` sees every step before the next action.
+/// Generic over the hook, so each caller gets its own monomorphised loop.
+fn drive<E: Env + ?Sized, F: FnMut(&[f64], &[f64], &crate::env::Step)>(
+    env: &mut E,
+    seed: u64,
+    limit: usize,
+    policy: &mut dyn FnMut(&[f64], &mut [f64]),
+    mut on_step: F,
+) -> Result<Ending, EnvError> {
+    let mut obs = env.reset(seed);
+    let mut action = vec![0.0; env.action_space().dim()];
+    let (mut ret, mut len) = (0.0, 0);
+    while len < limit {
+        policy(&obs, &mut action);
+        let s = env.step(&action)?;
+        ret += s.reward;
+        len += 1;
+        on_step(&obs, &action, &s);
+        if s.terminated || s.truncated {
+            return Ok(Ending {
+                ret,
+                len,
+                terminated: s.terminated,
+                truncated: s.truncated,
+            });
+        }
+        obs = s.obs;
+    }
+    Ok(Ending {
+        ret,
+        len,
+        terminated: false,
+        truncated: false,
+    })
+}
+
 /// Runs one episode from `env.reset(seed)` until terminated or truncated (or
 /// `max_steps`, if given, whichever comes first), with actions from
 /// `policy(obs, action_out)`.
@@ -158,45 +205,26 @@ pub fn run_episode<E: Env + ?Sized>(
     record: bool,
     policy: &mut dyn FnMut(&[f64], &mut [f64]),
 ) -> Result<Episode, EnvError> {
-    let obs_dim = env.observation_space().dim();
-    let act_dim = env.action_space().dim();
-    let mut obs = env.reset(seed);
-    let mut action = vec![0.0; act_dim];
     let mut tr = record.then(|| Transitions {
-        obs_dim,
-        act_dim,
+        obs_dim: env.observation_space().dim(),
+        act_dim: env.action_space().dim(),
         ..Default::default()
     });
-    let (mut ret, mut len) = (0.0, 0);
     let limit = max_steps.unwrap_or(usize::MAX);
-    while len < limit {
-        policy(&obs, &mut action);
-        let s = env.step(&action)?;
-        ret += s.reward;
-        len += 1;
+    let end = drive(env, seed, limit, policy, |obs, action, s| {
         if let Some(tr) = tr.as_mut() {
-            tr.obs.extend_from_slice(&obs);
-            tr.actions.extend_from_slice(&action);
+            tr.obs.extend_from_slice(obs);
+            tr.actions.extend_from_slice(action);
             tr.rewards.push(s.reward);
             tr.next_obs.extend_from_slice(&s.obs);
             tr.terminated.push(s.terminated);
         }
-        if s.terminated || s.truncated {
-            return Ok(Episode {
-                ret,
-                len,
-                terminated: s.terminated,
-                truncated: s.truncated,
-                transitions: tr,
-            });
-        }
-        obs = s.obs;
-    }
+    })?;
     Ok(Episode {
-        ret,
-        len,
-        terminated: false,
-        truncated: false,
+        ret: end.ret,
+        len: end.len,
+        terminated: end.terminated,
+        truncated: end.truncated,
         transitions: tr,
     })
 }
@@ -228,53 +256,41 @@ impl EpisodeBreakdown {
 }
 
 /// [`run_episode`] (no recording), also summing `info`'s reward terms; the
-/// same actions, so the same return.
+/// same loop and actions, so the same return.
 pub fn run_episode_breakdown<E: Env + ?Sized>(
     env: &mut E,
     seed: u64,
     policy: &mut dyn FnMut(&[f64], &mut [f64]),
 ) -> Result<EpisodeBreakdown, EnvError> {
-    let act_dim = env.action_space().dim();
-    let mut obs = env.reset(seed);
-    let mut action = vec![0.0; act_dim];
-    let mut b = EpisodeBreakdown {
-        ret: 0.0,
-        len: 0,
-        terminated: false,
-        truncated: false,
-        terms: Vec::new(),
-        mean_x_velocity: None,
-        final_x_position: None,
-    };
+    let mut terms: Vec<(String, f64)> = Vec::new();
     let mut x_velocity_sum: Option<f64> = None;
-    loop {
-        policy(&obs, &mut action);
-        let s = env.step(&action)?;
-        b.ret += s.reward;
-        b.len += 1;
+    let mut final_x_position = None;
+    let end = drive(env, seed, usize::MAX, policy, |_, _, s| {
         for (key, value) in &s.info.items {
             let crate::InfoValue::Scalar(v) = value else {
                 continue;
             };
             if key.starts_with("reward_") {
-                match b.terms.iter_mut().find(|(k, _)| k == key) {
+                match terms.iter_mut().find(|(k, _)| k == key) {
                     Some((_, sum)) => *sum += v,
-                    None => b.terms.push((key.to_string(), *v)),
+                    None => terms.push((key.to_string(), *v)),
                 }
             } else if *key == "x_velocity" {
                 *x_velocity_sum.get_or_insert(0.0) += v;
             } else if *key == "x_position" {
-                b.final_x_position = Some(*v);
+                final_x_position = Some(*v);
             }
         }
-        if s.terminated || s.truncated {
-            b.terminated = s.terminated;
-            b.truncated = s.truncated;
-            b.mean_x_velocity = x_velocity_sum.map(|v| v / b.len as f64);
-            return Ok(b);
-        }
-        obs = s.obs;
-    }
+    })?;
+    Ok(EpisodeBreakdown {
+        ret: end.ret,
+        len: end.len,
+        terminated: end.terminated,
+        truncated: end.truncated,
+        terms,
+        mean_x_velocity: x_velocity_sum.map(|v| v / end.len as f64),
+        final_x_position,
+    })
 }
 
 #[cfg(test)]
