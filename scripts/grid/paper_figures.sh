@@ -9,7 +9,7 @@
 #   size, rpsa-rl against r1es-rl;
 # - policy_es_mean/, policy_sac/: the same figure and tables for each of the
 #   hybrids' two policies instead of the reported one;
-# - report.md, report.csv, tests.csv: final return and AUC with CIs, the
+# - report.md, report.csv, tests.csv, aggregates.csv: final return and AUC with CIs, the
 #   paper's two claims with a verdict per task;
 # - lambda.md: lambda_table.py's summary of where lambda grew;
 # - with BEHAVIOUR=1, behaviour.md: behaviour.py's split of each policy's
@@ -46,4 +46,4 @@ if [ "${BEHAVIOUR:-0}" = 1 ]; then
   python3 results/paper_grid/behaviour.py --bin "$bin" --steps "$steps" ${ENVS:+--tasks "$ENVS"} "${bref[@]}" "$runs" >"$out/behaviour.md.tmp"
   mv "$out/behaviour.md.tmp" "$out/behaviour.md"
 fi
-echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,lambda.md${BEHAVIOUR:+,behaviour.md}}"
+echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,aggregates.csv,lambda.md${BEHAVIOUR:+,behaviour.md}}"

@@ -435,6 +435,76 @@ fn fmt_diff(x: f64) -> String {
     }
 }
 
+/// One line of `report.csv`.
+#[derive(serde::Serialize)]
+struct RowRecord<'a> {
+    env: &'a str,
+    algo: &'a str,
+    metric: &'static str,
+    n: usize,
+    seeds: String,
+    range_start: f64,
+    range_end: f64,
+    mean: f64,
+    std: f64,
+    t_vs_sac: Option<f64>,
+    df_vs_sac: Option<f64>,
+    p_vs_sac: Option<f64>,
+    significant: &'static str,
+    per_seed: String,
+    ci95_lo: f64,
+    ci95_hi: f64,
+}
+
+/// One line of `tests.csv`.
+#[derive(serde::Serialize)]
+struct TestRecord<'a> {
+    algo: &'a str,
+    against: &'a str,
+    metric: &'static str,
+    env: &'a str,
+    claim: bool,
+    diff: f64,
+    t: Option<f64>,
+    df: Option<f64>,
+    p: Option<f64>,
+    p_holm: Option<f64>,
+    verdict: &'static str,
+    mde: Option<f64>,
+}
+
+/// One line of `aggregates.csv`.
+#[derive(serde::Serialize)]
+struct AggregateRecord<'a> {
+    algo: &'a str,
+    against: &'a str,
+    metric: &'static str,
+    claim: bool,
+    n_tasks: usize,
+    envs: String,
+    prob: f64,
+    ci95_lo: f64,
+    ci95_hi: f64,
+    verdict: &'static str,
+}
+
+/// `;`-joined values: a list in one CSV cell.
+fn join<T: ToString>(xs: &[T]) -> String {
+    xs.iter().map(T::to_string).collect::<Vec<_>>().join(";")
+}
+
+/// The records as CSV (the `csv` crate: header from the field names, quoting
+/// where a cell needs it, `None` as an empty cell).
+fn to_csv<T: serde::Serialize>(records: impl IntoIterator<Item = T>) -> Result<String> {
+    let mut w = csv::Writer::from_writer(Vec::new());
+    let bad = |e: &dyn std::fmt::Display| ResultsError::Config(format!("writing CSV: {e}"));
+    for r in records {
+        w.serialize(r).map_err(|e| bad(&e))?;
+    }
+    let bytes = w.into_inner().map_err(|e| bad(&e))?;
+    String::from_utf8(bytes).map_err(|e| bad(&e))
+}
+
 /// Everything `rpsa report` writes: the rows, the tests, and where they came from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Report {
@@ -734,95 +804,68 @@ impl Report {
     }
 
     /// The CSV of the rows: one line per (task, algorithm, statistic).
-    pub fn csv(&self) -> String {
-        let mut s = String::from(
-            "env,algo,metric,n,seeds,range_start,range_end,mean,std,t_vs_sac,df_vs_sac,p_vs_sac,significant,per_seed,ci95_lo,ci95_hi\n",
-        );
-        for r in &self.rows {
-            for metric in Metric::ALL {
+    pub fn csv(&self) -> Result<String> {
+        to_csv(self.rows.iter().flat_map(|r| {
+            Metric::ALL.into_iter().map(move |metric| {
                 let st = r.stat(metric);
-                let (t, df, p) = st
-                    .vs_sac
-                    .map(|w| (w.t.to_string(), w.df.to_string(), w.p.to_string()))
-                    .unwrap_or_default();
-                let sig = match st.mark() {
-                    " *↑" => "better",
-                    " *↓" => "worse",
-                    _ => "",
-                };
-                let seeds: Vec<String> = r.seeds.iter().map(|x| x.to_string()).collect();
-                let vals: Vec<String> = st.per_seed.iter().map(|x| x.to_string()).collect();
-                let _ = writeln!(
-                    s,
-                    "{},{},{},{},{},{},{},{},{},{t},{df},{p},{sig},{},{},{}",
-                    r.env,
-                    r.algo,
-                    metric.name(),
-                    st.per_seed.len(),
-                    seeds.join(";"),
-                    r.range.0,
-                    r.range.1,
-                    st.mean,
-                    st.std,
-                    vals.join(";"),
-                    st.ci95.0,
-                    st.ci95.1
-                );
-            }
-        }
-        s
+                RowRecord {
+                    env: &r.env,
+                    algo: &r.algo,
+                    metric: metric.name(),
+                    n: st.per_seed.len(),
+                    seeds: join(&r.seeds),
+                    range_start: r.range.0,
+                    range_end: r.range.1,
+                    mean: st.mean,
+                    std: st.std,
+                    t_vs_sac: st.vs_sac.map(|w| w.t),
+                    df_vs_sac: st.vs_sac.map(|w| w.df),
+                    p_vs_sac: st.vs_sac.map(|w| w.p),
+                    significant: match st.mark() {
+                        " *↑" => "better",
+                        " *↓" => "worse",
+                        _ => "",
+                    },
+                    per_seed: join(&st.per_seed),
+                    ci95_lo: st.ci95.0,
+                    ci95_hi: st.ci95.1,
+                }
+            })
+        }))
     }
 
     /// The CSV of the tests: one line per (pair, statistic, task).
-    pub fn tests_csv(&self) -> String {
-        let mut s = String::from("algo,against,metric,env,claim,diff,t,df,p,p_holm,verdict,mde\n");
-        for c in &self.comparisons {
-            let (t, df, p) = c
-                .welch
-                .map(|w| (w.t.to_string(), w.df.to_string(), w.p.to_string()))
-                .unwrap_or_default();
-            let verdict = if c.claim { c.verdict().name() } else { "" };
-            let p_holm = if c.p_holm.is_nan() {
-                String::new()
-            } else {
-                c.p_holm.to_string()
-            };
-            let mde = c.mde.map(|m| m.to_string()).unwrap_or_default();
-            let _ = writeln!(
-                s,
-                "{},{},{},{},{},{},{t},{df},{p},{p_holm},{verdict},{mde}",
-                c.algo,
-                c.against,
-                c.metric.name(),
-                c.env,
-                c.claim,
-                c.diff
-            );
-        }
-        s
+    pub fn tests_csv(&self) -> Result<String> {
+        to_csv(self.comparisons.iter().map(|c| TestRecord {
+            algo: &c.algo,
+            against: &c.against,
+            metric: c.metric.name(),
+            env: &c.env,
+            claim: c.claim,
+            diff: c.diff,
+            t: c.welch.map(|w| w.t),
+            df: c.welch.map(|w| w.df),
+            p: c.welch.map(|w| w.p),
+            p_holm: (!c.p_holm.is_nan()).then_some(c.p_holm),
+            verdict: if c.claim { c.verdict().name() } else { "" },
+            mde: c.mde,
+        }))
     }
 
     /// The CSV of the across-task comparisons: one line per (pair, statistic).
-    pub fn aggregates_csv(&self) -> String {
-        let mut s =
-            String::from("algo,against,metric,claim,n_tasks,envs,prob,ci95_lo,ci95_hi,verdict\n");
-        for a in &self.aggregates {
-            let verdict = if a.claim { a.verdict().name() } else { "" };
-            let _ = writeln!(
-                s,
-                "{},{},{},{},{},{},{},{},{},{verdict}",
-                a.algo,
-                a.against,
-                a.metric.name(),
-                a.claim,
-                a.envs.len(),
-                a.envs.join(";"),
-                a.prob,
-                a.ci95.0,
-                a.ci95.1
-            );
-        }
-        s
+    pub fn aggregates_csv(&self) -> Result<String> {
+        to_csv(self.aggregates.iter().map(|a| AggregateRecord {
+            algo: &a.algo,
+            against: &a.against,
+            metric: a.metric.name(),
+            claim: a.claim,
+            n_tasks: a.envs.len(),
+            envs: a.envs.join(";"),
+            prob: a.prob,
+            ci95_lo: a.ci95.0,
+            ci95_hi: a.ci95.1,
+            verdict: if a.claim { a.verdict().name() } else { "" },
+        }))
     }
 
     /// Writes `report.md`, `report.csv`, `tests.csv` and `aggregates.csv` into `out`
@@ -832,9 +875,9 @@ impl Report {
         let mut paths = Vec::new();
         for (name, text) in [
             ("report.md", self.markdown()),
-            ("report.csv", self.csv()),
-            ("tests.csv", self.tests_csv()),
-            ("aggregates.csv", self.aggregates_csv()),
+            ("report.csv", self.csv()?),
+            ("tests.csv", self.tests_csv()?),
+            ("aggregates.csv", self.aggregates_csv()?),
         ] {
             let path = out.join(name);
             rpsa_core::fsio::atomic_write(&path, text.as_bytes())?;
@@ -948,13 +991,13 @@ mod tests {
         );
         // D: variances 2.5, n = 5 each, so se = 1 and df = 8: MDE = 2.306 + 0.889.
         assert!(md.contains("| D | +2.50 | 3.19 |"), "{md}");
-        let tests = rep.tests_csv();
-        assert!(tests.contains("rpsa-rl,sac,final,A,true,10,"), "{tests}");
+        let tests = rep.tests_csv().unwrap();
+        assert!(tests.contains("rpsa-rl,sac,final,A,true,10.0,"), "{tests}");
         assert!(
             md.contains("| `rpsa-rl` over `r1es-rl` (claim) | 1 | 0.88 | ["),
             "{md}"
         );
-        let agg = rep.aggregates_csv();
+        let agg = rep.aggregates_csv().unwrap();
         assert!(
             agg.contains("rpsa-rl,r1es-rl,final,true,1,D,0.88,"),
             "{agg}"

@@ -135,7 +135,7 @@ fn load_group_report_and_plot() {
     let csv = std::fs::read_to_string(&files[1]).unwrap();
     assert_eq!(csv.lines().count(), 1 + 2 * 2 * 2);
     assert!(
-        csv.contains("Hopper-v5,rpsa-rl,final,3,0;1;2,0,300,601,1,"),
+        csv.contains("Hopper-v5,rpsa-rl,final,3,0;1;2,0.0,300.0,601.0,1.0,"),
         "{csv}"
     );
     // tests.csv: the claim against SAC on both tasks and both statistics; no
@@ -152,6 +152,17 @@ fn load_group_report_and_plot() {
     assert!(
         md.contains("Not tested: the runs lack one of the two algorithms."),
         "{md}"
+    );
+    // aggregates.csv: the claim against SAC pooled over the two tasks, once
+    // per statistic; RPSA-RL wins every seed pair on both.
+    let agg = std::fs::read_to_string(&files[3]).unwrap();
+    assert!(files[3].ends_with("aggregates.csv"));
+    assert_eq!(agg.lines().count(), 1 + 2, "{agg}");
+    assert!(
+        agg.lines().skip(1).all(|l| l.starts_with("rpsa-rl,sac,")
+            && l.contains(",true,2,")
+            && l.ends_with(",1.0,1.0,1.0,supported")),
+        "{agg}"
     );
 
     for band in [
