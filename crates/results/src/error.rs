@@ -21,6 +21,9 @@ pub enum ResultsError {
     /// An atomic write that failed (the message names the file).
     #[error(transparent)]
     Write(#[from] rpsa_core::fsio::FsError),
+    /// A table that could not be put into CSV form.
+    #[error("writing CSV: {0}")]
+    Csv(String),
     #[error("drawing {path}: {msg}")]
     Plot { path: PathBuf, msg: String },
 }

@@ -497,7 +497,7 @@ fn join<T: ToString>(xs: &[T]) -> String {
 /// where a cell needs it, `None` as an empty cell).
 fn to_csv<T: serde::Serialize>(records: impl IntoIterator<Item = T>) -> Result<String> {
     let mut w = csv::Writer::from_writer(Vec::new());
-    let bad = |e: &dyn std::fmt::Display| ResultsError::Config(format!("writing CSV: {e}"));
+    let bad = |e: &dyn std::fmt::Display| ResultsError::Csv(e.to_string());
     for r in records {
         w.serialize(r).map_err(|e| bad(&e))?;
     }
