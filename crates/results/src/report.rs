@@ -277,6 +277,24 @@ impl Comparison {
 /// each of `references` (labels of reference rows), on every task that has
 /// both algorithms; Holm-adjusted per (pair, statistic) over the tasks.
 pub fn comparisons(rows: &[Row], references: &[String]) -> Vec<Comparison> {
+    comparisons_of(&families(rows, references))
+}
+
+/// One pair on one statistic, with the two rows' values on each task that
+/// has both algorithms: what [`comparisons`] tests task by task (one Holm
+/// family) and [`aggregates`] pools.
+struct Family<'a> {
+    algo: String,
+    against: String,
+    claim: bool,
+    metric: Metric,
+    /// (task, algo's stat, against's stat), in the rows' task order.
+    tasks: Vec<(&'a str, &'a Stat, &'a Stat)>,
+}
+
+/// The families of [`CLAIMS`], [`COMPARISONS`], and of RPSA-RL and SAC
+/// against each reference row, each statistic its own.
+fn families<'a>(rows: &'a [Row], references: &[String]) -> Vec<Family<'a>> {
     let mut pairs: Vec<(String, String, bool)> = CLAIMS
         .iter()
         .map(|p| (p.algo.to_string(), p.against.to_string(), true))
@@ -300,34 +318,52 @@ pub fn comparisons(rows: &[Row], references: &[String]) -> Vec<Comparison> {
     let mut out = Vec::new();
     for (algo, against, claim) in &pairs {
         for metric in Metric::ALL {
-            let mut family: Vec<Comparison> = Vec::new();
-            for env in &envs {
-                let find = |a: &str| rows.iter().find(|r| r.env == *env && r.algo == a);
-                let (Some(a), Some(b)) = (find(algo), find(against)) else {
-                    continue;
-                };
-                let (sa, sb) = (a.stat(metric), b.stat(metric));
-                family.push(Comparison {
-                    env: env.to_string(),
-                    algo: algo.clone(),
-                    against: against.clone(),
-                    metric,
-                    diff: sa.mean - sb.mean,
-                    welch: stats::welch_t_test(&sa.per_seed, &sb.per_seed),
-                    p_holm: f64::NAN,
-                    claim: *claim,
-                    mde: stats::welch_mde(&sa.per_seed, &sb.per_seed, ALPHA, POWER),
-                });
-            }
-            let ps: Vec<f64> = family
+            let tasks = envs
                 .iter()
-                .map(|c| c.welch.map_or(f64::NAN, |w| w.p))
+                .filter_map(|env| {
+                    let find = |a: &str| rows.iter().find(|r| r.env == *env && r.algo == a);
+                    Some((*env, find(algo)?.stat(metric), find(against)?.stat(metric)))
+                })
                 .collect();
-            for (c, p) in family.iter_mut().zip(stats::holm_adjust(&ps)) {
-                c.p_holm = p;
-            }
-            out.extend(family);
+            out.push(Family {
+                algo: algo.clone(),
+                against: against.clone(),
+                claim: *claim,
+                metric,
+                tasks,
+            });
         }
+    }
+    out
+}
+
+/// Welch's test of each family's tasks, Holm-adjusted within the family.
+fn comparisons_of(families: &[Family]) -> Vec<Comparison> {
+    let mut out = Vec::new();
+    for f in families {
+        let mut family: Vec<Comparison> = f
+            .tasks
+            .iter()
+            .map(|(env, sa, sb)| Comparison {
+                env: env.to_string(),
+                algo: f.algo.clone(),
+                against: f.against.clone(),
+                metric: f.metric,
+                diff: sa.mean - sb.mean,
+                welch: stats::welch_t_test(&sa.per_seed, &sb.per_seed),
+                p_holm: f64::NAN,
+                claim: f.claim,
+                mde: stats::welch_mde(&sa.per_seed, &sb.per_seed, ALPHA, POWER),
+            })
+            .collect();
+        let ps: Vec<f64> = family
+            .iter()
+            .map(|c| c.welch.map_or(f64::NAN, |w| w.p))
+            .collect();
+        for (c, p) in family.iter_mut().zip(stats::holm_adjust(&ps)) {
+            c.p_holm = p;
+        }
+        out.extend(family);
     }
     out
 }
@@ -364,43 +400,35 @@ impl Aggregate {
     }
 }
 
-/// [`Aggregate`]s of the pairs of `comparisons` (claims first), one per pair
-/// and statistic, over the tasks that pair was tested on.
-pub fn aggregates(rows: &[Row], comparisons: &[Comparison]) -> Vec<Aggregate> {
-    let mut out: Vec<Aggregate> = Vec::new();
-    for c in comparisons {
-        if out
-            .iter()
-            .any(|a| a.algo == c.algo && a.against == c.against && a.metric == c.metric)
-        {
-            continue;
-        }
-        let envs: Vec<String> = comparisons
-            .iter()
-            .filter(|d| d.algo == c.algo && d.against == c.against && d.metric == c.metric)
-            .map(|d| d.env.clone())
-            .collect();
-        let find = |env: &str, a: &str| {
-            rows.iter()
-                .find(|r| r.env == env && r.algo == a)
-                .map(|r| r.stat(c.metric).per_seed.as_slice())
-        };
-        let tasks: Vec<(&[f64], &[f64])> = envs
-            .iter()
-            .filter_map(|e| Some((find(e, &c.algo)?, find(e, &c.against)?)))
-            .collect();
-        let seed = bootstrap_seed(&c.algo, &c.against, c.metric) ^ 0x5052_4f42;
-        out.push(Aggregate {
-            algo: c.algo.clone(),
-            against: c.against.clone(),
-            metric: c.metric,
-            prob: stats::prob_improvement(&tasks),
-            ci95: stats::prob_improvement_ci(&tasks, 0.95, RESAMPLES, seed),
-            envs,
-            claim: c.claim,
-        });
-    }
-    out
+/// [`Aggregate`]s of the same pairs as [`comparisons`] (claims first), one
+/// per pair and statistic, over the tasks that pair is tested on.
+pub fn aggregates(rows: &[Row], references: &[String]) -> Vec<Aggregate> {
+    aggregates_of(&families(rows, references))
+}
+
+/// Each family's tasks pooled; a family with no task has no aggregate.
+fn aggregates_of(families: &[Family]) -> Vec<Aggregate> {
+    families
+        .iter()
+        .filter(|f| !f.tasks.is_empty())
+        .map(|f| {
+            let tasks: Vec<(&[f64], &[f64])> = f
+                .tasks
+                .iter()
+                .map(|(_, sa, sb)| (sa.per_seed.as_slice(), sb.per_seed.as_slice()))
+                .collect();
+            let seed = bootstrap_seed(&f.algo, &f.against, f.metric) ^ 0x5052_4f42;
+            Aggregate {
+                algo: f.algo.clone(),
+                against: f.against.clone(),
+                metric: f.metric,
+                envs: f.tasks.iter().map(|(env, ..)| env.to_string()).collect(),
+                prob: stats::prob_improvement(&tasks),
+                ci95: stats::prob_improvement_ci(&tasks, 0.95, RESAMPLES, seed),
+                claim: f.claim,
+            }
+        })
+        .collect()
 }
 
 fn fmt_num(x: f64) -> String {
@@ -525,8 +553,9 @@ impl Report {
     pub fn new(envs: &[EnvCurves], sources: &[PathBuf], references: &[(String, PathBuf)]) -> Self {
         let rows = rows(envs);
         let labels: Vec<String> = references.iter().map(|(l, _)| l.clone()).collect();
-        let comparisons = comparisons(&rows, &labels);
-        let aggregates = aggregates(&rows, &comparisons);
+        let families = families(&rows, &labels);
+        let comparisons = comparisons_of(&families);
+        let aggregates = aggregates_of(&families);
         Self {
             rows,
             comparisons,
@@ -956,7 +985,7 @@ mod tests {
         // The AUC is its own family.
         assert!(cs.iter().any(|c| c.metric == Metric::Auc && c.env == "A"));
         // Markdown: the claim tables and the summary line.
-        let ags = aggregates(&rows, &cs);
+        let ags = aggregates(&rows, &[]);
         let ag = |against: &str, m: Metric| {
             ags.iter()
                 .find(|a| a.algo == "rpsa-rl" && a.against == against && a.metric == m)
