@@ -128,6 +128,10 @@ def main():
     ap.add_argument("--reference", action="append", default=[], metavar="NAME=DIR",
                     help="a reference row's runs, tabulated after the grid's (repeatable)")
     a = ap.parse_args()
+    references = [r.partition("=")[::2] for r in a.reference]
+    for r, (_, path) in zip(a.reference, references):
+        if not path:
+            ap.error(f"--reference {r!r}: expected NAME=DIR")
     tasks = a.tasks.split(",") if a.tasks else sorted(p.name for p in a.runs.iterdir() if p.is_dir())
     print("What the policies do, at each run's checkpoint (`results/paper_grid/behaviour.py`). "
           f"Mean over seeds of each run's mean over {a.episodes} deterministic episodes of `rpsa eval --breakdown` "
@@ -135,10 +139,7 @@ def main():
           "1000-step limit. The reward terms add up to the return. *chosen*: which policy the last evaluation chose, "
           "per seed.\n")
     tables(a, a.runs, tasks)
-    for ref in a.reference:
-        name, _, path = ref.partition("=")
-        if not path:
-            ap.error(f"--reference {ref!r}: expected NAME=DIR")
+    for name, path in references:
         print(f"### The {name} reference row (`{path}`)\n")
         tables(a, Path(path), tasks, heading="####")
     print("*chosen* lists the policy of each seed (E: ES mean, S: SAC actor).")

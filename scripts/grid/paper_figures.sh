@@ -41,9 +41,7 @@ done
 "$bin" report "$runs" --steps "$steps" --out "$out" "${ref[@]}" "${envs[@]}" >/dev/null
 python3 results/paper_grid/lambda_table.py --steps "$steps" ${ENVS:+--envs "$ENVS"} "$runs" >"$out/lambda.md"
 if [ "${BEHAVIOUR:-0}" = 1 ]; then
-  bref=()
-  [ -d results/paper_grid/sac_sb3_runs ] && bref=(--reference sac-sb3=results/paper_grid/sac_sb3_runs)
-  python3 results/paper_grid/behaviour.py --bin "$bin" --steps "$steps" ${ENVS:+--tasks "$ENVS"} "${bref[@]}" "$runs" >"$out/behaviour.md.tmp"
+  python3 results/paper_grid/behaviour.py --bin "$bin" --steps "$steps" ${ENVS:+--tasks "$ENVS"} "${ref[@]}" "$runs" >"$out/behaviour.md.tmp"
   mv "$out/behaviour.md.tmp" "$out/behaviour.md"
 fi
 echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,aggregates.csv,lambda.md${BEHAVIOUR:+,behaviour.md}}"
