@@ -4,7 +4,8 @@
 #   scripts/grid/paper_figures.sh [STEPS [OUT]]   # default 100000, results/paper_grid
 # - figure2.{png,svg} (+ one per task): evaluation return, mean ± std over
 #   seeds, the SB3-preset SAC as the reference row `sac-sb3` where its runs
-#   reached STEPS; figure2 with bootstrap 95% CI bands under ci95/;
+#   reached STEPS, and the RL Zoo's Swimmer SAC (gamma 0.9999) as `sac-zoo`;
+#   figure2 with bootstrap 95% CI bands under ci95/;
 # - metric_es_lambda/, metric_es_sigma/: RPSA's population size and the step
 #   size, rpsa-rl against r1es-rl;
 # - policy_es_mean/, policy_sac/: the same figure and tables for each of the
@@ -27,7 +28,10 @@ ref=()
 envs=()
 [ -n "${ENVS:-}" ] && envs=(--envs "$ENVS")
 if [ -d results/paper_grid/sac_sb3_runs ]; then
-  ref=(--reference sac-sb3=results/paper_grid/sac_sb3_runs)
+  ref+=(--reference sac-sb3=results/paper_grid/sac_sb3_runs)
+fi
+if [ -d results/paper_grid/sac_zoo_runs ]; then
+  ref+=(--reference sac-zoo=results/paper_grid/sac_zoo_runs)
 fi
 "$bin" plot "$runs" --steps "$steps" --out "$out" "${ref[@]}" "${envs[@]}"
 "$bin" plot "$runs" --steps "$steps" --out "$out/ci95" --band ci95 "${ref[@]}" "${envs[@]}"
