@@ -15,8 +15,11 @@
 #
 # Each task runs the experiment file with its `envs` list narrowed to that
 # task (same `out`, same overrides, so the runs are the grid's own runs).
+# A TASK may be a group, A,B,C: those tasks in one experiment, so that the
+# runner keeps every core busy where each task has fewer runs left than
+# `parallel` (one line in tasks.tsv for the group).
 # Each task's wall time goes to <LOGDIR>/tasks.tsv and its runner output to
-# <LOGDIR>/experiment_<TASK>_until<UNTIL>.log.
+# <LOGDIR>/experiment_<TASK>_until<UNTIL>.log (a group's names joined by +).
 set -euo pipefail
 bin=$1; config=$2; logdir=$3; until=$4; shift 4
 parallel=$(sed -n 's/^parallel *= *\([0-9]*\).*/\1/p' "$config" | head -1)
@@ -27,8 +30,9 @@ tsv="$logdir/tasks.tsv"
 tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
 for task in "$@"; do
   one="$tmp/$(basename "$config")"
-  sed "s/^envs *= *\[.*\]/envs = [\"$task\"]/" "$config" >"$one"
-  log="$logdir/experiment_${task}_until${until}.log"
+  list=\"${task//,/\", \"}\"
+  sed "s/^envs *= *\[.*\]/envs = [$list]/" "$config" >"$one"
+  log="$logdir/experiment_${task//,/+}_until${until}.log"
   start=$(date -u +%FT%TZ); t0=$(date +%s); rc=0
   "$bin" experiment "$one" --until "$until" >>"$log" 2>&1 || rc=$?
   t1=$(date +%s)
