@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Sets up whatever is missing (scripts/setup.sh --mpi: also Open MPI from Debian) and runs every
 # test of the workspace, then the MPI tests (feature mpi) under mpirun, np 1-3, then (without
-# arguments) the grid scripts' tests (scripts/grid/test_grid_scripts.sh) and the Python package's tests (scripts/test_py.sh: a venv with pinned versions,
-# `pip install .`, pytest; the slow learning test is left out).
+# arguments) the grid scripts' tests (scripts/grid/test_grid_scripts.sh) and the Python
+# package's tests (scripts/test_py.sh: a venv with pinned versions, `pip install .`, pytest;
+# the slow learning test is left out).
 # Extra arguments go to `cargo test` only (e.g. `scripts/test.sh -p rpsa-es`).
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
