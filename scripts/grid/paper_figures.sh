@@ -27,12 +27,10 @@ out=${2:-results/paper_grid}
 ref=()
 envs=()
 [ -n "${ENVS:-}" ] && envs=(--envs "$ENVS")
-if [ -d results/paper_grid/sac_sb3_runs ]; then
-  ref+=(--reference sac-sb3=results/paper_grid/sac_sb3_runs)
-fi
-if [ -d results/paper_grid/sac_zoo_runs ]; then
-  ref+=(--reference sac-zoo=results/paper_grid/sac_zoo_runs)
-fi
+# The reference rows (LABEL=DIR) whose runs are here.
+for r in sac-sb3=results/paper_grid/sac_sb3_runs sac-zoo=results/paper_grid/sac_zoo_runs; do
+  [ -d "${r#*=}" ] && ref+=(--reference "$r")
+done
 "$bin" plot "$runs" --steps "$steps" --out "$out" "${ref[@]}" "${envs[@]}"
 "$bin" plot "$runs" --steps "$steps" --out "$out/ci95" --band ci95 "${ref[@]}" "${envs[@]}"
 for key in es/lambda es/sigma; do
