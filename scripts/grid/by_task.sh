@@ -22,7 +22,10 @@
 # <LOGDIR>/experiment_<TASK>_until<UNTIL>.log (a group's names joined by +).
 set -euo pipefail
 bin=$1; config=$2; logdir=$3; until=$4; shift 4
-parallel=$(sed -n 's/^parallel *= *\([0-9]*\).*/\1/p' "$config" | head -1)
+# PARALLEL=N overrides the file's `parallel` (two chains side by side, one
+# core each, keep both cores busy where one task's runs would leave one idle).
+parallel=${PARALLEL:-$(sed -n 's/^parallel *= *\([0-9]*\).*/\1/p' "$config" | head -1)}
+par=(); [ -z "${PARALLEL:-}" ] || par=(--parallel "$PARALLEL")
 grep -q '^envs *= *\[' "$config" || { echo "no one-line envs = [...] in $config" >&2; exit 2; }
 mkdir -p "$logdir"
 tsv="$logdir/tasks.tsv"
@@ -34,7 +37,7 @@ for task in "$@"; do
   sed "s/^envs *= *\[.*\]/envs = [$list]/" "$config" >"$one"
   log="$logdir/experiment_${task//,/+}_until${until}.log"
   start=$(date -u +%FT%TZ); t0=$(date +%s); rc=0
-  "$bin" experiment "$one" --until "$until" >>"$log" 2>&1 || rc=$?
+  "$bin" experiment "$one" --until "$until" "${par[@]}" >>"$log" 2>&1 || rc=$?
   t1=$(date +%s)
   if [ "$rc" -eq 0 ] && tail -1 "$log" | grep -q ' 0 started, 0 resumed'; then
     echo "$task: every run already at $until"

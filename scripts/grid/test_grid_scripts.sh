@@ -13,12 +13,13 @@ check() { # check DESCRIPTION COMMAND...
 }
 
 # The stand-in: `BIN experiment FILE --until N` prints FILE's envs line, then
-# the runner's last line; $FAKE_RC is its exit status, $FAKE_DONE=1 says every
+# its other arguments, then the runner's last line; $FAKE_RC is its exit status, $FAKE_DONE=1 says every
 # run was already at N.
 cat >"$tmp/rpsa" <<'EOF'
 #!/usr/bin/env bash
 [ "$1" = experiment ] || exit 2
 grep '^envs' "$2"
+echo "args: ${*:3}"
 if [ "${FAKE_DONE:-0}" = 1 ]; then echo "grid: 2 runs: 0 started, 0 resumed"; else echo "grid: 2 runs: 2 started, 0 resumed"; fi
 exit "${FAKE_RC:-0}"
 EOF
@@ -49,6 +50,12 @@ rc=0
 FAKE_RC=75 "$here/by_task.sh" "$tmp/rpsa" "$tmp/grid.toml" "$logs" 100 Swimmer-v5 Reacher-v5 >/dev/null || rc=$?
 check "a stopped experiment's status (75) is passed on and the next task not started" \
   test "$rc" -eq 75 -a "$(tail -1 "$logs/tasks.tsv" | cut -f1,7)" = "$(printf 'Swimmer-v5\t75')" -a ! -e "$logs/experiment_Reacher-v5_until100.log"
+
+PARALLEL=1 "$here/by_task.sh" "$tmp/rpsa" "$tmp/grid.toml" "$logs" 200 Hopper-v5 >/dev/null
+check "PARALLEL=1 passes --parallel 1 and tasks.tsv records 1" \
+  test "$(grep '^args' "$logs/experiment_Hopper-v5_until200.log")" = "args: --until 200 --parallel 1" -a "$(tail -1 "$logs/tasks.tsv" | cut -f1-3)" = "$(printf 'Hopper-v5\t200\t1')"
+check "without PARALLEL no --parallel is passed (the file's own value holds)" \
+  test "$(grep '^args' "$logs/experiment_Hopper-v5_until100.log" | sort -u)" = "args: --until 100"
 
 [ "$fails" -eq 0 ] || { echo "$fails grid script test(s) failed" >&2; exit 1; }
 echo "grid scripts: all tests passed"
