@@ -19,7 +19,8 @@ velocity, for the policy the run's last evaluation chose and, for the
 hybrids, for each of its two policies (ES mean, SAC actor).
 
 Each run is evaluated at its checkpoint, which is the first one at or after
-the grid's `--until` (an ES generation can end past it: the step column).
+the grid's `--until` (an ES generation can end past it: the step column);
+a run whose logs show a later checkpoint (R1-ES alone to 1M) is left out.
 The episodes are `rpsa eval`'s (seed 12345, not the training evaluations'),
 deterministic; the numbers are means over seeds of each run's mean over
 episodes. Needs checkpoints, which are not committed: it runs on the machine
@@ -29,6 +30,7 @@ that trained the runs.
 import argparse
 import json
 import os
+import re
 import statistics
 import subprocess
 import sys
@@ -62,6 +64,30 @@ def finished(run, steps):
     return bool(lines) and json.loads(lines[-1])["step"] >= steps
 
 
+def checkpoints(run):
+    """The steps of the run's checkpoints, from its logs: the trainer writes
+    one at the end of the first generation (or SAC episode) that reaches
+    each multiple of `checkpoint_every_steps` (timing.jsonl has a line per
+    generation)."""
+    every = re.search(r"^checkpoint_every_steps *= *(\d+)", (run / "config.toml").read_text(), re.M)
+    every = int(every.group(1)) if every else 0
+    out, next_ = [], 1
+    for line in (run / "timing.jsonl").read_text().splitlines():
+        step = int(json.loads(line)["step"])
+        if every and step >= next_ * every:
+            out.append(step)
+            next_ = step // every + 1
+    return out
+
+
+def at_mark(run, steps):
+    """Whether the run's checkpoint is the first one at or after `steps`. A
+    run trained on past it (R1-ES alone to 1M, say) holds a later policy than
+    the one at the mark, and is left out."""
+    later = [c for c in checkpoints(run) if c >= steps]
+    return len(later) == 1
+
+
 def summarise(doc):
     eps = doc["breakdown"]
     row = {
@@ -90,7 +116,7 @@ def tables(a, runs, tasks, heading="###"):
         for algo_dir in sorted((runs / task).iterdir()):
             algo = algo_dir.name
             seeds = sorted(d for d in algo_dir.iterdir()
-                           if (d / "checkpoint.bin").exists() and finished(d, a.steps))
+                           if (d / "checkpoint.bin").exists() and finished(d, a.steps) and at_mark(d, a.steps))
             if not seeds:
                 continue
             for policy in POLICIES.get(algo, ["deployed"]):
