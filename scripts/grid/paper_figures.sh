@@ -13,6 +13,7 @@
 # - report.md, report.csv, tests.csv, aggregates.csv: final return and AUC with CIs, the
 #   paper's two claims with a verdict per task;
 # - lambda.md: lambda_table.py's summary of where lambda grew;
+# - r1es_1m/: R1-ES alone's figure and table at 1M;
 # - with BEHAVIOUR=1, behaviour.md: behaviour.py's split of each policy's
 #   return into its reward terms, the reference row's after the grid's. It
 #   evaluates the runs' checkpoints, so it needs the machine that trained them.
@@ -46,4 +47,11 @@ if [ "${BEHAVIOUR:-0}" = 1 ]; then
   python3 results/paper_grid/behaviour.py --bin "$bin" --steps "$steps" ${ENVS:+--tasks "$ENVS"} "${ref[@]}" "$runs" >"$out/behaviour.md.tmp"
   mv "$out/behaviour.md.tmp" "$out/behaviour.md"
 fi
+# R1-ES alone to 1M (issue #13: "the R1-ES-alone runs are cheap: take them to
+# 1M"): its learning curves and table at 1M, in r1es_1m/ (runs not at 1M yet
+# are listed and left out). R1ES_STEPS=N cuts them at N instead.
+r1es_steps=${R1ES_STEPS:-1000000}
+"$bin" plot "$runs" --algos r1es --steps "$r1es_steps" --out "$out/r1es_1m" "${envs[@]}"
+"$bin" report "$runs" --algos r1es --steps "$r1es_steps" --out "$out/r1es_1m" "${envs[@]}" >/dev/null
+echo "wrote $out/r1es_1m/{figure2.*,report.md,report.csv,tests.csv,aggregates.csv}"
 echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,aggregates.csv,lambda.md${BEHAVIOUR:+,behaviour.md}}"
