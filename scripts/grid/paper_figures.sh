@@ -13,7 +13,7 @@
 # - report.md, report.csv, tests.csv, aggregates.csv: final return and AUC with CIs, the
 #   paper's two claims with a verdict per task;
 # - lambda.md: lambda_table.py's summary of where lambda grew;
-# - r1es_1m/: R1-ES alone's figure and table at 1M;
+# - r1es_1m/: R1-ES alone's figure, its sigma and its table at 1M;
 # - with BEHAVIOUR=1, behaviour.md: behaviour.py's split of each policy's
 #   return into its reward terms, the reference row's after the grid's. It
 #   evaluates the runs' checkpoints, so it needs the machine that trained them.
@@ -52,6 +52,7 @@ fi
 # are listed and left out). R1ES_STEPS=N cuts them at N instead.
 r1es_steps=${R1ES_STEPS:-1000000}
 "$bin" plot "$runs" --algos r1es --steps "$r1es_steps" --out "$out/r1es_1m" "${envs[@]}"
+"$bin" plot "$runs" --algos r1es --steps "$r1es_steps" --metric es/sigma --out "$out/r1es_1m" "${envs[@]}"
 "$bin" report "$runs" --algos r1es --steps "$r1es_steps" --out "$out/r1es_1m" "${envs[@]}" >/dev/null
-echo "wrote $out/r1es_1m/{figure2.*,report.md,report.csv,tests.csv,aggregates.csv}"
+echo "wrote $out/r1es_1m/{figure2.*,metric_es_sigma,report.md,report.csv,tests.csv,aggregates.csv}"
 echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,aggregates.csv,lambda.md${BEHAVIOUR:+,behaviour.md}}"
