@@ -13,7 +13,8 @@
 # - report.md, report.csv, tests.csv, aggregates.csv: final return and AUC with CIs, the
 #   paper's two claims with a verdict per task;
 # - lambda.md: lambda_table.py's summary of where lambda grew;
-# - r1es_1m/: R1-ES alone's figure, its sigma and its table at 1M;
+# - r1es_1m/: R1-ES alone's figure, its sigma and its table at 1M, and
+#   r1es.md (r1es_table.py: its return at 100k-1M and where sigma fell);
 # - with BEHAVIOUR=1, behaviour.md: behaviour.py's split of each policy's
 #   return into its reward terms, the reference row's after the grid's. It
 #   evaluates the runs' checkpoints, so it needs the machine that trained them.
@@ -54,5 +55,6 @@ r1es_steps=${R1ES_STEPS:-1000000}
 "$bin" plot "$runs" --algos r1es --steps "$r1es_steps" --out "$out/r1es_1m" "${envs[@]}"
 "$bin" plot "$runs" --algos r1es --steps "$r1es_steps" --metric es/sigma --out "$out/r1es_1m" "${envs[@]}"
 "$bin" report "$runs" --algos r1es --steps "$r1es_steps" --out "$out/r1es_1m" "${envs[@]}" >/dev/null
-echo "wrote $out/r1es_1m/{figure2.*,metric_es_sigma,report.md,report.csv,tests.csv,aggregates.csv}"
+python3 results/paper_grid/r1es_table.py --marks "100000,200000,500000,$r1es_steps" ${ENVS:+--envs "$ENVS"} "$runs" >"$out/r1es_1m/r1es.md"
+echo "wrote $out/r1es_1m/{figure2.*,metric_es_sigma,report.md,report.csv,tests.csv,aggregates.csv,r1es.md}"
 echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,aggregates.csv,lambda.md${BEHAVIOUR:+,behaviour.md}}"
