@@ -18,14 +18,11 @@ the more generations, the further σ can fall.
 """
 
 import argparse
-import json
 import statistics
 import sys
 from pathlib import Path
 
-
-def load(path):
-    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+from lambda_table import at, eval_at, load
 
 
 def fmt(x):
@@ -60,25 +57,20 @@ def main():
     for env in envs:
         seeds = []
         for d in sorted((a.runs / env / "r1es").glob("seed*")):
-            ev = load(d / "eval.jsonl") if (d / "eval.jsonl").exists() else []
+            ev = load(d / "eval.jsonl")
             if ev and ev[-1]["step"] >= last:
                 seeds.append((ev, load(d / "metrics.jsonl")))
         if not seeds:
             continue
         cells = []
         for m in marks:
-            vals = [r["eval/return"] for ev, _ in seeds for r in ev if r["step"] == m]
-            cells.append(mean_std(vals) if len(vals) == len(seeds) else "-")
-
-        def sigma_at(metrics, step):
-            done = [g for g in metrics if g["step"] <= step]
-            return done[-1]["es/sigma"] if done else metrics[0]["es/sigma"]
-
-        s100 = statistics.median(sigma_at(m, 100000) for _, m in seeds)
-        s_last = statistics.median(sigma_at(m, last) for _, m in seeds)
+            vals = [eval_at(ev, m, "eval/return") for ev, _ in seeds]
+            cells.append(mean_std(vals) if None not in vals else "-")
+        s100 = statistics.median(at(m, 100000, "es/sigma") for _, m in seeds)
+        s_last = statistics.median(at(m, last, "es/sigma") for _, m in seeds)
         first = [next((g["step"] for g in m if g["es/sigma"] < 1e-4), None) for _, m in seeds]
         reached = [f for f in first if f is not None]
-        below = f"{statistics.median(reached) / 1000:.0f}k ({len(reached)})" if reached else f"never (0)"
+        below = f"{statistics.median(reached) / 1000:.0f}k ({len(reached)})" if reached else "never (0)"
         gens = statistics.median(len([g for g in m if g["step"] <= last]) for _, m in seeds)
         print(f"| {env} | {len(seeds)} | " + " | ".join(cells) + f" | {fmt(s100)} | {fmt(s_last)} | {below} | {gens:.0f} |")
     print()
