@@ -27,7 +27,7 @@ tasks=(Walker2d-v5 Hopper-v5 HalfCheetah-v5 Swimmer-v5 Reacher-v5 Ant-v5)
 # R1-ES alone as one group, cheapest task first: the pool keeps both cores busy
 # to the end, and a sitting that stops early leaves the cheap tasks at 1M
 # (per seed per 100k: Reacher 6 s, Swimmer 24, HalfCheetah 29, Hopper 54,
-# Walker2d 67, Ant 180 on the EPYC).
+# Walker2d 67, Ant 180 on the Xeon; about half that on the EPYC).
 "$here/by_task.sh" "$bin" configs/experiments/paper_grid_r1es.toml results/paper_grid/r1es_1m 1000000 \
   Reacher-v5,Swimmer-v5,HalfCheetah-v5,Hopper-v5,Walker2d-v5,Ant-v5
 "$here/by_task.sh" "$bin" configs/experiments/paper_grid.toml results/paper_grid 200000 "${tasks[@]}"
