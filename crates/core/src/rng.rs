@@ -65,6 +65,9 @@ pub mod streams {
     /// SAC's uniformly random warm-up actions (SB3 draws them from the
     /// action space's own generator).
     pub const WARMUP: u64 = 10;
+    /// Additive Gaussian noise on the training episodes' rewards
+    /// (`reward_noise_std`; per episode, keyed by generation and slot).
+    pub const REWARD_NOISE: u64 = 11;
 }
 
 #[cfg(test)]

@@ -77,6 +77,13 @@ pub struct EvalSection {
     pub select_episodes: usize,
 }
 
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
+}
+
+/// Largest `reward_noise_std` accepted (beyond it no task's reward is visible).
+pub const MAX_REWARD_NOISE_STD: f64 = 1e6;
+
 fn five() -> usize {
     5
 }
@@ -123,6 +130,15 @@ pub struct TrainConfig {
     /// Write a checkpoint after the first generation that reaches each
     /// multiple of this many environment steps (0: only at the end).
     pub checkpoint_every_steps: u64,
+    /// Standard deviation σ_r of additive Gaussian noise on the reward of
+    /// every training step (ES candidates' episodes, the injected actor's,
+    /// SAC's own): what the ES ranks and what the replay buffer holds.
+    /// Evaluation and selection episodes see the noise-free reward. The
+    /// noise of an episode comes from its own stream `(seed, REWARD_NOISE,
+    /// t, slot)`, so no other draw of the run changes with σ_r. Default 0
+    /// (no noise; the key is then left out of `config.toml`).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub reward_noise_std: f64,
     pub es: EsSection,
     pub sac: SacConfig,
     pub hybrid: HybridSection,
@@ -144,6 +160,7 @@ impl TrainConfig {
             threads: 0,
             grad_threads: 0,
             checkpoint_every_steps: 50_000,
+            reward_noise_std: 0.0,
             es: EsSection {
                 sigma0: 0.05,
                 // The paper: λ0 = 10.
@@ -276,6 +293,15 @@ impl TrainConfig {
                 ">= 2",
             );
         }
+        if !(self.reward_noise_std.is_finite()
+            && (0.0..=MAX_REWARD_NOISE_STD).contains(&self.reward_noise_std))
+        {
+            return bad(
+                "reward_noise_std",
+                self.reward_noise_std.to_string(),
+                &format!("a finite number in [0, {MAX_REWARD_NOISE_STD:e}]"),
+            );
+        }
         if self.hybrid.omega == 0 {
             return bad("hybrid.omega", "0".into(), ">= 1");
         }
@@ -319,12 +345,15 @@ impl TrainConfig {
                     &format!("an [es.r1es.rpsa] table for algo {}", Algo::RpsaRl),
                 );
             }
-            Algo::R1esRl | Algo::R1es if self.es.r1es.rpsa.is_some() => {
+            // R1-ES alone may carry RPSA (`--set 'es.r1es.rpsa={}'`): the
+            // pure-ES pairing of the noise study. R1-ES-RL is the paper's
+            // fixed-λ hybrid; with RPSA it is rpsa-rl.
+            Algo::R1esRl if self.es.r1es.rpsa.is_some() => {
                 return bad(
                     "es.r1es.rpsa",
                     "present".into(),
                     &format!(
-                        "absent for a fixed-λ algorithm (use algo = \"{}\")",
+                        "absent for the fixed-λ hybrid (use algo = \"{}\")",
                         Algo::RpsaRl
                     ),
                 );
@@ -482,6 +511,28 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("ppo") || e.contains("algo"), "{e}");
+    }
+
+    #[test]
+    fn r1es_alone_may_carry_rpsa_but_r1es_rl_may_not() {
+        let r1es = TrainConfig::preset(Algo::R1es, "Hopper-v5", 100, 0);
+        let c = TrainConfig::resolve(
+            r1es.clone(),
+            None,
+            &["es.r1es.rpsa={}".into(), "es.r1es.rpsa.c_lambda=0.1".into()],
+        )
+        .unwrap();
+        assert_eq!(c.es.r1es.rpsa.as_ref().map(|r| r.c_lambda), Some(0.1));
+        let back = TrainConfig::from_toml(&c.to_toml().unwrap()).unwrap();
+        assert_eq!(back, c);
+        let e = TrainConfig::resolve(
+            TrainConfig::preset(Algo::R1esRl, "Hopper-v5", 100, 0),
+            None,
+            &["es.r1es.rpsa={}".into()],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("es.r1es.rpsa") && e.contains("rpsa-rl"), "{e}");
     }
 
     #[test]

@@ -120,6 +120,9 @@ fn flatten(prefix: &str, table: &toml::Table, out: &mut Vec<String>) {
             format!("{prefix}.{k}")
         };
         match v {
+            // An empty table is a value of its own (`"es.r1es.rpsa" = {}`
+            // turns RPSA on with its defaults).
+            toml::Value::Table(t) if t.is_empty() => out.push(format!("{key}={{}}")),
             toml::Value::Table(t) => flatten(&key, t, out),
             v => out.push(format!("{key}={v}")),
         }
@@ -275,6 +278,18 @@ eval = { every_steps = 200 }
         let a = plan[3].train_args();
         assert!(a.windows(2).any(|w| w == ["--threads", "1"]));
         assert!(a.windows(2).any(|w| w == ["--set", "sac.batch_size=32"]));
+    }
+
+    #[test]
+    fn an_empty_table_is_passed_as_one() {
+        let spec = ExperimentSpec::parse(&format!(
+            "{SPEC}\n[algo_overrides.r1es]\n\"es.r1es.rpsa\" = {{}}\n\"es.r1es.rpsa.c_lambda\" = 0.1\n"
+        ))
+        .unwrap();
+        assert_eq!(
+            spec.plan()[0].sets[2..],
+            ["es.r1es.rpsa={}", "es.r1es.rpsa.c_lambda=0.1"]
+        );
     }
 
     #[test]

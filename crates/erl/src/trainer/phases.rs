@@ -4,6 +4,7 @@
 use std::time::Instant;
 
 use rand::Rng as _;
+use rand_distr::StandardNormal;
 use rpsa_agents::FlatPolicy;
 use rpsa_core::Metrics;
 use rpsa_core::rng::streams;
@@ -149,6 +150,13 @@ impl Trainer {
         g.rollout_s += t0.elapsed().as_secs_f64();
         if let Some(after) = self.tamper_after {
             tamper(&mut episodes, g.start_step, after);
+        }
+        if self.cfg.reward_noise_std > 0.0 {
+            for (i, ep) in episodes.iter_mut().enumerate() {
+                let slot = if i < lambda { i as u64 } else { INJECT_SLOT };
+                let mut rng = reward_noise_rng(seed, g.t, slot);
+                add_reward_noise(ep, self.cfg.reward_noise_std, &mut rng);
+            }
         }
         if let Some(buffer) = self.buffer.as_mut() {
             for tr in episodes.iter().filter_map(|e| e.transitions.as_ref()) {
@@ -296,6 +304,8 @@ impl Trainer {
         let mut obs = env.reset(seed);
         let space = env.action_space().clone();
         let (mut ret, mut len) = (0.0, 0u64);
+        let noise_std = self.cfg.reward_noise_std;
+        let mut noise_rng = reward_noise_rng(self.cfg.seed, g.t, SAC_EPISODE_SLOT);
         let starts = self.cfg.sac.learning_starts as u64;
         let train_freq = self.cfg.sac.train_freq.max(1) as u64;
         loop {
@@ -319,6 +329,9 @@ impl Trainer {
             }
             if self.tamper_after.is_some_and(|s| j > s) {
                 step.reward += TAMPER;
+            }
+            if noise_std > 0.0 {
+                step.reward += noise_std * noise_rng.sample::<f64, _>(StandardNormal);
             }
             let buffer = self.buffer.as_mut().expect("sac has a buffer");
             buffer.push(&obs, &action, step.reward, &step.obs, step.terminated)?;
@@ -496,6 +509,35 @@ impl Trainer {
         let rets: Vec<f64> = eps.iter().map(|e| e.ret).collect();
         Ok(mean_std(&rets))
     }
+}
+
+/// The stream of the reward noise of the episode in `slot` of generation `t`
+/// (`reward_noise_std`): its own, so that no other draw of the run depends
+/// on the noise level.
+pub(super) fn reward_noise_rng(seed: u64, t: u64, slot: u64) -> rpsa_core::Rng {
+    rpsa_core::derive_rng(seed, &[streams::REWARD_NOISE, t, slot])
+}
+
+/// Adds `std · ε_k`, ε_k ~ N(0, 1) drawn in step order from `rng`, to the
+/// reward of every step k of `ep` (to its recorded transitions, when it has
+/// them) and their sum to its return.
+pub(super) fn add_reward_noise(ep: &mut Episode, std: f64, rng: &mut rpsa_core::Rng) {
+    let mut sum = 0.0;
+    match ep.transitions.as_mut() {
+        Some(tr) => {
+            for r in tr.rewards.iter_mut() {
+                let e = std * rng.sample::<f64, _>(StandardNormal);
+                *r += e;
+                sum += e;
+            }
+        }
+        None => {
+            for _ in 0..ep.len {
+                sum += std * rng.sample::<f64, _>(StandardNormal);
+            }
+        }
+    }
+    ep.ret += sum;
 }
 
 /// What [`Trainer::tamper_after`] adds to the reward of every step after its
@@ -696,5 +738,84 @@ mod tests {
         assert_eq!(t.c.last_eval_step, Some(1234));
         assert!(t.is_eval_point(0) && t.is_eval_point(200_000) && t.is_eval_point(100_000));
         assert!(!t.is_eval_point(1234));
+    }
+
+    #[test]
+    fn reward_noise_has_its_own_stream_and_spares_evaluations() {
+        let noisy = ["reward_noise_std=3.0"];
+        let (_a, mut clean) = trainer(Algo::R1esRl, &[]);
+        let (_b, mut n1) = trainer(Algo::R1esRl, &noisy);
+        let (_c, mut n2) = trainer(Algo::R1esRl, &noisy);
+        let run = |t: &mut Trainer| {
+            let mut g = Generation::new(0, 1, 0);
+            t.ask_and_rollouts(&mut g).unwrap()
+        };
+        let (rc, r1, r2) = (run(&mut clean), run(&mut n1), run(&mut n2));
+        // The same seed gives the same noise.
+        assert_eq!(r1.returns(), r2.returns());
+        for ((c, e), k) in rc.episodes.iter().zip(&r1.episodes).zip(0u64..) {
+            // The episodes themselves are the same (no other stream moved) ...
+            assert_eq!(c.len, e.len);
+            let (tc, te) = (
+                c.transitions.as_ref().unwrap(),
+                e.transitions.as_ref().unwrap(),
+            );
+            assert_eq!(tc.obs, te.obs);
+            assert_eq!(tc.actions, te.actions);
+            // ... and each step's reward moved by 3·ε from the episode's own stream.
+            let slot = if (k as usize) < rc.lambda {
+                k
+            } else {
+                INJECT_SLOT
+            };
+            let mut rng = reward_noise_rng(3, 0, slot);
+            let mut sum = 0.0;
+            for (rc, re) in tc.rewards.iter().zip(&te.rewards) {
+                let eps = 3.0 * rng.sample::<f64, _>(StandardNormal);
+                assert_eq!(*re, rc + eps);
+                sum += eps;
+            }
+            assert!(sum.abs() > 1e-9);
+            assert!((e.ret - (c.ret + sum)).abs() < 1e-9 * (1.0 + c.ret.abs()));
+        }
+        // The buffer holds the noisy rewards of the same transitions.
+        let draw = |t: &Trainer| {
+            t.buffer
+                .as_ref()
+                .unwrap()
+                .sample(64, &mut rpsa_core::derive_rng(1, &[2]))
+                .unwrap()
+        };
+        let (bc, bn) = (draw(&clean), draw(&n1));
+        assert_eq!(bc.obs, bn.obs);
+        assert_ne!(bc.rewards, bn.rewards);
+        // SAC's own episode (all warm-up): same actions, noisy rewards.
+        let (_d, mut sc) = trainer(Algo::Sac, &["sac.learning_starts=1000"]);
+        let (_e, mut sn) = trainer(
+            Algo::Sac,
+            &["sac.learning_starts=1000", "reward_noise_std=3.0"],
+        );
+        for t in [&mut sc, &mut sn] {
+            t.sac_episode(&mut Generation::new(0, 1, 0)).unwrap();
+        }
+        let (bc, bn) = (draw(&sc), draw(&sn));
+        assert_eq!((&bc.obs, &bc.actions), (&bn.obs, &bn.actions));
+        assert_ne!(bc.rewards, bn.rewards);
+        // Evaluation and selection episodes see the noise-free reward.
+        let m = clean.es.as_ref().unwrap().mean().to_vec();
+        let (ec, en) = (
+            clean.evaluate(0, Some(&m)).unwrap(),
+            n1.evaluate(0, Some(&m)).unwrap(),
+        );
+        assert_eq!(ec, en);
+        // Out of range is named.
+        let e = TrainConfig::resolve(
+            TrainConfig::preset(Algo::R1es, "Pendulum-v1", 100, 0),
+            None,
+            &["reward_noise_std=-1".into()],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("reward_noise_std"), "{e}");
     }
 }
