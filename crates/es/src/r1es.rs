@@ -56,6 +56,17 @@ pub struct R1esConfig {
     pub weights: WeightScheme,
     /// RPSA population-size control; `None`: λ stays fixed.
     pub rpsa: Option<RpsaConfig>,
+    /// Whether [`Strategy::inject`] shortens an injected solution's search
+    /// step `(x − m)/σ` to Mahalanobis norm `√n + 2n/(n + 2)` (Hansen 2011;
+    /// default `true`), or puts it in as it is: the paper's plain replacement
+    /// of the worst candidate (Algorithm 1 line 29). Left out of a written
+    /// config when `true`.
+    #[serde(skip_serializing_if = "is_true")]
+    pub clip_injection: bool,
+}
+
+fn is_true(b: &bool) -> bool {
+    *b
 }
 
 impl Default for R1esConfig {
@@ -70,6 +81,7 @@ impl Default for R1esConfig {
             d_sigma: 1.0,
             weights: WeightScheme::LiZhang,
             rpsa: None,
+            clip_injection: true,
         }
     }
 }
@@ -571,7 +583,11 @@ impl Strategy for R1es {
         let n = self.dim as f64;
         let c_y = n.sqrt() + 2.0 * n / (n + 2.0);
         let norm = self.mahalanobis_sq(&y).sqrt();
-        let factor = if norm > c_y { c_y / norm } else { 1.0 };
+        let factor = if self.cfg.clip_injection && norm > c_y {
+            c_y / norm
+        } else {
+            1.0
+        };
         let row = self.pop.get_mut(index);
         for ((o, yi), mi) in row.iter_mut().zip(&y).zip(&self.state.mean) {
             *o = mi + sigma * factor * yi;

@@ -123,6 +123,28 @@ fn injection_replaces_the_worst_and_clips_the_step() {
 }
 
 #[test]
+fn injection_without_clipping_enters_as_it_is() {
+    let dim = 20;
+    let cfg = R1esConfig {
+        seed: 3,
+        clip_injection: false,
+        ..R1esConfig::default()
+    };
+    let mut s = R1es::new(cfg, vec![3.0; dim], 0.5).unwrap();
+    s.ask();
+    let far = vec![1000.0; dim];
+    assert_eq!(s.inject(0, &far).unwrap(), 1.0);
+    assert_eq!(s.ask().get(0), &far[..]);
+    // The same solution is clipped by default.
+    let mut c = es(dim, 3);
+    c.ask();
+    assert!(c.inject(0, &far).unwrap() < 0.1);
+    // The key is left out of a written config when it is on.
+    let text = serde_json::to_string(&R1esConfig::default()).unwrap();
+    assert!(!text.contains("clip_injection"), "{text}");
+}
+
+#[test]
 fn inject_errors() {
     let mut s = es(4, 0);
     assert!(matches!(

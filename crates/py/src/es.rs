@@ -195,6 +195,7 @@ impl PyR1es {
             d_sigma: opts.d_sigma.unwrap_or(d.d_sigma),
             weights: opts.weights.unwrap_or(d.weights),
             rpsa,
+            ..d
         };
         let mut es = R1es::new(cfg, x0.clone(), sigma0).map_err(es_err)?;
         es.set_threads(opts.threads);
