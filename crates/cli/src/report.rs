@@ -1,7 +1,8 @@
 //! `rpsa report DIR...`: final and area-under-curve return per algorithm and
 //! task (mean ± std and bootstrap 95% CI over seeds), the tests of the
 //! paper's two claims with a verdict per task, and further comparisons;
-//! Markdown and CSV.
+//! with `--policy es_mean`, RPSA's primary test (the paired ES-mean
+//! difference, RPSA-RL − R1-ES-RL, same seed); Markdown and CSV.
 
 use std::path::PathBuf;
 
@@ -15,7 +16,8 @@ use crate::selection::{RunSelection, Shown};
 pub struct ReportArgs {
     #[command(flatten)]
     pub select: RunSelection,
-    /// Output folder for report.md, report.csv, tests.csv and aggregates.csv (default: the first DIR)
+    /// Output folder for report.md, report.csv, tests.csv and aggregates.csv, and with
+    /// `--policy es_mean` paired.csv and paired_aggregates.csv (default: the first DIR)
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -24,7 +26,8 @@ pub fn run(args: &ReportArgs) -> Result<()> {
     let selected = args.select.load(Shown::Returns, "include it")?;
     let envs = build_curves(&selected.runs, Band::Std)?;
     let rep = Report::new(&envs, &args.select.dirs, &selected.references)
-        .with_machines(provenance::machines(&selected.runs)?);
+        .with_machines(provenance::machines(&selected.runs)?)
+        .with_primary_test(selected.policy)?;
     let out = args.select.out_dir(args.out.as_deref(), selected.policy);
     println!("Test returns of {}.\n", selected.policy.describe());
     print!("{}", rep.markdown());

@@ -1,8 +1,9 @@
 //! Everything after training: loading run directories written by `rpsa train`
 //! (`run`), putting seeds on a common step grid (`curves`), statistics
-//! (`stats`: mean ± std, bootstrap CI, Welch's t-test), Figure 2 of the paper
-//! (`plot`) and the final/AUC tables with the tests of the paper's claims
-//! (`report`).
+//! (`stats`: mean ± std, bootstrap CI, Welch's and the paired t-test), Figure
+//! 2 of the paper (`plot`), the final/AUC tables with the tests of the
+//! paper's claims (`report`), and RPSA's primary test, the paired ES-mean
+//! difference of RPSA-RL and R1-ES-RL (`paired`).
 //!
 //! The crate reads run directories as files (config.toml, eval.jsonl,
 //! metrics.jsonl, timing.jsonl); it does not link the trainer, so it builds
@@ -13,6 +14,7 @@ use rpsa_core::Algo;
 
 pub mod curves;
 pub mod error;
+pub mod paired;
 pub mod plot;
 pub mod provenance;
 pub mod report;

@@ -17,13 +17,17 @@
 //! other comparisons ([`COMPARISONS`], and RPSA-RL and SAC against each
 //! reference row) are reported the same way, without a verdict.
 //! `*↑` / `*↓` in the tables marks a difference from SAC at unadjusted
-//! p < [`ALPHA`].
+//! p < [`ALPHA`]. Where the report shows the ES mean, RPSA's primary test,
+//! RPSA-RL against R1-ES-RL paired by seed, comes before the claims
+//! ([`crate::paired`], [`Report::with_primary_test`]).
 
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use crate::curves::EnvCurves;
 use crate::error::{Result, ResultsError};
+use crate::paired::{self, PRIMARY, PairedAggregate, PairedTest};
+use crate::run::Policy;
 use crate::stats::{self, Welch};
 
 /// The algorithm the table marks compare against.
@@ -101,7 +105,7 @@ impl Metric {
         }
     }
 
-    fn title(self) -> &'static str {
+    pub(crate) fn title(self) -> &'static str {
         match self {
             Metric::Final => "final return",
             Metric::Auc => "AUC",
@@ -165,7 +169,7 @@ impl Row {
 }
 
 /// A stable seed for one (task, algorithm, statistic)'s bootstrap (FNV-1a).
-fn bootstrap_seed(env: &str, algo: &str, metric: Metric) -> u64 {
+pub(crate) fn bootstrap_seed(env: &str, algo: &str, metric: Metric) -> u64 {
     let mut h: u64 = 0xcbf2_9ce4_8422_2325;
     for b in env
         .bytes()
@@ -431,7 +435,7 @@ fn aggregates_of(families: &[Family]) -> Vec<Aggregate> {
         .collect()
 }
 
-fn fmt_num(x: f64) -> String {
+pub(crate) fn fmt_num(x: f64) -> String {
     if !x.is_finite() {
         return "n/a".into();
     }
@@ -445,7 +449,7 @@ fn fmt_num(x: f64) -> String {
     }
 }
 
-fn fmt_p(p: f64) -> String {
+pub(crate) fn fmt_p(p: f64) -> String {
     if p.is_nan() {
         "n/a".into()
     } else if p < 1e-3 {
@@ -455,7 +459,7 @@ fn fmt_p(p: f64) -> String {
     }
 }
 
-fn fmt_diff(x: f64) -> String {
+pub(crate) fn fmt_diff(x: f64) -> String {
     if x > 0.0 {
         format!("+{}", fmt_num(x))
     } else {
@@ -517,13 +521,13 @@ struct AggregateRecord<'a> {
 }
 
 /// `;`-joined values: a list in one CSV cell.
-fn join<T: ToString>(xs: &[T]) -> String {
+pub(crate) fn join<T: ToString>(xs: &[T]) -> String {
     xs.iter().map(T::to_string).collect::<Vec<_>>().join(";")
 }
 
 /// The records as CSV (the `csv` crate: header from the field names, quoting
 /// where a cell needs it, `None` as an empty cell).
-fn to_csv<T: serde::Serialize>(records: impl IntoIterator<Item = T>) -> Result<String> {
+pub(crate) fn to_csv<T: serde::Serialize>(records: impl IntoIterator<Item = T>) -> Result<String> {
     let mut w = csv::Writer::from_writer(Vec::new());
     let bad = |e: &dyn std::fmt::Display| ResultsError::Csv(e.to_string());
     for r in records {
@@ -547,6 +551,11 @@ pub struct Report {
     /// The machines behind each task's runs ([`Report::with_machines`]);
     /// empty: no such section.
     pub machines: Vec<crate::provenance::TaskMachines>,
+    /// RPSA's primary test ([`Report::with_primary_test`]); empty: no such
+    /// section and no `paired.csv`.
+    pub paired: Vec<PairedTest>,
+    /// The primary test pooled over the tasks.
+    pub paired_aggregates: Vec<PairedAggregate>,
 }
 
 impl Report {
@@ -563,7 +572,21 @@ impl Report {
             sources: sources.to_vec(),
             references: references.to_vec(),
             machines: Vec::new(),
+            paired: Vec::new(),
+            paired_aggregates: Vec::new(),
         }
+    }
+
+    /// Adds RPSA's primary test ([`crate::paired`]) when the report shows
+    /// the ES mean (`policy`) and some task has both RPSA-RL and R1-ES-RL;
+    /// otherwise the report is unchanged. An error when a seed has more than
+    /// one run of one algorithm on a task.
+    pub fn with_primary_test(mut self, policy: Policy) -> Result<Self> {
+        if policy == Policy::EsMean {
+            self.paired = paired::paired_tests(&self.rows, PRIMARY.algo, PRIMARY.against)?;
+            self.paired_aggregates = paired::paired_aggregates(&self.paired);
+        }
+        Ok(self)
     }
 
     /// Adds the section on the machines the runs were computed on
@@ -588,8 +611,9 @@ impl Report {
         (algos, envs)
     }
 
-    /// The Markdown report: the two task × algorithm tables (final, AUC), the
-    /// claims with their verdicts, the other comparisons, and a note on the tests.
+    /// The Markdown report: the two task × algorithm tables (final, AUC),
+    /// RPSA's primary test where it was added, the claims with their
+    /// verdicts, the other comparisons, and a note on the tests.
     pub fn markdown(&self) -> String {
         let (algos, envs) = self.algos_and_envs();
         let mut s = String::new();
@@ -664,6 +688,7 @@ impl Report {
              significant, or SAC itself. With few seeds the bootstrap CI is too narrow and the test \
              has little power: an unmarked difference is not evidence of equality.\n"
         );
+        paired::markdown(&mut s, &self.paired, &self.paired_aggregates);
         self.claims_markdown(&mut s, &envs);
         self.others_markdown(&mut s);
         let _ = writeln!(
@@ -898,16 +923,25 @@ impl Report {
     }
 
     /// Writes `report.md`, `report.csv`, `tests.csv` and `aggregates.csv` into `out`
-    /// (atomically); returns their paths.
+    /// (atomically), and with the primary test `paired.csv` and
+    /// `paired_aggregates.csv`; returns their paths.
     pub fn write(&self, out: &Path) -> Result<Vec<PathBuf>> {
         std::fs::create_dir_all(out).map_err(|e| ResultsError::io(out, e))?;
         let mut paths = Vec::new();
-        for (name, text) in [
+        let mut files = vec![
             ("report.md", self.markdown()),
             ("report.csv", self.csv()?),
             ("tests.csv", self.tests_csv()?),
             ("aggregates.csv", self.aggregates_csv()?),
-        ] {
+        ];
+        if !self.paired.is_empty() {
+            files.push(("paired.csv", paired::csv(&self.paired)?));
+            files.push((
+                "paired_aggregates.csv",
+                paired::aggregates_csv(&self.paired_aggregates)?,
+            ));
+        }
+        for (name, text) in files {
             let path = out.join(name);
             rpsa_core::fsio::atomic_write(&path, text.as_bytes())?;
             paths.push(path);
@@ -1010,6 +1044,8 @@ mod tests {
             sources: vec![PathBuf::from("runs")],
             references: vec![],
             machines: vec![],
+            paired: vec![],
+            paired_aggregates: vec![],
         };
         let md = rep.markdown();
         assert!(

@@ -1,9 +1,10 @@
 //! Statistics over seeds: mean, sample standard deviation, linear
 //! interpolation, the trapezoid mean of a curve, a seeded bootstrap CI of the
-//! mean, Welch's unequal-variance t-test, and the probability of improvement
-//! across tasks with its stratified bootstrap CI (Agarwal et al. 2021, "Deep
-//! reinforcement learning at the edge of the statistical precipice", the
-//! `rliable` library's `probability_of_improvement`).
+//! mean, Welch's unequal-variance t-test, the paired t-test, and the
+//! probability of improvement across tasks with its stratified bootstrap CI
+//! (Agarwal et al. 2021, "Deep reinforcement learning at the edge of the
+//! statistical precipice", the `rliable` library's
+//! `probability_of_improvement`).
 
 /// Arithmetic mean (NaN for an empty slice).
 pub fn mean(xs: &[f64]) -> f64 {
@@ -209,6 +210,51 @@ pub fn welch_t_test(a: &[f64], b: &[f64]) -> Option<Welch> {
     })
 }
 
+/// The result of a paired t-test of mean(a − b) = 0.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairedT {
+    /// t = mean(d) / (sd(d) / √n), d = a − b pair by pair.
+    pub t: f64,
+    /// n − 1.
+    pub df: f64,
+    /// Two-sided p-value: P(|T_df| ≥ |t|).
+    pub p: f64,
+}
+
+/// The paired (one-sample on the differences) two-sided t-test of
+/// `a[i] − b[i]`, pair i being `a[i]` and `b[i]`. `None` when the slices
+/// differ in length or hold fewer than 2 pairs.
+///
+/// When every difference is the same the statistic is undefined: all zero
+/// gives p = 1, otherwise p = 0 (t = ±∞).
+pub fn paired_t_test(a: &[f64], b: &[f64]) -> Option<PairedT> {
+    if a.len() != b.len() || a.len() < 2 {
+        return None;
+    }
+    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    let n = d.len() as f64;
+    let df = n - 1.0;
+    let m = mean(&d);
+    let se2 = sample_var(&d) / n;
+    if se2 <= 0.0 {
+        return Some(if m == 0.0 {
+            PairedT { t: 0.0, df, p: 1.0 }
+        } else {
+            PairedT {
+                t: m.signum() * f64::INFINITY,
+                df,
+                p: 0.0,
+            }
+        });
+    }
+    let t = m / se2.sqrt();
+    Some(PairedT {
+        t,
+        df,
+        p: student_t_two_sided_p(t, df),
+    })
+}
+
 /// P(|T| ≥ |t|) for Student's t with `df` degrees of freedom:
 /// I_{df/(df+t²)}(df/2, 1/2), the regularized incomplete beta function (statrs).
 pub fn student_t_two_sided_p(t: f64, df: f64) -> f64 {
@@ -349,6 +395,47 @@ mod tests {
             s += f(a + i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
         }
         2.0 * s * h / 3.0
+    }
+
+    /// Hand-computed cases; the p-values against the closed forms of the t
+    /// distribution at df = 2 and df = 4 and against the numerical integral.
+    #[test]
+    fn paired_t_by_hand() {
+        // d = [1, 2, 3]: mean 2, sd 1, se = 1/√3, t = 2√3, df = 2;
+        // p = 1 − t / √(2 + t²) = 0.0741799.
+        let p = paired_t_test(&[5.0, 7.0, 12.0], &[4.0, 5.0, 9.0]).unwrap();
+        assert_relative_eq!(p.t, 2.0 * 3f64.sqrt(), epsilon = 1e-12);
+        assert_eq!(p.df, 2.0);
+        assert_relative_eq!(p.p, 0.074_179_900_227_448_6, epsilon = 1e-12);
+        // d = [1, 2, 3, 4, 10] (b's seeds far apart, so Welch sees nothing):
+        // mean 4, var 50/4, se = √2.5, t = 4/√2.5, df = 4;
+        // p = 1 − (3/4)·(t/√u)·(1 − t²/(12u)), u = 1 + t²/4: 0.0646769.
+        let b = [100.0, -50.0, 0.0, 300.0, 20.0];
+        let a: Vec<f64> = b
+            .iter()
+            .zip([1.0, 2.0, 3.0, 4.0, 10.0])
+            .map(|(x, d)| x + d)
+            .collect();
+        let p = paired_t_test(&a, &b).unwrap();
+        assert_relative_eq!(p.t, 4.0 / 2.5f64.sqrt(), epsilon = 1e-12);
+        assert_eq!(p.df, 4.0);
+        assert_relative_eq!(p.p, 0.064_676_893_956_353_1, epsilon = 1e-12);
+        assert_relative_eq!(p.p, numeric_p(p.t, p.df), epsilon = 1e-6);
+        assert!(welch_t_test(&a, &b).unwrap().p > 0.9);
+        // The order of a pair matters, the order of the pairs does not.
+        let q = paired_t_test(&b, &a).unwrap();
+        assert_relative_eq!(q.t, -p.t);
+        assert_relative_eq!(q.p, p.p);
+        let (mut ra, mut rb) = (a.clone(), b.to_vec());
+        ra.reverse();
+        rb.reverse();
+        assert_relative_eq!(paired_t_test(&ra, &rb).unwrap().t, p.t, epsilon = 1e-12);
+        // Degenerate and bad input.
+        assert!(paired_t_test(&[1.0], &[0.0]).is_none());
+        assert!(paired_t_test(&[1.0, 2.0], &[0.0]).is_none());
+        assert_eq!(paired_t_test(&[1.0, 2.0], &[1.0, 2.0]).unwrap().p, 1.0);
+        let c = paired_t_test(&[3.0, 4.0], &[1.0, 2.0]).unwrap();
+        assert_eq!((c.t, c.p), (f64::INFINITY, 0.0));
     }
 
     #[test]
