@@ -9,7 +9,11 @@
 # - metric_es_lambda/, metric_es_sigma/: RPSA's population size and the step
 #   size, rpsa-rl against r1es-rl;
 # - policy_es_mean/, policy_sac/: the same figure and tables for each of the
-#   hybrids' two policies instead of the reported one;
+#   hybrids' two policies instead of the reported one; policy_es_mean/ also
+#   holds RPSA's primary test, the paired ES-mean difference RPSA-RL − R1-ES-RL
+#   (same seed): its section of report.md, paired.csv, paired_aggregates.csv;
+# - reacher_200k/policy_es_mean/: that test on Reacher-v5 at 200k, the task
+#   whose hybrids' logs reach 200k (with ENVS, only where it names Reacher-v5);
 # - report.md, report.csv, tests.csv, aggregates.csv: final return and AUC with CIs, the
 #   paper's two claims with a verdict per task;
 # - lambda.md: lambda_table.py's summary of where lambda grew;
@@ -42,6 +46,10 @@ for policy in es_mean sac; do
   "$bin" plot "$runs" --steps "$steps" --policy "$policy" --out "$out" "${envs[@]}"
   "$bin" report "$runs" --steps "$steps" --policy "$policy" --out "$out" "${envs[@]}" >/dev/null
 done
+if [ -z "${ENVS:-}" ] || [[ ",$ENVS," == *,Reacher-v5,* ]]; then
+  "$bin" report "$runs" --steps 200000 --envs Reacher-v5 --algos rpsa-rl,r1es-rl --policy es_mean \
+    --out "$out/reacher_200k" >/dev/null
+fi
 "$bin" report "$runs" --steps "$steps" --out "$out" "${ref[@]}" "${envs[@]}" >/dev/null
 python3 results/paper_grid/lambda_table.py --steps "$steps" ${ENVS:+--envs "$ENVS"} "$runs" >"$out/lambda.md"
 if [ "${BEHAVIOUR:-0}" = 1 ]; then
@@ -57,4 +65,4 @@ r1es_steps=${R1ES_STEPS:-1000000}
 "$bin" report "$runs" --algos r1es --steps "$r1es_steps" --out "$out/r1es_1m" "${envs[@]}" >/dev/null
 python3 results/paper_grid/r1es_table.py --marks "100000,200000,500000,$r1es_steps" ${ENVS:+--envs "$ENVS"} "$runs" >"$out/r1es_1m/r1es.md"
 echo "wrote $out/r1es_1m/{figure2.*,metric_es_sigma,report.md,report.csv,tests.csv,aggregates.csv,r1es.md}"
-echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,report.md,report.csv,tests.csv,aggregates.csv,lambda.md${BEHAVIOUR:+,behaviour.md}}"
+echo "wrote $out/{figure2.*,ci95,metric_es_lambda,metric_es_sigma,policy_es_mean,policy_sac,reacher_200k,report.md,report.csv,tests.csv,aggregates.csv,lambda.md${BEHAVIOUR:+,behaviour.md}}"
