@@ -9,7 +9,8 @@ crates/es/src/rpsa.rs `update` does:
     psi   = (1 - c_lambda) psi + c_lambda drive                     (eq. 19, psi_0 = 0)
     lam~  = clamp(lam~ exp(psi / d_lambda), lambda_min, lambda_max)  (eq. 20, lam~_0 = lambda_0)
     lambda = round(lam~)
-with the constants of the run's config.toml [es.r1es.rpsa] (lambda_min: the initial lambda,
+with the constants of the run's config.toml ([es.lambda] with kind = "rpsa", or [es.r1es.rpsa] in
+runs that predate it; lambda_min: the initial lambda,
 lambda_max: 10 x the initial lambda, when not given). The replay of the observed order must give
 the logged lambdas (es/lambda, es/lambda_next); the table says if it does not.
 
@@ -67,8 +68,21 @@ def find_runs(paths):
     return sorted(set(out))
 
 
+def rpsa_table(cfg):
+    """RPSA's settings in a run's config.toml, or None when lambda is fixed. Newer runs write
+    `[es.lambda]` with `kind = "rpsa"` (or `kind = "fixed"`); older ones `[es.r1es.rpsa]`. As the
+    trainer reads them, `[es.lambda]` wins where both are present."""
+    es = cfg.get("es", {})
+    lam = es.get("lambda")
+    if isinstance(lam, dict):
+        if lam.get("kind", "fixed") != "rpsa":
+            return None
+        return {k: v for k, v in lam.items() if k != "kind"}
+    return es.get("r1es", {}).get("rpsa")
+
+
 def rpsa_params(cfg, lambda0):
-    r = cfg.get("es", {}).get("r1es", {}).get("rpsa")
+    r = rpsa_table(cfg)
     if r is None:
         return None
     return {
