@@ -1,4 +1,6 @@
-//! `rpsa es`: R1-ES / RPSA-R1-ES on a test function, for tuning before RL.
+//! `rpsa es`: any registered strategy (`--es KIND`, default R1-ES), with or
+//! without RPSA's λ control (`--rpsa`), on a test function, for tuning
+//! before RL.
 //!
 //! Progress goes to stderr, one line per printed generation; the run ends
 //! with one JSON line on stdout:
@@ -10,8 +12,9 @@ use std::path::PathBuf;
 use anyhow::{Context, Result, bail};
 use clap::{Args, ValueEnum};
 use rpsa_es::functions::{Noise, NoisyProblem, Problem, TestFunction};
+use rpsa_es::registry::{self, EsConfig};
 use rpsa_es::{
-    Driver, InitialMean, R1es, R1esConfig, RpsaConfig, SignConvention, Stopping, Strategy,
+    Driver, InitialMean, LambdaControl, RpsaConfig, SignConvention, Stopping, Strategy,
     WeightScheme,
 };
 
@@ -33,6 +36,13 @@ pub enum WeightsArg {
 
 #[derive(Args, Debug)]
 pub struct EsArgs {
+    /// The strategy: a registered kind (r1es)
+    #[arg(long = "es", default_value = "r1es")]
+    pub kind: String,
+    /// A setting of the strategy's own section, KEY=VALUE (VALUE as JSON, or
+    /// a bare string); repeatable. `--lambda` and `--weights` are R1-ES's
+    #[arg(long = "opt", value_name = "KEY=VALUE")]
+    pub opts: Vec<String>,
     /// Test function: sphere, ellipsoid, rosenbrock, cigar, discus
     #[arg(long = "fn", default_value = "sphere")]
     pub function: String,
@@ -143,17 +153,34 @@ pub fn run(args: &EsArgs) -> Result<()> {
     {
         bail!("--r-star, --c-lambda and --lambda-max need --rpsa");
     }
-    let cfg = R1esConfig {
-        seed: args.seed,
-        lambda: args.lambda,
-        weights: match args.weights {
+    let mut options = serde_json::Map::new();
+    if let Some(l) = args.lambda {
+        options.insert("lambda".into(), l.into());
+    }
+    if args.kind == "r1es" {
+        let w = match args.weights {
             WeightsArg::LiZhang => WeightScheme::LiZhang,
             WeightsArg::Pypop7 => WeightScheme::Pypop7,
-        },
-        rpsa,
-        ..R1esConfig::default()
-    };
-    let es = R1es::new(cfg, m0, args.sigma0)?;
+        };
+        options.insert("weights".into(), serde_json::to_value(w)?);
+    }
+    for o in &args.opts {
+        let (k, v) = o
+            .split_once('=')
+            .with_context(|| format!("--opt {o:?}: expected KEY=VALUE"))?;
+        let v = serde_json::from_str(v.trim())
+            .unwrap_or_else(|_| serde_json::Value::String(v.trim().to_string()));
+        options.insert(k.trim().to_string(), v);
+    }
+    let es = registry::build(&EsConfig {
+        kind: args.kind.clone(),
+        options: serde_json::Value::Object(options),
+        lambda: rpsa.map_or(LambdaControl::Fixed, LambdaControl::Rpsa),
+        seed: args.seed,
+        m0,
+        sigma0: args.sigma0,
+        maximize: false,
+    })?;
     let stopping = Stopping {
         target: (!args.no_target).then_some(args.target),
         max_evaluations: args.max_evals,
@@ -174,7 +201,8 @@ pub fn run(args: &EsArgs) -> Result<()> {
     let noisy = noise != Noise::None;
     if !args.quiet {
         eprintln!(
-            "# rpsa es: {function} n={} seed={} σ0={} x0={x0} noise={noise} rpsa={} λ0={}",
+            "# rpsa es: {} on {function} n={} seed={} σ0={} x0={x0} noise={noise} rpsa={} λ0={}",
+            args.kind,
             args.dim,
             args.seed,
             args.sigma0,

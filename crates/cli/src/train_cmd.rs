@@ -20,7 +20,9 @@ Precedence, highest first: a flag (--algo, --env, --steps, --seed, --threads) >
 A flag or file that is not given leaves the layer below in place; with none of
 them: --algo rpsa-rl --env Pendulum-v1 --steps 30000 --seed 0. The preset is
 that of the algorithm finally chosen: --algo rpsa-rl over a fixed-λ file brings
-RPSA's [es.r1es.rpsa] table, --algo r1es-rl over an rpsa-rl file drops it.";
+RPSA's [es.lambda] kind = \"rpsa\", --algo r1es-rl over an rpsa-rl file sets
+kind = \"fixed\". Any other pairing is a --set, e.g. --set es.lambda.kind=rpsa
+with --algo r1es (R1-ES alone with RPSA).";
 
 /// Defaults of the flags when neither a flag nor the config file gives them.
 pub const DEFAULT_ALGO: &str = "rpsa-rl";

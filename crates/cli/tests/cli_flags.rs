@@ -73,10 +73,14 @@ fn top_key(dir: &Path, key: &str) -> String {
         .unwrap_or_else(|| panic!("no top-level {key} in config.toml:\n{text}"))
 }
 
+/// Whether the run's config.toml says `[es.lambda] kind = "rpsa"`.
 fn has_rpsa_table(dir: &Path) -> bool {
-    read(dir, "config.toml")
-        .lines()
-        .any(|l| l.trim() == "[es.r1es.rpsa]")
+    let text = read(dir, "config.toml");
+    let mut lines = text.lines().skip_while(|l| l.trim() != "[es.lambda]");
+    lines.next().is_some()
+        && lines
+            .take_while(|l| !l.starts_with('['))
+            .any(|l| l.replace(' ', "") == "kind=\"rpsa\"")
 }
 
 /// The `step` of the last record of a JSONL file of the run.
@@ -186,7 +190,7 @@ fn flags_override_the_config_file() {
 fn algo_flag_brings_its_own_preset_over_a_file_of_another_algo() {
     let tmp = tempfile::tempdir().unwrap();
     let t = tmp.path();
-    // The config.toml of an rpsa-rl run (with its [es.r1es.rpsa] table) ...
+    // The config.toml of an rpsa-rl run (with its [es.lambda] kind = "rpsa") ...
     let rpsa = t.join("rpsa");
     ok(train(
         &rpsa,
@@ -335,4 +339,37 @@ fn a_run_extended_from_a_budget_off_the_eval_grid_keeps_its_end_evaluation() {
     );
     let without: Vec<&str> = e.lines().filter(|l| *l != extra[0]).collect();
     assert_eq!(without, s.lines().collect::<Vec<_>>());
+}
+
+#[test]
+fn rpsa_es_goes_through_the_registry() {
+    let es = |extra: &[&str]| {
+        let mut c = Command::new(BIN);
+        c.args([
+            "es",
+            "--fn",
+            "sphere",
+            "--dim",
+            "20",
+            "--seed",
+            "3",
+            "--max-evals",
+            "3000",
+            "--no-target",
+            "--quiet",
+            "--rpsa",
+        ]);
+        c.args(extra);
+        c.output().unwrap()
+    };
+    let default = ok(es(&[]));
+    // --es r1es is the default kind; the JSON summary is the same bytes.
+    assert_eq!(ok(es(&["--es", "r1es"])), default);
+    assert!(default.contains("\"final_lambda\""), "{default}");
+    // A kind's own option: --opt, as the section's key.
+    assert_ne!(ok(es(&["--opt", "c_s=0.5"])), default);
+    let err = fails(es(&["--es", "cmaes"]));
+    assert!(err.contains("cmaes") && err.contains("r1es"), "{err}");
+    let err = fails(es(&["--opt", "c_sigma=0.5"]));
+    assert!(err.contains("es.r1es") && err.contains("c_sigma"), "{err}");
 }

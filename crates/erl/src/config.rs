@@ -2,8 +2,11 @@
 //! overridden by a TOML file and `--set key=value` pairs. Unknown keys are
 //! errors that name the key and the keys allowed there.
 
+use std::collections::BTreeMap;
+
 use rpsa_agents::SacConfig;
-use rpsa_es::{R1esConfig, RpsaConfig};
+use rpsa_es::registry::{self, EsConfig};
+use rpsa_es::{LambdaControl, R1esConfig, RpsaConfig};
 use serde::{Deserialize, Serialize};
 
 use crate::ErlError;
@@ -34,14 +37,80 @@ pub enum InjectionMode {
     None,
 }
 
-/// Settings of the ES side.
+/// Settings of the ES side: which strategy (`kind`, a name of
+/// [`rpsa_es::registry`]), its own section `[es.<kind>]`, and the λ rule
+/// `[es.lambda]` layered over it.
+///
+/// Keys other than those below must name a registered kind (its section);
+/// anything else is an error naming the key.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
 pub struct EsSection {
+    /// The strategy: a registered kind (`r1es`, or one a program registered).
+    #[serde(default = "r1es_kind")]
+    pub kind: String,
     /// Initial step size σ0 over the actor's flat parameter vector.
     pub sigma0: f64,
+    /// How λ evolves: `[es.lambda] kind = "fixed" | "rpsa"` (with RPSA's
+    /// settings beside `kind`). A config that predates the key and carries
+    /// `[es.r1es.rpsa]` is read as `kind = "rpsa"` with those settings.
+    #[serde(default)]
+    pub lambda: LambdaControl,
     /// R1-ES parameters (`lambda` is λ0; `seed` is ignored: the run's seed is used).
     pub r1es: R1esConfig,
+    /// The sections of other kinds, `[es.<kind>]`, handed to the kind's
+    /// builder as they are (it names what it does not know).
+    #[serde(flatten)]
+    pub sections: BTreeMap<String, toml::Value>,
+}
+
+fn r1es_kind() -> String {
+    "r1es".to_string()
+}
+
+impl EsSection {
+    /// The λ rule of a preset: RPSA for rpsa-rl, fixed otherwise.
+    fn lambda_of(algo: Algo) -> LambdaControl {
+        match algo {
+            Algo::RpsaRl => LambdaControl::Rpsa(RpsaConfig::default()),
+            _ => LambdaControl::Fixed,
+        }
+    }
+
+    /// What [`rpsa_es::registry::build`] needs for this section (maximising,
+    /// the strategy's seed `seed`, initial mean `m0`).
+    pub fn es_config(&self, seed: u64, m0: Vec<f64>) -> Result<EsConfig, ErlError> {
+        let json = |v: &dyn erased::Ser| v.to_json();
+        let options = if self.kind == "r1es" {
+            json(&self.r1es)
+        } else {
+            match self.sections.get(&self.kind) {
+                Some(v) => json(v),
+                None => Ok(serde_json::Value::Null),
+            }
+        }
+        .map_err(|e| ErlError::Config(format!("es.{}: {e}", self.kind)))?;
+        Ok(EsConfig {
+            kind: self.kind.clone(),
+            options,
+            lambda: self.lambda.clone(),
+            seed,
+            m0,
+            sigma0: self.sigma0,
+            maximize: true,
+        })
+    }
+}
+
+/// Serialises either section type to JSON (the registry's options).
+mod erased {
+    pub trait Ser {
+        fn to_json(&self) -> Result<serde_json::Value, serde_json::Error>;
+    }
+    impl<T: serde::Serialize> Ser for T {
+        fn to_json(&self) -> Result<serde_json::Value, serde_json::Error> {
+            serde_json::to_value(self)
+        }
+    }
 }
 
 /// How the two halves of the hybrid exchange information and share compute.
@@ -148,7 +217,6 @@ pub struct TrainConfig {
 impl TrainConfig {
     /// The preset of `algo` (the paper's settings where it gives them).
     pub fn preset(algo: Algo, env: &str, steps: u64, seed: u64) -> Self {
-        let rpsa = matches!(algo, Algo::RpsaRl).then(RpsaConfig::default);
         Self {
             algo,
             env: env.to_string(),
@@ -162,13 +230,15 @@ impl TrainConfig {
             checkpoint_every_steps: 50_000,
             reward_noise_std: 0.0,
             es: EsSection {
+                kind: r1es_kind(),
                 sigma0: 0.05,
+                lambda: EsSection::lambda_of(algo),
                 // The paper: λ0 = 10.
                 r1es: R1esConfig {
                     lambda: Some(10),
-                    rpsa,
                     ..R1esConfig::default()
                 },
+                sections: BTreeMap::new(),
             },
             sac: SacConfig::paper(),
             hybrid: HybridSection {
@@ -192,11 +262,13 @@ impl TrainConfig {
     ///
     /// The algorithm is settled first (the last `algo=` of `sets`, else the
     /// file's `algo`, else `base`'s), and the layers go over that algorithm's
-    /// preset: switching to `rpsa-rl` brings RPSA's `[es.r1es.rpsa]` table
-    /// from the preset, switching to a fixed-λ algorithm drops it. A file's
-    /// own `[es.r1es.rpsa]` table is kept when its `algo` is the final one
-    /// (or it names none), and dropped when `sets` switch to another
-    /// algorithm, which must not have one.
+    /// preset: switching to `rpsa-rl` brings RPSA's `[es.lambda]` from the
+    /// preset, switching to a fixed-λ algorithm brings `kind = "fixed"`. A
+    /// file's own `[es.lambda]` table is kept when its `algo` is the final
+    /// one (or it names none), and dropped when `sets` switch to another
+    /// algorithm. A config that predates `[es.lambda]` and carries
+    /// `[es.r1es.rpsa]` is read as `[es.lambda] kind = "rpsa"` with its
+    /// settings.
     pub fn resolve(
         base: TrainConfig,
         file: Option<&str>,
@@ -241,26 +313,51 @@ impl TrainConfig {
         let mut b = base;
         if algo != b.algo {
             b.algo = algo;
-            b.es.r1es.rpsa = matches!(algo, Algo::RpsaRl).then(RpsaConfig::default);
+            b.es.lambda = EsSection::lambda_of(algo);
         }
-        // The file's RPSA table belongs to the file's algorithm.
-        if let (Some(t), Some(fa)) = (overlay.as_mut(), file_algo)
-            && fa != algo
-            && !matches!(algo, Algo::RpsaRl)
-            && let Some(r1es) = t
-                .get_mut("es")
-                .and_then(|es| es.as_table_mut())
-                .and_then(|es| es.get_mut("r1es"))
-                .and_then(|r| r.as_table_mut())
-        {
-            r1es.remove("rpsa");
+        if let Some(t) = overlay.as_mut() {
+            migrate_lambda(t);
+            // The file's λ rule belongs to the file's algorithm.
+            if let Some(fa) = file_algo
+                && fa != algo
+                && let Some(es) = t.get_mut("es").and_then(|es| es.as_table_mut())
+            {
+                es.remove("lambda");
+            }
         }
         let mut value = to_value(&b)?;
         if let Some(t) = overlay {
             merge(&mut value, toml::Value::Table(t));
         }
         for (key, v) in parsed {
+            if key == "es.r1es.rpsa" || key.starts_with("es.r1es.rpsa.") {
+                // The key of configs that predate `[es.lambda]`.
+                let rest = key.trim_start_matches("es.r1es.rpsa");
+                if rest.is_empty() {
+                    let mut t = match v {
+                        toml::Value::Table(t) => t,
+                        other => {
+                            return Err(ErlError::Config(format!(
+                                "--set es.r1es.rpsa={other}: expected a table, e.g. {{}}"
+                            )));
+                        }
+                    };
+                    t.insert("kind".into(), toml::Value::String("rpsa".into()));
+                    set_path(&mut value, "es.lambda", toml::Value::Table(t))?;
+                } else {
+                    set_path(&mut value, &format!("es.lambda{rest}"), v)?;
+                }
+                continue;
+            }
             set_path(&mut value, key, v)?;
+        }
+        Self::from_value(value)
+    }
+
+    /// Deserialises and validates a merged config tree.
+    fn from_value(mut value: toml::Value) -> Result<Self, ErlError> {
+        if let Some(t) = value.as_table_mut() {
+            migrate_lambda(t);
         }
         let text = toml::to_string(&value).map_err(|e| ErlError::Config(e.to_string()))?;
         let cfg: TrainConfig =
@@ -285,6 +382,25 @@ impl TrainConfig {
                 self.es.sigma0.to_string(),
                 "a finite number > 0",
             );
+        }
+        if !registry::is_registered(&self.es.kind) {
+            return bad(
+                "es.kind",
+                format!("{:?}", self.es.kind),
+                &format!("a registered ES kind: {}", registry::kinds().join(", ")),
+            );
+        }
+        if let Some(k) = self
+            .es
+            .sections
+            .keys()
+            .find(|k| k.as_str() == "r1es" || !registry::is_registered(k))
+        {
+            return Err(ErlError::Config(format!(
+                "es.{k}: unknown key; allowed: kind, sigma0, lambda, r1es, or the section of a \
+                 registered ES kind ({})",
+                registry::kinds().join(", ")
+            )));
         }
         if self.es.r1es.lambda.is_some_and(|l| l < 2) {
             return bad(
@@ -338,27 +454,34 @@ impl TrainConfig {
             );
         }
         match self.algo {
-            Algo::RpsaRl if self.es.r1es.rpsa.is_none() => {
+            Algo::RpsaRl if self.es.lambda.rpsa().is_none() => {
                 return bad(
-                    "es.r1es.rpsa",
-                    "absent".into(),
-                    &format!("an [es.r1es.rpsa] table for algo {}", Algo::RpsaRl),
+                    "es.lambda.kind",
+                    format!("{:?}", self.es.lambda.kind()),
+                    &format!("\"rpsa\" for algo {}", Algo::RpsaRl),
                 );
             }
-            // R1-ES alone may carry RPSA (`--set 'es.r1es.rpsa={}'`): the
+            // R1-ES alone may take RPSA (`--set es.lambda.kind=rpsa`): the
             // pure-ES pairing of the noise study. R1-ES-RL is the paper's
             // fixed-λ hybrid; with RPSA it is rpsa-rl.
-            Algo::R1esRl if self.es.r1es.rpsa.is_some() => {
+            Algo::R1esRl if self.es.lambda.rpsa().is_some() => {
                 return bad(
-                    "es.r1es.rpsa",
-                    "present".into(),
+                    "es.lambda.kind",
+                    "\"rpsa\"".into(),
                     &format!(
-                        "absent for the fixed-λ hybrid (use algo = \"{}\")",
+                        "\"fixed\" for the fixed-λ hybrid (use algo = \"{}\")",
                         Algo::RpsaRl
                     ),
                 );
             }
             _ => {}
+        }
+        if let Some(r) = self.es.lambda.rpsa() {
+            let lambda0 = self.es.r1es.lambda.unwrap_or(10);
+            if self.es.kind == "r1es" {
+                r.validate(lambda0)
+                    .map_err(|e| ErlError::Config(format!("es.lambda: {e}")))?;
+            }
         }
         self.sac
             .validate()
@@ -371,9 +494,29 @@ impl TrainConfig {
     }
 
     pub fn from_toml(text: &str) -> Result<Self, ErlError> {
-        let cfg: TrainConfig = toml::from_str(text).map_err(|e| ErlError::Config(e.to_string()))?;
-        cfg.validate()?;
-        Ok(cfg)
+        let value: toml::Value =
+            toml::from_str(text).map_err(|e| ErlError::Config(e.to_string()))?;
+        Self::from_value(value)
+    }
+}
+
+/// Reads the RPSA table of configs that predate `[es.lambda]`:
+/// `[es.r1es.rpsa]` (RPSA's settings inside R1-ES's) becomes
+/// `[es.lambda] kind = "rpsa"` with those settings, unless the same tree
+/// names `[es.lambda]` itself, which then wins.
+fn migrate_lambda(root: &mut toml::Table) {
+    let Some(es) = root.get_mut("es").and_then(|v| v.as_table_mut()) else {
+        return;
+    };
+    let legacy = es
+        .get_mut("r1es")
+        .and_then(|v| v.as_table_mut())
+        .and_then(|r| r.remove("rpsa"));
+    if let Some(toml::Value::Table(mut t)) = legacy
+        && !es.contains_key("lambda")
+    {
+        t.insert("kind".into(), toml::Value::String("rpsa".into()));
+        es.insert("lambda".into(), toml::Value::Table(t));
     }
 }
 
@@ -449,6 +592,7 @@ fn set_path(root: &mut toml::Value, key: &str, value: toml::Value) -> Result<(),
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rpsa_es::LambdaControl;
 
     fn base() -> TrainConfig {
         TrainConfig::preset(Algo::RpsaRl, "Pendulum-v1", 1000, 0)
@@ -514,32 +658,72 @@ mod tests {
     }
 
     #[test]
-    fn r1es_alone_may_carry_rpsa_but_r1es_rl_may_not() {
+    fn r1es_alone_may_take_rpsa_but_r1es_rl_may_not() {
         let r1es = TrainConfig::preset(Algo::R1es, "Hopper-v5", 100, 0);
         let c = TrainConfig::resolve(
+            r1es.clone(),
+            None,
+            &[
+                "es.lambda.kind=rpsa".into(),
+                "es.lambda.c_lambda=0.1".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(c.es.lambda.rpsa().map(|r| r.c_lambda), Some(0.1));
+        let back = TrainConfig::from_toml(&c.to_toml().unwrap()).unwrap();
+        assert_eq!(back, c);
+        // The key of configs that predate [es.lambda] means the same.
+        let legacy = TrainConfig::resolve(
             r1es.clone(),
             None,
             &["es.r1es.rpsa={}".into(), "es.r1es.rpsa.c_lambda=0.1".into()],
         )
         .unwrap();
-        assert_eq!(c.es.r1es.rpsa.as_ref().map(|r| r.c_lambda), Some(0.1));
-        let back = TrainConfig::from_toml(&c.to_toml().unwrap()).unwrap();
-        assert_eq!(back, c);
+        assert_eq!(legacy, c);
         let e = TrainConfig::resolve(
             TrainConfig::preset(Algo::R1esRl, "Hopper-v5", 100, 0),
             None,
-            &["es.r1es.rpsa={}".into()],
+            &["es.lambda.kind=rpsa".into()],
         )
         .unwrap_err()
         .to_string();
-        assert!(e.contains("es.r1es.rpsa") && e.contains("rpsa-rl"), "{e}");
+        assert!(e.contains("es.lambda.kind") && e.contains("rpsa-rl"), "{e}");
+        let e = TrainConfig::resolve(r1es.clone(), None, &["es.lambda.kind=grow".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("grow"), "{e}");
+        let e = TrainConfig::resolve(r1es.clone(), None, &["es.kind=cmaes".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("es.kind") && e.contains("r1es"), "{e}");
+        let e = TrainConfig::resolve(r1es, Some("[es.sepcma]\nx = 1\n"), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("es.sepcma") && e.contains("unknown"), "{e}");
+    }
+
+    #[test]
+    fn a_config_that_predates_es_lambda_is_read() {
+        // config.toml of an rpsa-rl run written before [es.lambda] existed.
+        let mut text = base().to_toml().unwrap();
+        let start = text.find("[es.lambda]").unwrap();
+        let end = start + text[start..].find("\n\n").unwrap_or(text.len() - start);
+        let lambda = text[start..end].to_string();
+        text = text.replace(&lambda, "");
+        let legacy = lambda
+            .replace("[es.lambda]", "[es.r1es.rpsa]")
+            .replace("kind = \"rpsa\"\n", "");
+        text.push_str(&format!("\n{legacy}\n"));
+        assert!(!text.contains("[es.lambda]"), "{text}");
+        let c = TrainConfig::from_toml(&text).unwrap();
+        assert_eq!(c, base());
     }
 
     #[test]
     fn file_may_switch_algorithm() {
         let c = TrainConfig::resolve(base(), Some("algo = \"r1es-rl\"\n"), &[]).unwrap();
         assert_eq!(c.algo, Algo::R1esRl);
-        assert!(c.es.r1es.rpsa.is_none());
+        assert_eq!(c.es.lambda, LambdaControl::Fixed);
     }
 
     #[test]
@@ -565,13 +749,13 @@ mod tests {
         assert!(text.contains("sigma0 = 0.2"), "{text}");
         let c = TrainConfig::resolve(base(), Some(&text), &["algo=\"rpsa-rl\"".into()]).unwrap();
         assert_eq!(c.algo, Algo::RpsaRl);
-        assert_eq!(c.es.r1es.rpsa, Some(RpsaConfig::default()));
+        assert_eq!(c.es.lambda, LambdaControl::Rpsa(RpsaConfig::default()));
         assert_eq!((c.es.sigma0, c.steps, c.seed), (0.2, 500, 1));
 
         // An rpsa-rl file switched to a fixed-λ algorithm loses its RPSA table.
         let rpsa = TrainConfig::preset(Algo::RpsaRl, "Pendulum-v1", 500, 1);
         let text = rpsa.to_toml().unwrap();
-        assert!(text.contains("[es.r1es.rpsa]"), "{text}");
+        assert!(text.contains("[es.lambda]"), "{text}");
         for (name, algo) in [
             ("r1es-rl", Algo::R1esRl),
             ("r1es", Algo::R1es),
@@ -579,13 +763,13 @@ mod tests {
         ] {
             let c = TrainConfig::resolve(base(), Some(&text), &[format!("algo={name}")]).unwrap();
             assert_eq!(c.algo, algo);
-            assert!(c.es.r1es.rpsa.is_none(), "{name}");
+            assert_eq!(c.es.lambda, LambdaControl::Fixed, "{name}");
         }
         // Switching back to the file's own algorithm keeps the file's table.
         let custom = text.replace("r_star = 0.1\n", "r_star = 0.25\n");
         assert_ne!(custom, text, "{text}");
         let c = TrainConfig::resolve(base(), Some(&custom), &["algo=rpsa-rl".into()]).unwrap();
-        assert_eq!(c.es.r1es.rpsa.map(|r| r.r_star), Some(0.25));
+        assert_eq!(c.es.lambda.rpsa().map(|r| r.r_star), Some(0.25));
     }
 
     #[test]
@@ -600,7 +784,7 @@ mod tests {
         let e = TrainConfig::resolve(base(), Some(&text), &[])
             .unwrap_err()
             .to_string();
-        assert!(e.contains("es.r1es.rpsa"), "{e}");
+        assert!(e.contains("es.lambda"), "{e}");
         let e = TrainConfig::resolve(base(), None, &["algo=3".into()])
             .unwrap_err()
             .to_string();

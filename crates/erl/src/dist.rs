@@ -42,7 +42,7 @@ use std::time::Duration;
 use rpsa_agents::{ActorLayout, FlatPolicy, Scratch};
 use rpsa_envs::Env;
 use rpsa_envs::rollout::Episode;
-use rpsa_es::{Injection, Maximize, R1es, Strategy};
+use rpsa_es::{DynStrategy, Injection};
 use serde::{Deserialize, Serialize};
 
 use crate::ErlError;
@@ -72,7 +72,7 @@ pub struct EsTell {
 
 impl EsTell {
     /// Applies the tell to an ES replica exactly as the trainer applied it.
-    fn apply(&self, es: &mut Maximize<R1es>) -> Result<(), ErlError> {
+    fn apply(&self, es: &mut dyn DynStrategy) -> Result<(), ErlError> {
         match &self.injection {
             Some((x, fitness)) => {
                 let inj = Injection {
@@ -165,14 +165,6 @@ fn recv(t: &mut dyn Transport, max_wait: Duration) -> Result<(usize, Msg), ErlEr
 const DISPATCH_WAIT: Duration = Duration::from_micros(100);
 /// How long a serving rank sleeps at most between polls.
 const SERVE_WAIT: Duration = Duration::from_millis(1);
-
-/// Builds the ES of a run exactly as the trainer does (its seed from the
-/// run's seed, maximising).
-pub(crate) fn build_es(cfg: &TrainConfig, m0: Vec<f64>) -> Result<Maximize<R1es>, ErlError> {
-    let mut r1 = cfg.es.r1es.clone();
-    r1.seed = crate::trainer::sub_seed(cfg.seed, rpsa_core::rng::streams::ES);
-    Ok(Maximize::new(R1es::new(r1, m0, cfg.es.sigma0)?))
-}
 
 /// Rank 0's side: hands a call's episodes to its own threads and to the
 /// serving ranks, and keeps their ES replicas in step.
@@ -488,7 +480,7 @@ pub fn cancel(t: &mut dyn Transport) {
 struct Server {
     envs: Vec<Box<dyn Env>>,
     layout: ActorLayout,
-    es: Option<Maximize<R1es>>,
+    es: Option<Box<dyn DynStrategy>>,
 }
 
 /// A serving rank (rank ≥ 1): waits for rank 0's run, then plays the
@@ -527,10 +519,10 @@ impl Server {
         let (envs, layout) = crate::trainer::rollout_envs_and_layout(&cfg)?;
         let es = match es_state {
             Some(s) => {
-                let state: rpsa_es::R1esState = serde_json::from_str(s)
+                // m0 only sets the dimension: the state replaces it.
+                let mut es = crate::trainer::build_es(&cfg, vec![0.0; layout.deterministic_dim()])?;
+                es.set_state_bytes(s.as_bytes())
                     .map_err(|e| ErlError::Dist(format!("ES state from rank 0: {e}")))?;
-                let mut es = build_es(&cfg, state.mean.clone())?;
-                es.set_state(state)?;
                 es.ask(); // ahead of the first batch
                 Some(es)
             }

@@ -13,7 +13,8 @@
 use std::ops::ControlFlow;
 
 use rpsa_es::functions::{Noise, NoisyProblem, Problem, TestFunction};
-use rpsa_es::{Driver, InitialMean, R1es, R1esConfig, RpsaConfig, Stopping, Strategy};
+use rpsa_es::registry::{self, EsConfig};
+use rpsa_es::{Driver, InitialMean, LambdaControl, RpsaConfig, Stopping, Strategy};
 
 const NOISES: [Noise; 7] = [
     Noise::None,
@@ -51,12 +52,18 @@ fn run(dim: usize, budget: u64, seeds: u64, noise: Noise, rpsa: Option<&RpsaConf
             hi: 10.0,
         }
         .sample(dim, seed);
-        let cfg = R1esConfig {
+        let es = registry::build(&EsConfig {
+            kind: "r1es".into(),
+            options: serde_json::Value::Null,
+            lambda: rpsa
+                .cloned()
+                .map_or(LambdaControl::Fixed, LambdaControl::Rpsa),
             seed,
-            rpsa: rpsa.cloned(),
-            ..R1esConfig::default()
-        };
-        let es = R1es::new(cfg, m0, 20.0 / 3.0).expect("valid config");
+            m0,
+            sigma0: 20.0 / 3.0,
+            maximize: false,
+        })
+        .expect("valid config");
         let mut problem = NoisyProblem::new(Problem::new(TestFunction::Sphere, dim), noise, seed);
         let stopping = Stopping {
             max_evaluations: Some(budget),

@@ -3,7 +3,7 @@
 use std::ops::ControlFlow;
 
 use rpsa_es::functions::{Noise, NoisyProblem, Problem, TestFunction};
-use rpsa_es::{Driver, InitialMean, R1es, R1esConfig, RpsaConfig, Stopping};
+use rpsa_es::{Driver, InitialMean, R1es, R1esConfig, Rpsa, RpsaConfig, Stopping};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let a: Vec<String> = std::env::args().skip(1).collect();
@@ -17,13 +17,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         hi: 10.0,
     }
     .sample(dim, 0);
-    let cfg = R1esConfig {
-        rpsa: Some(RpsaConfig {
-            r_star,
-            c_lambda,
-            ..RpsaConfig::default()
-        }),
-        ..R1esConfig::default()
+    let rpsa = RpsaConfig {
+        r_star,
+        c_lambda,
+        ..RpsaConfig::default()
     };
     let mut p = NoisyProblem::new(Problem::new(TestFunction::Sphere, dim), noise, 0);
     let stop = Stopping {
@@ -31,7 +28,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ..Stopping::default()
     };
     let mut rs = Vec::new();
-    let s = Driver::new(R1es::new(cfg, m0, 20.0 / 3.0)?, stop).run(
+    let s = Driver::new(
+        Rpsa::new(R1es::new(R1esConfig::default(), m0, 20.0 / 3.0)?, rpsa)?,
+        stop,
+    )
+    .run(
         |x| p.eval(x),
         |m| {
             let r = m.get("es/rpsa_r").unwrap_or(f64::NAN);

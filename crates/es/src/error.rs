@@ -43,6 +43,9 @@ pub enum EsError {
     /// A state handed to `set_state` that does not fit the strategy.
     #[error("incompatible state: {0}")]
     IncompatibleState(String),
+    /// An unknown or ill-configured kind in the [`crate::registry`].
+    #[error("{0}")]
+    Registry(String),
     /// A string that does not parse (test function, noise model, initial mean).
     #[error("cannot parse {what} from {input:?}: {expected}")]
     Parse {

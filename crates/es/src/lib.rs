@@ -3,7 +3,9 @@
 //!
 //! - [`Strategy`]: the ask/tell trait every strategy implements; [`Maximize`]
 //!   wraps one to maximise (RL returns).
-//! - [`R1es`]: R1-ES with optional RPSA ([`RpsaConfig`]).
+//! - [`R1es`]: R1-ES; [`Rpsa`]: RPSA's λ control over any [`Resizable`]
+//!   strategy ([`RpsaConfig`], [`LambdaControl`]).
+//! - [`DynStrategy`] and [`registry`]: any strategy by name, as a trait object.
 //! - [`Driver`]: stopping, observers, checkpoints on top of ask/tell.
 //! - [`functions`]: sphere, ellipsoid, rosenbrock, cigar, discus and noise.
 //!
@@ -11,19 +13,26 @@
 //! paper is silent (RPSA's sign, ranking of unequal generations, injection).
 
 pub mod driver;
+pub mod dynamic;
 pub mod error;
 pub mod functions;
 pub mod init;
+pub mod lambda;
 pub mod r1es;
 pub mod ranking;
+pub mod registry;
 pub mod rpsa;
 pub mod sampler;
+pub mod sepcmaes;
 pub mod strategy;
 
 pub use driver::{Checkpoint, Driver, StopReason, Stopping, Summary};
+pub use dynamic::DynStrategy;
 pub use error::EsError;
 pub use init::InitialMean;
+pub use lambda::{LambdaControl, Resizable, Rpsa, RpsaLayerState};
 pub use r1es::{R1es, R1esConfig, R1esState};
 pub use ranking::WeightScheme;
 pub use rpsa::{RpsaConfig, RpsaState, SignConvention};
+pub use sepcmaes::{SepCmaes, SepCmaesConfig, SepCmaesState};
 pub use strategy::{Injection, Maximize, Objective, Population, Strategy};

@@ -1,6 +1,7 @@
 //! R1-ES (Li & Zhang, IEEE TEVC 2018): eqs. (10)-(15) of the paper and
-//! Algorithm 1, lines 7-19, with optional RPSA population-size control
-//! (eqs. 16-20, see [`crate::rpsa`]).
+//! Algorithm 1, lines 7-19. RPSA's population-size control (eqs. 16-20) is a
+//! layer over it, [`crate::Rpsa`]: R1-ES takes a new λ between generations
+//! through [`crate::Resizable`].
 //!
 //! The covariance is `C = (1 − c_cov) I + c_cov p pᵀ`, never formed: sampling,
 //! the update and the injection norm are O(n) per candidate.
@@ -11,7 +12,7 @@
 //!   keeps `p` at unit scale under random selection. We use the original.
 //! - the success rule (eq. 13) ranks the best μ of the previous and of the
 //!   current generation in their merged set of 2μ values (Algorithm 1 line 16
-//!   says "F_t, F_{t+1}"); under RPSA the two μ may differ, and the best
+//!   says "F_t, F_{t+1}"); when λ changes (RPSA) the two μ may differ, and the best
 //!   `min(μ_t, μ_{t+1})` of each are compared, with the weights of the smaller
 //!   generation.
 //! - the generation before the first is λ copies of f(m0) when the caller hands
@@ -24,10 +25,10 @@ use serde::{Deserialize, Serialize};
 
 use crate::EsError;
 use crate::error::check_finite;
+use crate::lambda::Resizable;
 use crate::ranking::{
     WeightScheme, argsort, parents, recombination_weights, success_rank_difference,
 };
-use crate::rpsa::{self, LambdaBounds, RpsaConfig, RpsaState};
 use crate::sampler::NormalStream;
 use crate::strategy::{Population, Strategy};
 
@@ -54,8 +55,6 @@ pub struct R1esConfig {
     pub d_sigma: f64,
     /// Anchor of the log-linear weights. Default Li & Zhang's ln(μ+1).
     pub weights: WeightScheme,
-    /// RPSA population-size control; `None`: λ stays fixed.
-    pub rpsa: Option<RpsaConfig>,
     /// Whether [`Strategy::inject`] shortens an injected solution's search
     /// step `(x − m)/σ` to Mahalanobis norm `√n + 2n/(n + 2)` (Hansen 2011;
     /// default `true`), or puts it in as it is: the paper's plain replacement
@@ -80,7 +79,6 @@ impl Default for R1esConfig {
             q_star: 0.3,
             d_sigma: 1.0,
             weights: WeightScheme::LiZhang,
-            rpsa: None,
             clip_injection: true,
         }
     }
@@ -117,8 +115,11 @@ pub struct R1esState {
     /// Fitness of the previous generation, sorted ascending (F_t); empty before
     /// the first generation unless [`Strategy::tell_initial_fitness`] was used.
     pub prev_fitness: Vec<f64>,
-    /// RPSA's ψ and λ̃, when RPSA is on.
-    pub rpsa: Option<RpsaState>,
+    /// The `rpsa` entry of states written when RPSA lived inside R1-ES: read
+    /// and dropped (RPSA's state is now [`crate::Rpsa`]'s, which takes it
+    /// over from such a state), never written.
+    #[serde(default, rename = "rpsa", skip_serializing)]
+    pub legacy_rpsa: Option<serde_json::Value>,
 }
 
 /// R1-ES over `R^n`, minimising. See the module docs.
@@ -128,7 +129,6 @@ pub struct R1es {
     dim: usize,
     c_cov: f64,
     c: f64,
-    bounds: Option<LambdaBounds>,
     state: R1esState,
     // Derived from state.lambda, recomputed when it changes.
     weights: Vec<f64>,
@@ -187,7 +187,6 @@ impl R1es {
                 "allowed: finite d_sigma > 0",
             );
         }
-        let bounds = cfg.rpsa.as_ref().map(|r| r.validate(lambda)).transpose()?;
         let state = R1esState {
             generation: 0,
             mean: m0,
@@ -196,7 +195,7 @@ impl R1es {
             s: 0.0,
             lambda,
             prev_fitness: Vec::new(),
-            rpsa: bounds.map(|_| RpsaState::new(lambda)),
+            legacy_rpsa: None,
         };
         let (weights, mu_eff) = recombination_weights(lambda, cfg.weights);
         Ok(Self {
@@ -204,7 +203,6 @@ impl R1es {
             dim,
             c_cov,
             c,
-            bounds,
             state,
             weights,
             mu_eff,
@@ -219,6 +217,11 @@ impl R1es {
 
     pub fn config(&self) -> &R1esConfig {
         &self.cfg
+    }
+
+    /// The state, borrowed ([`Strategy::state`] gives a copy).
+    pub fn state_ref(&self) -> &R1esState {
+        &self.state
     }
 
     /// c_cov in use.
@@ -239,11 +242,6 @@ impl R1es {
     /// μ_eff = 1/Σw² of the current λ.
     pub fn mu_eff(&self) -> f64 {
         self.mu_eff
-    }
-
-    /// λ bounds when RPSA is on.
-    pub fn lambda_bounds(&self) -> Option<LambdaBounds> {
-        self.bounds
     }
 
     /// Threads `ask` may use to sample the population; `None` (the default):
@@ -413,8 +411,6 @@ impl R1es {
         let mut metrics = Metrics::new();
         let t = self.state.generation;
         let mut q = f64::NAN;
-        let mut r = f64::NAN;
-        let mut next_lambda = lambda;
         if !self.state.prev_fitness.is_empty() {
             // Eqs. (13)-(15) / lines 16-19.
             let prev = &self.state.prev_fitness;
@@ -428,28 +424,10 @@ impl R1es {
             self.state.s =
                 (1.0 - self.cfg.c_s) * self.state.s + self.cfg.c_s * (q - self.cfg.q_star); // eq. (14)
             self.state.sigma = sigma * (self.state.s / self.cfg.d_sigma).exp(); // eq. (15)
-
-            // Eqs. (16)-(20) / line 21, from the second generation on: the
-            // copies of f(m0) that stand in for the generation before the
-            // first (for the success rule, as PyPop7 does) are no sampled
-            // population, and ranking one against them gives r ≈ +1, a
-            // spurious jump of λ.
-            if let (true, Some(cfg), Some(bounds), Some(st)) = (
-                t > 0,
-                self.cfg.rpsa.as_ref(),
-                self.bounds,
-                self.state.rpsa.as_mut(),
-            ) {
-                r = rpsa::rank_difference(prev, &self.sorted);
-                next_lambda = rpsa::update(cfg, bounds, st, r);
-            }
         }
         std::mem::swap(&mut self.state.prev_fitness, &mut self.sorted);
         self.state.generation += 1;
         self.asked = false;
-        if next_lambda != lambda {
-            self.set_lambda(next_lambda);
-        }
 
         metrics
             .set("es/generation", t as f64)
@@ -462,12 +440,6 @@ impl R1es {
             .set("es/q", q)
             .set("es/s", self.state.s)
             .set("es/path_norm", path_sq.sqrt());
-        if let Some(st) = &self.state.rpsa {
-            metrics
-                .set("es/rpsa_r", r)
-                .set("es/rpsa_psi", st.psi)
-                .set("es/lambda_next", next_lambda as f64);
-        }
         Ok(metrics)
     }
 
@@ -516,11 +488,32 @@ impl R1es {
     }
 
     /// Sets λ and recomputes μ, the weights and μ_eff.
-    fn set_lambda(&mut self, lambda: usize) {
+    fn resize(&mut self, lambda: usize) {
         self.state.lambda = lambda;
         let (w, mu_eff) = recombination_weights(lambda, self.cfg.weights);
         self.weights = w;
         self.mu_eff = mu_eff;
+    }
+}
+
+impl Resizable for R1es {
+    fn set_lambda(&mut self, lambda: usize) -> Result<(), EsError> {
+        if lambda < 2 {
+            return Err(EsError::InvalidConfig {
+                field: "lambda",
+                value: lambda.to_string(),
+                allowed: "allowed: lambda >= 2",
+            });
+        }
+        if lambda != self.state.lambda {
+            self.resize(lambda);
+            self.asked = false;
+        }
+        Ok(())
+    }
+
+    fn ranked_fitness(&self) -> &[f64] {
+        &self.state.prev_fitness
     }
 }
 
@@ -616,8 +609,12 @@ impl Strategy for R1es {
         self.state.sigma
     }
 
-    fn state(&self) -> &R1esState {
-        &self.state
+    fn state(&self) -> R1esState {
+        self.state.clone()
+    }
+
+    fn set_threads(&mut self, threads: Option<usize>) {
+        R1es::set_threads(self, threads)
     }
 
     fn set_state(&mut self, state: R1esState) -> Result<(), EsError> {
@@ -649,33 +646,17 @@ impl Strategy for R1es {
                 state.lambda
             )));
         }
-        match (self.bounds, &state.rpsa) {
-            (Some(b), Some(_)) if state.lambda < b.min || state.lambda > b.max => {
-                return Err(EsError::IncompatibleState(format!(
-                    "lambda = {} outside [{}, {}]",
-                    state.lambda, b.min, b.max
-                )));
-            }
-            (Some(_), None) => {
-                return Err(EsError::IncompatibleState(
-                    "RPSA is on but the state has no `rpsa`".into(),
-                ));
-            }
-            (None, Some(_)) => {
-                return Err(EsError::IncompatibleState(
-                    "RPSA is off but the state has `rpsa`".into(),
-                ));
-            }
-            _ => {}
-        }
         if state.prev_fitness.iter().any(|f| f.is_nan()) {
             return Err(EsError::IncompatibleState(
                 "prev_fitness contains NaN".into(),
             ));
         }
         let lambda = state.lambda;
-        self.state = state;
-        self.set_lambda(lambda);
+        self.state = R1esState {
+            legacy_rpsa: None,
+            ..state
+        };
+        self.resize(lambda);
         self.asked = false;
         Ok(())
     }

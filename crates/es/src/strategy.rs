@@ -163,12 +163,24 @@ pub trait Strategy {
     /// Current global step size σ (for stopping rules and progress lines).
     fn sigma(&self) -> f64;
 
-    /// The full state (checkpoint).
-    fn state(&self) -> &Self::State;
+    /// The full state (checkpoint), as an owned copy.
+    fn state(&self) -> Self::State;
 
     /// Restores a state from [`Strategy::state`] of a strategy built with the
     /// same configuration.
     fn set_state(&mut self, state: Self::State) -> Result<(), EsError>;
+
+    /// Decodes a state written as JSON by [`crate::DynStrategy::state_bytes`]
+    /// (a checkpoint). A strategy whose state layout changed overrides this to
+    /// read its older layouts too.
+    fn decode_state(&self, json: &[u8]) -> Result<Self::State, EsError> {
+        serde_json::from_slice(json)
+            .map_err(|e| EsError::IncompatibleState(format!("ES state: {e}")))
+    }
+
+    /// Threads `ask` may use to sample (`None`: the strategy's own choice).
+    /// The population must not depend on it. Default: ignored.
+    fn set_threads(&mut self, _threads: Option<usize>) {}
 
     /// The fitness of the initial mean, evaluated before the first generation.
     /// Strategies that compare consecutive generations (R1-ES's rank-based
@@ -292,11 +304,17 @@ impl<S: Strategy> Strategy for Maximize<S> {
     fn sigma(&self) -> f64 {
         self.0.sigma()
     }
-    fn state(&self) -> &Self::State {
+    fn state(&self) -> Self::State {
         self.0.state()
     }
     fn set_state(&mut self, state: Self::State) -> Result<(), EsError> {
         self.0.set_state(state)
+    }
+    fn decode_state(&self, json: &[u8]) -> Result<Self::State, EsError> {
+        self.0.decode_state(json)
+    }
+    fn set_threads(&mut self, threads: Option<usize>) {
+        self.0.set_threads(threads)
     }
     fn tell_initial_fitness(&mut self, fitness_of_mean: f64) {
         self.0.tell_initial_fitness(-fitness_of_mean)

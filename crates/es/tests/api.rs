@@ -6,7 +6,8 @@ use std::ops::ControlFlow;
 use approx::assert_relative_eq;
 use rpsa_es::functions::sphere;
 use rpsa_es::{
-    Driver, EsError, Injection, Maximize, R1es, R1esConfig, RpsaConfig, Stopping, Strategy,
+    Driver, EsError, Injection, LambdaControl, Maximize, R1es, R1esConfig, Rpsa, RpsaConfig,
+    Stopping, Strategy,
 };
 
 fn es(dim: usize, seed: u64) -> R1es {
@@ -204,8 +205,16 @@ fn config_errors_name_the_field() {
     assert!(e.to_string().contains("m0"), "{e}");
     let e = serde_json::from_str::<R1esConfig>(r#"{"c_sigma": 0.3}"#).unwrap_err();
     assert!(e.to_string().contains("unknown field"), "{e}");
-    let cfg: R1esConfig = serde_json::from_str(r#"{"seed": 4, "rpsa": {"r_star": 0.1}}"#).unwrap();
-    assert_eq!(cfg.rpsa.unwrap().r_star, 0.1);
+    // RPSA is no R1-ES setting but the λ rule over it.
+    let e =
+        serde_json::from_str::<R1esConfig>(r#"{"seed": 4, "rpsa": {"r_star": 0.1}}"#).unwrap_err();
+    assert!(e.to_string().contains("rpsa"), "{e}");
+    let l: LambdaControl = serde_json::from_str(r#"{"kind": "rpsa", "r_star": 0.2}"#).unwrap();
+    assert_eq!(l.rpsa().map(|r| r.r_star), Some(0.2));
+    let e = serde_json::from_str::<LambdaControl>(r#"{"kind": "rpsa", "r_sta": 0.2}"#).unwrap_err();
+    assert!(e.to_string().contains("r_sta"), "{e}");
+    let e = serde_json::from_str::<LambdaControl>(r#"{"kind": "grow"}"#).unwrap_err();
+    assert!(e.to_string().contains("grow"), "{e}");
 }
 
 #[test]
@@ -259,10 +268,15 @@ fn checkpoint_resume_equals_an_uninterrupted_run() {
     let path = dir.join("cp.json");
     let cfg = R1esConfig {
         seed: 9,
-        rpsa: Some(RpsaConfig::default()),
         ..R1esConfig::default()
     };
-    let make = || R1es::new(cfg.clone(), vec![2.0; 12], 0.7).unwrap();
+    let make = || {
+        Rpsa::new(
+            R1es::new(cfg.clone(), vec![2.0; 12], 0.7).unwrap(),
+            RpsaConfig::default(),
+        )
+        .unwrap()
+    };
     let stop = |g| Stopping {
         max_generations: Some(g),
         ..Stopping::default()
@@ -283,26 +297,35 @@ fn checkpoint_resume_equals_an_uninterrupted_run() {
 
 #[test]
 fn set_state_rejects_a_foreign_state() {
+    use rpsa_es::DynStrategy as _;
     let a = es(4, 0);
     let mut b = es(5, 0);
     assert!(matches!(
         b.set_state(a.state().clone()),
         Err(EsError::Dimension { .. })
     ));
-    let with_rpsa = R1es::new(
-        R1esConfig {
-            rpsa: Some(RpsaConfig::default()),
-            ..R1esConfig::default()
-        },
-        vec![0.0; 4],
-        1.0,
-    )
-    .unwrap();
+    let mut with_rpsa = Rpsa::new(es(4, 1), RpsaConfig::default()).unwrap();
     let mut plain = es(4, 0);
-    assert!(matches!(
-        plain.set_state(with_rpsa.state().clone()),
-        Err(EsError::IncompatibleState(_))
-    ));
+    let e = plain
+        .set_state_bytes(&with_rpsa.state_bytes().unwrap())
+        .unwrap_err();
+    assert!(e.to_string().contains("inner"), "{e}");
+    let e = with_rpsa
+        .set_state_bytes(&plain.state_bytes().unwrap())
+        .unwrap_err();
+    assert!(e.to_string().contains("rpsa"), "{e}");
+    // A state written when RPSA lived inside R1-ES: R1-ES's fields with an
+    // `rpsa` entry. The layer reads it; R1-ES alone drops a null `rpsa`.
+    let mut v: serde_json::Value = serde_json::from_slice(&plain.state_bytes().unwrap()).unwrap();
+    v["rpsa"] = serde_json::json!({ "psi": 0.25, "lambda_real": 11.5 });
+    let legacy = serde_json::to_vec(&v).unwrap();
+    with_rpsa.set_state_bytes(&legacy).unwrap();
+    assert_eq!(with_rpsa.rpsa_state().lambda_real, 11.5);
+    assert_eq!(with_rpsa.inner().state(), plain.state());
+    v["rpsa"] = serde_json::Value::Null;
+    es(4, 2)
+        .set_state_bytes(&serde_json::to_vec(&v).unwrap())
+        .unwrap();
 }
 
 #[test]
@@ -358,27 +381,33 @@ fn ask_into_and_tell_population_follow_ask_and_tell_bit_for_bit() {
     let cfg = R1esConfig {
         seed: 7,
         lambda: Some(12),
-        rpsa: Some(RpsaConfig {
-            lambda_min: Some(4),
-            ..RpsaConfig::default()
-        }),
         ..R1esConfig::default()
     };
+    let rpsa = RpsaConfig {
+        lambda_min: Some(4),
+        ..RpsaConfig::default()
+    };
     let f = |x: &[f64]| x.iter().map(|v| v * v).sum::<f64>();
-    let mut a = R1es::new(cfg.clone(), vec![1.0; 9], 0.3).unwrap();
-    let mut b = R1es::new(cfg, vec![1.0; 9], 0.3).unwrap();
+    let make = || {
+        Rpsa::new(
+            R1es::new(cfg.clone(), vec![1.0; 9], 0.3).unwrap(),
+            rpsa.clone(),
+        )
+        .unwrap()
+    };
+    let (mut a, mut b) = (make(), make());
     a.tell_initial_fitness(9.0);
     b.tell_initial_fitness(9.0);
     let mut lambdas = Vec::new();
     for _ in 0..40 {
         let pa = a.ask().as_flat().to_vec();
         let mut pb = vec![0.0; b.lambda() * 9];
-        b.ask_into(&mut pb).unwrap();
+        b.inner().ask_into(&mut pb).unwrap();
         assert_eq!(pa, pb);
         let fit: Vec<f64> = pa.chunks(9).map(f).collect();
         lambdas.push(pa.len() / 9);
         a.tell(&fit).unwrap();
-        b.tell_population(&pb, &fit).unwrap();
+        b.tell_inner_with(|s| s.tell_population(&pb, &fit)).unwrap();
         assert_eq!(a.state(), b.state());
     }
     assert!(
@@ -387,15 +416,15 @@ fn ask_into_and_tell_population_follow_ask_and_tell_bit_for_bit() {
     );
     // A non-finite parent row is refused, and the state is left as it was.
     let mut pb = vec![0.0; b.lambda() * 9];
-    b.ask_into(&mut pb).unwrap();
-    let before = b.state().clone();
+    b.inner().ask_into(&mut pb).unwrap();
+    let before = b.state();
     pb[0] = f64::NAN;
     let mut fit = vec![1.0; b.lambda()];
     fit[0] = 0.0;
     assert!(matches!(
-        b.tell_population(&pb, &fit),
+        b.tell_inner_with(|s| s.tell_population(&pb, &fit)),
         Err(EsError::NonFinite { .. })
     ));
-    assert_eq!(b.state(), &before);
-    assert!(b.ask_into(&mut [0.0; 3]).is_err());
+    assert_eq!(b.state(), before);
+    assert!(b.inner().ask_into(&mut [0.0; 3]).is_err());
 }

@@ -3,7 +3,8 @@
 //! --test golden`; any change to sampling, ranking or the updates shows here.
 
 use rpsa_es::functions::{Noise, NoisyProblem, Problem, TestFunction};
-use rpsa_es::{R1es, R1esConfig, RpsaConfig, Strategy};
+use rpsa_es::registry::{self, EsConfig};
+use rpsa_es::{LambdaControl, R1esState, RpsaConfig, Strategy};
 use serde::{Deserialize, Serialize};
 
 #[derive(Debug, Serialize, Deserialize)]
@@ -17,20 +18,31 @@ struct Generation {
 
 fn trajectory(function: TestFunction, noise: Noise, rpsa: Option<RpsaConfig>) -> Vec<Generation> {
     let dim = 5;
-    let cfg = R1esConfig {
-        seed: 42,
-        rpsa,
-        ..R1esConfig::default()
-    };
     let m0 = vec![1.5, -0.5, 2.0, 0.25, -1.0];
-    let mut es = R1es::new(cfg, m0.clone(), 0.8).unwrap();
+    // Fixed λ, or RPSA as the layer over R1-ES, built through the registry:
+    // the pinned values are those recorded when RPSA lived inside R1-ES.
+    let mut es = registry::build(&EsConfig {
+        kind: "r1es".into(),
+        options: serde_json::Value::Null,
+        lambda: rpsa.map_or(LambdaControl::Fixed, LambdaControl::Rpsa),
+        seed: 42,
+        m0: m0.clone(),
+        sigma0: 0.8,
+        maximize: false,
+    })
+    .unwrap();
     let mut p = NoisyProblem::new(Problem::new(function, dim), noise, 42);
     es.tell_initial_fitness(p.eval(&m0));
     (0..10)
         .map(|_| {
             let f: Vec<f64> = es.ask().iter().map(|x| p.eval(x)).collect();
             es.tell(&f).unwrap();
-            let s = es.state();
+            let v = es.state();
+            let s: R1esState = serde_json::from_value(match v.get("inner") {
+                Some(inner) => inner.clone(),
+                None => v,
+            })
+            .unwrap();
             Generation {
                 mean: s.mean.clone(),
                 sigma: s.sigma,

@@ -5,8 +5,10 @@
 use std::ops::ControlFlow;
 
 use rpsa_es::functions::{Noise, NoisyProblem, Problem, TestFunction};
+use rpsa_es::registry::{self, EsConfig};
 use rpsa_es::{
-    Driver, InitialMean, R1es, R1esConfig, RpsaConfig, SignConvention, Stopping, Strategy,
+    Driver, InitialMean, LambdaControl, R1es, R1esConfig, Rpsa, RpsaConfig, SignConvention,
+    Stopping, Strategy,
 };
 
 const DIM: usize = 10;
@@ -22,15 +24,17 @@ fn run(noise: Noise, rpsa: Option<RpsaConfig>) -> (f64, f64) {
             hi: 10.0,
         }
         .sample(DIM, seed);
-        let es = R1es::new(
-            R1esConfig {
-                seed,
-                rpsa: rpsa.clone(),
-                ..R1esConfig::default()
-            },
+        let es = registry::build(&EsConfig {
+            kind: "r1es".into(),
+            options: serde_json::Value::Null,
+            lambda: rpsa
+                .clone()
+                .map_or(LambdaControl::Fixed, LambdaControl::Rpsa),
+            seed,
             m0,
-            20.0 / 3.0,
-        )
+            sigma0: 20.0 / 3.0,
+            maximize: false,
+        })
         .unwrap();
         let mut p = NoisyProblem::new(Problem::new(TestFunction::Sphere, DIM), noise, seed);
         let mut d = Driver::new(
@@ -107,10 +111,9 @@ fn literal_sign_shrinks_lambda_under_noise() {
     };
     let cfg = R1esConfig {
         seed: 0,
-        rpsa: Some(lit),
         ..R1esConfig::default()
     };
-    let mut es = R1es::new(cfg, vec![0.0; DIM], 1.0).unwrap();
+    let mut es = Rpsa::new(R1es::new(cfg, vec![0.0; DIM], 1.0).unwrap(), lit).unwrap();
     let mut p = NoisyProblem::new(
         Problem::new(TestFunction::Sphere, DIM),
         Noise::Additive(100.0),

@@ -4,7 +4,7 @@ use proptest::prelude::*;
 use rpsa_es::functions::{Noise, NoisyProblem, Problem, TestFunction};
 use rpsa_es::ranking::{argsort, midranks, recombination_weights};
 use rpsa_es::rpsa::{LambdaBounds, RpsaState, rank_difference, update};
-use rpsa_es::{R1es, R1esConfig, RpsaConfig, SignConvention, Strategy as _, WeightScheme};
+use rpsa_es::{R1es, R1esConfig, Rpsa, RpsaConfig, SignConvention, Strategy as _, WeightScheme};
 
 fn scheme() -> impl proptest::strategy::Strategy<Value = WeightScheme> {
     prop_oneof![Just(WeightScheme::LiZhang), Just(WeightScheme::Pypop7)]
@@ -60,9 +60,10 @@ proptest! {
         seed in 0u64..1000, dim in 1usize..30, noise in 0f64..2.0, sigma0 in 1e-3f64..10.0,
         function in prop_oneof![Just(TestFunction::Sphere), Just(TestFunction::Rosenbrock), Just(TestFunction::Cigar)],
     ) {
-        let cfg = R1esConfig { seed, rpsa: Some(RpsaConfig { lambda_max: Some(60), ..RpsaConfig::default() }), ..R1esConfig::default() };
-        let mut es = R1es::new(cfg, vec![1.0; dim], sigma0).unwrap();
-        let bounds = es.lambda_bounds().unwrap();
+        let cfg = R1esConfig { seed, ..R1esConfig::default() };
+        let rpsa = RpsaConfig { lambda_max: Some(60), ..RpsaConfig::default() };
+        let mut es = Rpsa::new(R1es::new(cfg, vec![1.0; dim], sigma0).unwrap(), rpsa).unwrap();
+        let bounds = es.bounds();
         let mut p = NoisyProblem::new(Problem::new(function, dim), Noise::Additive(noise), seed);
         for _ in 0..40 {
             let f: Vec<f64> = es.ask().iter().map(|x| p.eval(x)).collect();
@@ -70,15 +71,15 @@ proptest! {
             let s = es.sigma();
             prop_assert!(s.is_finite() && s > 0.0, "sigma = {}", s);
             prop_assert!(es.lambda() >= bounds.min && es.lambda() <= bounds.max);
-            prop_assert_eq!(es.weights().len(), es.lambda() / 2);
+            prop_assert_eq!(es.inner().weights().len(), es.lambda() / 2);
         }
     }
 
     #[test]
     fn same_seed_same_state_sequence(seed in 0u64..1000, dim in 1usize..20) {
         let run = || {
-            let cfg = R1esConfig { seed, rpsa: Some(RpsaConfig::default()), ..R1esConfig::default() };
-            let mut es = R1es::new(cfg, vec![2.0; dim], 1.0).unwrap();
+            let cfg = R1esConfig { seed, ..R1esConfig::default() };
+            let mut es = Rpsa::new(R1es::new(cfg, vec![2.0; dim], 1.0).unwrap(), RpsaConfig::default()).unwrap();
             es.tell_initial_fitness(4.0 * dim as f64);
             let mut p = NoisyProblem::new(Problem::new(TestFunction::Sphere, dim), Noise::Additive(0.1), seed);
             let mut states = Vec::new();

@@ -2,17 +2,25 @@
 //! threads samples it (each candidate has its own stream).
 
 use rpsa_es::functions::{Noise, NoisyProblem, Problem, TestFunction};
-use rpsa_es::{R1es, R1esConfig, R1esState, RpsaConfig, Strategy};
+use rpsa_es::registry::{self, EsConfig};
+use rpsa_es::{LambdaControl, RpsaConfig, Strategy};
 
-fn run(threads: Option<usize>, rpsa: bool) -> (Vec<R1esState>, Vec<u64>) {
+fn run(threads: Option<usize>, rpsa: bool) -> (Vec<serde_json::Value>, Vec<u64>) {
     let dim = 1001;
-    let cfg = R1esConfig {
+    let mut es = registry::build(&EsConfig {
+        kind: "r1es".into(),
+        options: serde_json::json!({ "lambda": 7 }),
+        lambda: if rpsa {
+            LambdaControl::Rpsa(RpsaConfig::default())
+        } else {
+            LambdaControl::Fixed
+        },
         seed: 5,
-        lambda: Some(7),
-        rpsa: rpsa.then(RpsaConfig::default),
-        ..R1esConfig::default()
-    };
-    let mut es = R1es::new(cfg, vec![1.0; dim], 0.3).unwrap();
+        m0: vec![1.0; dim],
+        sigma0: 0.3,
+        maximize: false,
+    })
+    .unwrap();
     es.set_threads(threads);
     let mut p = NoisyProblem::new(
         Problem::new(TestFunction::Sphere, dim),
@@ -31,7 +39,7 @@ fn run(threads: Option<usize>, rpsa: bool) -> (Vec<R1esState>, Vec<u64>) {
         bits.extend(pop.as_flat().iter().map(|v| v.to_bits()));
         let f: Vec<f64> = pop.iter().map(|x| p.eval(x)).collect();
         es.tell(&f).unwrap();
-        states.push(es.state().clone());
+        states.push(es.state());
     }
     (states, bits)
 }
@@ -52,7 +60,7 @@ fn one_two_and_three_threads_give_identical_bits() {
         }
         if rpsa {
             assert!(
-                s1.iter().any(|s| s.lambda != 7),
+                s1.iter().any(|s| s["inner"]["lambda"] != 7),
                 "λ should change under this noise"
             );
         }

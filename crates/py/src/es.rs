@@ -7,7 +7,7 @@
 use numpy::{PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
-use rpsa_es::{R1es, R1esConfig, R1esState, RpsaConfig, Strategy, WeightScheme};
+use rpsa_es::{DynStrategy, EsError, R1es, R1esConfig, Rpsa, RpsaConfig, Strategy, WeightScheme};
 use serde::{Deserialize, Serialize};
 
 use crate::convert::{shape_of, to_array, to_json, to_vec};
@@ -46,14 +46,111 @@ struct Options {
     threads: Option<usize>,
 }
 
+/// R1-ES, or RPSA's λ control over it ([`rpsa_es::Rpsa`]).
+enum Es {
+    Plain(R1es),
+    Rpsa(Rpsa<R1es>),
+}
+
+impl Es {
+    fn new(
+        cfg: R1esConfig,
+        rpsa: Option<RpsaConfig>,
+        x0: Vec<f64>,
+        sigma0: f64,
+    ) -> Result<Self, EsError> {
+        let es = R1es::new(cfg, x0, sigma0)?;
+        Ok(match rpsa {
+            None => Es::Plain(es),
+            Some(r) => Es::Rpsa(Rpsa::new(es, r)?),
+        })
+    }
+
+    fn r1es(&self) -> &R1es {
+        match self {
+            Es::Plain(e) => e,
+            Es::Rpsa(e) => e.inner(),
+        }
+    }
+
+    fn dyn_mut(&mut self) -> &mut dyn DynStrategy {
+        match self {
+            Es::Plain(e) => e,
+            Es::Rpsa(e) => e,
+        }
+    }
+
+    fn rpsa(&self) -> Option<&RpsaConfig> {
+        match self {
+            Es::Plain(_) => None,
+            Es::Rpsa(e) => Some(e.config()),
+        }
+    }
+
+    fn config(&self) -> &R1esConfig {
+        self.r1es().config()
+    }
+    fn dim(&self) -> usize {
+        Strategy::dim(self.r1es())
+    }
+    fn lambda(&self) -> usize {
+        Strategy::lambda(self.r1es())
+    }
+    fn generation(&self) -> u64 {
+        Strategy::generation(self.r1es())
+    }
+    fn sigma(&self) -> f64 {
+        Strategy::sigma(self.r1es())
+    }
+    fn mean(&self) -> &[f64] {
+        Strategy::mean(self.r1es())
+    }
+    fn path(&self) -> &[f64] {
+        &self.r1es().state_ref().path
+    }
+    fn ask_into(&self, out: &mut [f64]) -> Result<(), EsError> {
+        self.r1es().ask_into(out)
+    }
+    fn tell_population(&mut self, pop: &[f64], fitness: &[f64]) -> Result<(), EsError> {
+        match self {
+            Es::Plain(e) => e.tell_population(pop, fitness).map(|_| ()),
+            Es::Rpsa(e) => e
+                .tell_inner_with(|s| s.tell_population(pop, fitness))
+                .map(|_| ()),
+        }
+    }
+    fn tell_initial_fitness(&mut self, f: f64) {
+        self.dyn_mut().tell_initial_fitness(f)
+    }
+    fn set_threads(&mut self, threads: Option<usize>) {
+        self.dyn_mut().set_threads(threads)
+    }
+    fn state(&self) -> Result<serde_json::Value, EsError> {
+        let bytes = match self {
+            Es::Plain(e) => e.state_bytes()?,
+            Es::Rpsa(e) => e.state_bytes()?,
+        };
+        serde_json::from_slice(&bytes).map_err(|e| EsError::IncompatibleState(e.to_string()))
+    }
+    fn set_state(&mut self, state: &serde_json::Value) -> Result<(), EsError> {
+        let bytes =
+            serde_json::to_vec(state).map_err(|e| EsError::IncompatibleState(e.to_string()))?;
+        self.dyn_mut().set_state_bytes(&bytes)
+    }
+}
+
 /// Everything a pickle holds.
 #[derive(Serialize, Deserialize)]
 struct Saved {
     format: u32,
     cfg: R1esConfig,
+    /// RPSA's settings when it is on.
+    #[serde(default)]
+    rpsa: Option<RpsaConfig>,
     x0: Vec<f64>,
     sigma0: f64,
-    state: R1esState,
+    /// The strategy's state as its checkpoint JSON.
+    state: serde_json::Value,
     stop: StopOptions,
     threads: Option<usize>,
     evaluations: u64,
@@ -62,7 +159,7 @@ struct Saved {
     asked: bool,
 }
 
-const SAVE_FORMAT: u32 = 1;
+const SAVE_FORMAT: u32 = 2;
 
 /// Populations of at least this many coordinates (λ n) are sampled and told
 /// with the GIL released.
@@ -72,7 +169,7 @@ const PARALLEL_COORDS: usize = 1 << 16;
 /// in pycma's style. See `rpsa/__init__.py` for the user-facing docstring.
 #[pyclass(module = "rpsa._core", name = "R1ES", subclass)]
 pub struct PyR1es {
-    es: R1es,
+    es: Es,
     x0: Vec<f64>,
     sigma0: f64,
     stop: StopOptions,
@@ -112,20 +209,21 @@ impl PyR1es {
         }
     }
 
-    fn saved(&self) -> Saved {
-        Saved {
+    fn saved(&self) -> PyResult<Saved> {
+        Ok(Saved {
             format: SAVE_FORMAT,
             cfg: self.es.config().clone(),
+            rpsa: self.es.rpsa().cloned(),
             x0: self.x0.clone(),
             sigma0: self.sigma0,
-            state: self.es.state().clone(),
+            state: self.es.state().map_err(es_err)?,
             stop: self.stop.clone(),
             threads: self.threads,
             evaluations: self.evaluations,
             best_f: self.best_f,
             best_x: self.best_x.clone(),
             asked: self.asked,
-        }
+        })
     }
 
     fn from_saved(s: Saved) -> PyResult<Self> {
@@ -135,8 +233,8 @@ impl PyR1es {
                 s.format
             )));
         }
-        let mut es = R1es::new(s.cfg, s.x0.clone(), s.sigma0).map_err(es_err)?;
-        es.set_state(s.state).map_err(es_err)?;
+        let mut es = Es::new(s.cfg, s.rpsa, s.x0.clone(), s.sigma0).map_err(es_err)?;
+        es.set_state(&s.state).map_err(es_err)?;
         es.set_threads(s.threads);
         Ok(Self {
             es,
@@ -194,10 +292,9 @@ impl PyR1es {
             q_star: opts.q_star.unwrap_or(d.q_star),
             d_sigma: opts.d_sigma.unwrap_or(d.d_sigma),
             weights: opts.weights.unwrap_or(d.weights),
-            rpsa,
             ..d
         };
-        let mut es = R1es::new(cfg, x0.clone(), sigma0).map_err(es_err)?;
+        let mut es = Es::new(cfg, rpsa, x0.clone(), sigma0).map_err(es_err)?;
         es.set_threads(opts.threads);
         let stop = StopOptions {
             ftarget: opts.ftarget,
@@ -415,12 +512,12 @@ impl PyR1es {
     /// The evolution path p (the principal search direction; a copy).
     #[getter]
     fn path<'py>(&self, py: Python<'py>) -> Bound<'py, numpy::PyArray1<f64>> {
-        to_array(py, &self.es.state().path)
+        to_array(py, self.es.path())
     }
 
     /// The whole state as JSON text (`R1ES._from_json` restores it).
     fn _to_json(&self) -> PyResult<String> {
-        serde_json::to_string(&self.saved()).map_err(|e| value_err(e.to_string()))
+        serde_json::to_string(&self.saved()?).map_err(|e| value_err(e.to_string()))
     }
 
     #[staticmethod]
@@ -455,7 +552,7 @@ impl PyR1es {
             self.es.sigma(),
             self.es.generation(),
             self.evaluations,
-            self.es.config().rpsa.is_some()
+            self.es.rpsa().is_some()
         )
     }
 }

@@ -59,7 +59,7 @@ use rpsa_core::rng::{derive_rng, mix64, streams};
 use rpsa_core::{Checkpoint, LogOffsets, Machine, Metrics, Rng, RunDir, RunLogs};
 use rpsa_envs::rollout::EpisodeBreakdown;
 use rpsa_envs::{Env, Kwargs, TimeLimit, make};
-use rpsa_es::{Maximize, R1es, Strategy};
+use rpsa_es::DynStrategy;
 use serde::{Deserialize, Serialize};
 
 use crate::ErlError;
@@ -173,7 +173,7 @@ pub struct Trainer {
     sac_env: Option<Box<dyn Env>>,
     layout: ActorLayout,
     det_dim: usize,
-    es: Option<Maximize<R1es>>,
+    es: Option<Box<dyn DynStrategy>>,
     sac: Option<Sac>,
     buffer: Option<ReplayBuffer>,
     /// SAC's warm-up actions (stream `WARMUP`).
@@ -276,6 +276,14 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
     let m = xs.iter().sum::<f64>() / n;
     let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
     (m, v.sqrt())
+}
+
+/// Builds the ES of a run through the strategy registry: the kind and λ rule
+/// of `[es]`, its seed from the run's, maximising. The trainer and the MPI
+/// replicas build it here, so that both hold the same strategy.
+pub(crate) fn build_es(cfg: &TrainConfig, m0: Vec<f64>) -> Result<Box<dyn DynStrategy>, ErlError> {
+    let es_cfg = cfg.es.es_config(sub_seed(cfg.seed, streams::ES), m0)?;
+    Ok(rpsa_es::registry::build(&es_cfg)?)
 }
 
 /// Rollout worker threads of a run (`threads = 0`: all cores).
@@ -475,9 +483,8 @@ impl Trainer {
                 .map_err(|e| bad(name, e.to_string()))?;
         }
         if let Some(es) = t.es.as_mut() {
-            let state = serde_json::from_slice(ck.require(&path, "es")?)
+            es.set_state_bytes(ck.require(&path, "es")?)
                 .map_err(|e| bad("es", e.to_string()))?;
-            es.set_state(state)?;
         }
         if t.sac.is_some() {
             t.sac = Some(Sac::load_state(ck.require(&path, "sac")?)?);
@@ -538,7 +545,7 @@ impl Trainer {
         let det_dim = layout.deterministic_dim();
         let es = if cfg.algo.uses_es() {
             let m0 = sac.actor_flat_f64()[..det_dim].to_vec();
-            Some(crate::dist::build_es(&cfg, m0)?)
+            Some(build_es(&cfg, m0)?)
         } else {
             None
         };
@@ -794,7 +801,7 @@ impl Trainer {
             serde_json::to_vec(&self.rng_update).map_err(json_err)?,
         );
         if let Some(es) = &self.es {
-            ck.add("es", serde_json::to_vec(es.state()).map_err(json_err)?);
+            ck.add("es", es.state_bytes()?);
         }
         if let (Some(sac), Some(buffer)) = (&self.sac, &self.buffer) {
             ck.add("sac", sac.save_state()?);
@@ -809,7 +816,10 @@ impl Trainer {
     /// The run's files are the same bytes as without it.
     pub fn distribute(&mut self, transport: Box<dyn Transport>) -> Result<(), ErlError> {
         let es_state = match &self.es {
-            Some(es) => Some(serde_json::to_string(es.state()).map_err(json_err)?),
+            Some(es) => Some(
+                String::from_utf8(es.state_bytes()?)
+                    .map_err(|e| ErlError::Data(format!("ES state: {e}")))?,
+            ),
             None => None,
         };
         self.dist = Some(Coordinator::start(

@@ -1,0 +1,462 @@
+//! sep-CMA-ES (Ros & Hansen, "A simple modification in CMA-ES achieving
+//! linear time and space complexity", PPSN 2008): CMA-ES with a diagonal
+//! covariance `C = diag(c)`, so that sampling, the update and the memory are
+//! O(n) per candidate.
+//!
+//! With `d = √c` (coordinate-wise), generation t samples
+//! `x_k = m + σ d ⊙ z_k`, `z_k ~ N(0, I)`, and with the μ best
+//! (weights w, μ_eff = 1/Σw²):
+//! - `m ← Σ w_k x_{k:λ}`, `z_w = Σ w_k z_{k:λ}`;
+//! - CSA path `s ← (1 − c_s) s + √(μ_eff c_s (2 − c_s)) z_w`;
+//! - `h_σ = [‖s‖ / √(1 − (1 − c_s)^{2(t+1)}) < (1.4 + 2/(n+1)) E‖N(0,I)‖]`;
+//! - CMA path `p ← (1 − c_c) p + h_σ √(c_c (2 − c_c) μ_eff) d ⊙ z_w`;
+//! - `c ← (1 − c_cov) c + (c_cov/μ_eff) p² + c_cov (1 − 1/μ_eff) Σ w_k (d ⊙ z_{k:λ})²`
+//!   (the diagonal of CMA-ES's rank-one and rank-μ updates, Ros & Hansen eq. 2 with
+//!   the covariance learning rate multiplied by (n + 2)/3, their §3);
+//! - `σ ← σ exp((c_s/d_σ)(‖s‖/E‖N(0,I)‖ − 1))`.
+//!
+//! Defaults are PyPop7 0.0.82's `es/sepcmaes.py`: λ = 4 + ⌊3 ln n⌋,
+//! μ = ⌊λ/2⌋, w_i ∝ ln((λ+1)/2) − ln i, c_c = 4/(n + 4),
+//! c_s = (μ_eff + 2)/(n + μ_eff + 3), d_σ = 1 + c_s + 2√max(0, (μ_eff − 1)/(n + 1) − 1),
+//! c_cov as below, E‖N(0,I)‖ ≈ √n (1 − 1/(4n) + 1/(21n²)); a coordinate with
+//! c ≤ 0 samples with d = 1 there, as PyPop7 does.
+//!
+//! Departures from PyPop7, each for the ask/tell setting of this crate:
+//! - no restarts (PyPop7 restarts with a doubled λ on stagnation or σ below
+//!   1e-12): a caller that wants them stops and starts again, and RPSA
+//!   ([`crate::Rpsa`]) is the population-size control here;
+//! - when λ changes between generations (RPSA), μ, the weights, μ_eff, c_s,
+//!   d_σ and c_cov are recomputed from the new λ, as PyPop7 recomputes them
+//!   on a restart;
+//! - normals come from this crate's per-candidate streams, so the bits differ
+//!   from NumPy's; the agreement is statistical (`scripts/reference/pypop7_es/`).
+
+use rpsa_core::Metrics;
+use rpsa_core::rng::streams;
+use serde::{Deserialize, Serialize};
+
+use crate::EsError;
+use crate::error::check_finite;
+use crate::lambda::Resizable;
+use crate::r1es::default_lambda;
+use crate::ranking::{WeightScheme, argsort, recombination_weights};
+use crate::sampler::NormalStream;
+use crate::strategy::{Population, Strategy};
+
+/// Parameters of sep-CMA-ES; `None`: PyPop7's default (module docs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SepCmaesConfig {
+    /// Seed of every draw (generation t, candidate k: stream `(seed, ES, t, k)`).
+    pub seed: u64,
+    /// Population size λ ≥ 4.
+    pub lambda: Option<usize>,
+    /// Learning rate of the CMA path.
+    pub c_c: Option<f64>,
+    /// Learning rate of the CSA path.
+    pub c_s: Option<f64>,
+    /// Learning rate of the diagonal covariance.
+    pub c_cov: Option<f64>,
+    /// Step-size damping.
+    pub d_sigma: Option<f64>,
+    /// Shorten an injected solution's step `(x − m)/(σ d)` to norm
+    /// `√n + 2n/(n + 2)` (Hansen 2011); `false`: take it as it is.
+    pub clip_injection: bool,
+}
+
+impl Default for SepCmaesConfig {
+    fn default() -> Self {
+        Self {
+            seed: 0,
+            lambda: None,
+            c_c: None,
+            c_s: None,
+            c_cov: None,
+            d_sigma: None,
+            clip_injection: true,
+        }
+    }
+}
+
+/// Everything sep-CMA-ES changes from generation to generation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SepCmaesState {
+    pub generation: u64,
+    pub mean: Vec<f64>,
+    pub sigma: f64,
+    /// CSA evolution path s.
+    pub path_sigma: Vec<f64>,
+    /// CMA evolution path p.
+    pub path_c: Vec<f64>,
+    /// Diagonal of the covariance, c.
+    pub diag: Vec<f64>,
+    pub lambda: usize,
+    /// Fitness of the generation last told, sorted ascending.
+    pub ranked: Vec<f64>,
+}
+
+/// Rates that depend on λ (through μ_eff) and n.
+#[derive(Debug, Clone, Copy)]
+struct Rates {
+    c_c: f64,
+    c_s: f64,
+    c_cov: f64,
+    d_sigma: f64,
+    mu_eff: f64,
+}
+
+/// sep-CMA-ES over `R^n`, minimising (module docs).
+#[derive(Debug, Clone)]
+pub struct SepCmaes {
+    cfg: SepCmaesConfig,
+    dim: usize,
+    e_chi: f64,
+    state: SepCmaesState,
+    weights: Vec<f64>,
+    rates: Rates,
+    /// d = √c (1 where c ≤ 0), kept in step with `state.diag`.
+    d: Vec<f64>,
+    pop: Population,
+    /// The standard normals z_k of the population asked (λ × n).
+    z: Vec<f64>,
+    asked: bool,
+    idx: Vec<usize>,
+}
+
+fn bad(field: &'static str, value: String, allowed: &'static str) -> EsError {
+    EsError::InvalidConfig {
+        field,
+        value,
+        allowed,
+    }
+}
+
+impl SepCmaes {
+    pub fn new(cfg: SepCmaesConfig, m0: Vec<f64>, sigma0: f64) -> Result<Self, EsError> {
+        let dim = m0.len();
+        if dim == 0 {
+            return Err(bad("m0", "[]".into(), "allowed: at least one coordinate"));
+        }
+        check_finite("m0", &m0)?;
+        if !(sigma0 > 0.0 && sigma0.is_finite()) {
+            return Err(bad(
+                "sigma0",
+                sigma0.to_string(),
+                "allowed: finite sigma0 > 0",
+            ));
+        }
+        let lambda = cfg.lambda.unwrap_or_else(|| default_lambda(dim));
+        if lambda < 4 {
+            return Err(bad("lambda", lambda.to_string(), "allowed: lambda >= 4"));
+        }
+        for (field, v, ok) in [
+            ("c_c", cfg.c_c, cfg.c_c.is_none_or(|v| v > 0.0 && v <= 1.0)),
+            ("c_s", cfg.c_s, cfg.c_s.is_none_or(|v| v > 0.0 && v < 1.0)),
+            (
+                "c_cov",
+                cfg.c_cov,
+                cfg.c_cov.is_none_or(|v| v > 0.0 && v <= 1.0),
+            ),
+            (
+                "d_sigma",
+                cfg.d_sigma,
+                cfg.d_sigma.is_none_or(|v| v > 0.0 && v.is_finite()),
+            ),
+        ] {
+            if !ok {
+                return Err(bad(
+                    field,
+                    format!("{v:?}"),
+                    "allowed: c_c, c_cov in (0, 1], c_s in (0, 1), d_sigma > 0",
+                ));
+            }
+        }
+        let n = dim as f64;
+        let e_chi = n.sqrt() * (1.0 - 1.0 / (4.0 * n) + 1.0 / (21.0 * n * n));
+        let (weights, rates) = Self::rates_for(&cfg, dim, lambda);
+        let state = SepCmaesState {
+            generation: 0,
+            mean: m0,
+            sigma: sigma0,
+            path_sigma: vec![0.0; dim],
+            path_c: vec![0.0; dim],
+            diag: vec![1.0; dim],
+            lambda,
+            ranked: Vec::new(),
+        };
+        Ok(Self {
+            cfg,
+            dim,
+            e_chi,
+            state,
+            weights,
+            rates,
+            d: vec![1.0; dim],
+            pop: Population::new(dim),
+            z: Vec::new(),
+            asked: false,
+            idx: Vec::new(),
+        })
+    }
+
+    /// The weights and the λ-dependent rates (PyPop7's defaults where the
+    /// config leaves them out).
+    fn rates_for(cfg: &SepCmaesConfig, dim: usize, lambda: usize) -> (Vec<f64>, Rates) {
+        let n = dim as f64;
+        let (w, mu_eff) = recombination_weights(lambda, WeightScheme::Pypop7);
+        let c_s = cfg.c_s.unwrap_or((mu_eff + 2.0) / (n + mu_eff + 3.0));
+        let c_cov = cfg.c_cov.unwrap_or_else(|| {
+            let rank_one = (1.0 / mu_eff) * (2.0 / (n + 2f64.sqrt()).powi(2));
+            let rank_mu = (1.0 - 1.0 / mu_eff)
+                * (1.0f64).min((2.0 * mu_eff - 1.0) / ((n + 2.0).powi(2) + mu_eff));
+            (rank_one + rank_mu) * (n + 2.0) / 3.0
+        });
+        let d_sigma = cfg
+            .d_sigma
+            .unwrap_or(1.0 + c_s + 2.0 * ((mu_eff - 1.0) / (n + 1.0) - 1.0).max(0.0).sqrt());
+        let rates = Rates {
+            c_c: cfg.c_c.unwrap_or(4.0 / (n + 4.0)),
+            c_s,
+            c_cov,
+            d_sigma,
+            mu_eff,
+        };
+        (w, rates)
+    }
+
+    pub fn config(&self) -> &SepCmaesConfig {
+        &self.cfg
+    }
+
+    fn refresh_d(&mut self) {
+        for (d, &c) in self.d.iter_mut().zip(&self.state.diag) {
+            *d = if c > 0.0 { c.sqrt() } else { 1.0 };
+        }
+    }
+}
+
+impl Strategy for SepCmaes {
+    type State = SepCmaesState;
+
+    fn dim(&self) -> usize {
+        self.dim
+    }
+    fn lambda(&self) -> usize {
+        self.state.lambda
+    }
+    fn generation(&self) -> u64 {
+        self.state.generation
+    }
+
+    fn ask(&mut self) -> &Population {
+        if !self.asked {
+            let (lambda, n) = (self.state.lambda, self.dim);
+            self.pop.resize(lambda);
+            self.z.resize(lambda * n, 0.0);
+            let t = self.state.generation;
+            let sigma = self.state.sigma;
+            for k in 0..lambda {
+                let z = &mut self.z[k * n..(k + 1) * n];
+                NormalStream::new(self.cfg.seed, &[streams::ES, t, k as u64]).fill(z);
+                let x = self.pop.get_mut(k);
+                for ((xi, (&zi, &di)), &mi) in x
+                    .iter_mut()
+                    .zip(z.iter().zip(&self.d))
+                    .zip(&self.state.mean)
+                {
+                    *xi = mi + sigma * di * zi;
+                }
+            }
+            self.asked = true;
+        }
+        &self.pop
+    }
+
+    fn inject(&mut self, index: usize, x: &[f64]) -> Result<f64, EsError> {
+        if !self.asked {
+            return Err(EsError::NotAsked {
+                call: "inject",
+                generation: self.state.generation,
+            });
+        }
+        if index >= self.state.lambda {
+            return Err(EsError::InjectIndex {
+                index,
+                lambda: self.state.lambda,
+            });
+        }
+        if x.len() != self.dim {
+            return Err(EsError::Dimension {
+                what: "injected x",
+                expected: self.dim,
+                got: x.len(),
+            });
+        }
+        check_finite("injected x", x)?;
+        let (n, sigma) = (self.dim, self.state.sigma);
+        let z = &mut self.z[index * n..(index + 1) * n];
+        for (((zi, &xi), &mi), &di) in z.iter_mut().zip(x).zip(&self.state.mean).zip(&self.d) {
+            *zi = (xi - mi) / (sigma * di);
+        }
+        let nf = n as f64;
+        let c_y = nf.sqrt() + 2.0 * nf / (nf + 2.0);
+        let norm = z.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let factor = if self.cfg.clip_injection && norm > c_y {
+            c_y / norm
+        } else {
+            1.0
+        };
+        let row = self.pop.get_mut(index);
+        for (((o, zi), &mi), &di) in row
+            .iter_mut()
+            .zip(z.iter_mut())
+            .zip(&self.state.mean)
+            .zip(&self.d)
+        {
+            *zi *= factor;
+            *o = mi + sigma * di * *zi;
+        }
+        Ok(factor)
+    }
+
+    fn tell(&mut self, fitness: &[f64]) -> Result<Metrics, EsError> {
+        if !self.asked {
+            return Err(EsError::NotAsked {
+                call: "tell",
+                generation: self.state.generation,
+            });
+        }
+        let lambda = self.state.lambda;
+        if fitness.len() != lambda {
+            return Err(EsError::FitnessLength {
+                expected: lambda,
+                got: fitness.len(),
+            });
+        }
+        if let Some(index) = fitness.iter().position(|f| f.is_nan()) {
+            return Err(EsError::NanFitness { index });
+        }
+        let n = self.dim;
+        let r = self.rates;
+        argsort(fitness, &mut self.idx);
+        let mut z_w = vec![0.0; n];
+        let mut mean = vec![0.0; n];
+        let mut dz_w = vec![0.0; n];
+        for (k, &w) in self.weights.iter().enumerate() {
+            let i = self.idx[k];
+            let z = &self.z[i * n..(i + 1) * n];
+            let x = self.pop.get(i);
+            for j in 0..n {
+                z_w[j] += w * z[j];
+                mean[j] += w * x[j];
+                let dz = self.d[j] * z[j];
+                dz_w[j] += w * dz * dz;
+            }
+        }
+        let s_2 = (r.mu_eff * r.c_s * (2.0 - r.c_s)).sqrt();
+        let mut s_sq = 0.0;
+        for (s, zw) in self.state.path_sigma.iter_mut().zip(&z_w) {
+            *s = (1.0 - r.c_s) * *s + s_2 * zw;
+            s_sq += *s * *s;
+        }
+        let s_norm = s_sq.sqrt();
+        let t = self.state.generation;
+        let bias = (1.0 - (1.0 - r.c_s).powf(2.0 * (t as f64 + 1.0))).sqrt();
+        let h_sigma = s_norm / bias < (1.4 + 2.0 / (n as f64 + 1.0)) * self.e_chi;
+        let h = if h_sigma {
+            (r.c_c * (2.0 - r.c_c)).sqrt() * r.mu_eff.sqrt()
+        } else {
+            0.0
+        };
+        for j in 0..n {
+            let p = &mut self.state.path_c[j];
+            *p = (1.0 - r.c_c) * *p + h * self.d[j] * z_w[j];
+            let c = &mut self.state.diag[j];
+            *c = (1.0 - r.c_cov) * *c
+                + (1.0 / r.mu_eff) * r.c_cov * *p * *p
+                + r.c_cov * (1.0 - 1.0 / r.mu_eff) * dz_w[j];
+        }
+        self.state.sigma *= ((r.c_s / r.d_sigma) * (s_norm / self.e_chi - 1.0)).exp();
+        self.state.mean = mean;
+        self.refresh_d();
+        self.state.ranked.clear();
+        self.state
+            .ranked
+            .extend(self.idx.iter().map(|&i| fitness[i]));
+        self.state.generation += 1;
+        self.asked = false;
+        let mut m = Metrics::new();
+        m.set("es/generation", t as f64)
+            .set("es/lambda", lambda as f64)
+            .set("es/mu", self.weights.len() as f64)
+            .set("es/best_f", self.state.ranked[0])
+            .set("es/median_f", self.state.ranked[lambda / 2])
+            .set("es/worst_f", self.state.ranked[lambda - 1])
+            .set("es/sigma", self.state.sigma)
+            .set("es/path_norm", s_norm);
+        Ok(m)
+    }
+
+    fn mean(&self) -> &[f64] {
+        &self.state.mean
+    }
+    fn sigma(&self) -> f64 {
+        self.state.sigma
+    }
+    fn state(&self) -> SepCmaesState {
+        self.state.clone()
+    }
+
+    fn set_state(&mut self, state: SepCmaesState) -> Result<(), EsError> {
+        for (what, v) in [
+            ("state.mean", &state.mean),
+            ("state.path_sigma", &state.path_sigma),
+            ("state.path_c", &state.path_c),
+            ("state.diag", &state.diag),
+        ] {
+            if v.len() != self.dim {
+                return Err(EsError::Dimension {
+                    what,
+                    expected: self.dim,
+                    got: v.len(),
+                });
+            }
+            check_finite(what, v)?;
+        }
+        if !(state.sigma > 0.0 && state.sigma.is_finite()) || state.lambda < 4 {
+            return Err(EsError::IncompatibleState(format!(
+                "sigma = {} must be finite and > 0, lambda = {} >= 4",
+                state.sigma, state.lambda
+            )));
+        }
+        let lambda = state.lambda;
+        self.state = state;
+        let (w, rates) = Self::rates_for(&self.cfg, self.dim, lambda);
+        self.weights = w;
+        self.rates = rates;
+        self.refresh_d();
+        self.asked = false;
+        Ok(())
+    }
+}
+
+impl Resizable for SepCmaes {
+    fn set_lambda(&mut self, lambda: usize) -> Result<(), EsError> {
+        if lambda < 4 {
+            return Err(bad("lambda", lambda.to_string(), "allowed: lambda >= 4"));
+        }
+        if lambda != self.state.lambda {
+            self.state.lambda = lambda;
+            let (w, rates) = Self::rates_for(&self.cfg, self.dim, lambda);
+            self.weights = w;
+            self.rates = rates;
+            self.asked = false;
+        }
+        Ok(())
+    }
+
+    fn ranked_fitness(&self) -> &[f64] {
+        &self.state.ranked
+    }
+}
