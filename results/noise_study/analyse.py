@@ -178,6 +178,17 @@ def load_run(d, steps):
     e = eval_at(evals, steps)
     done = e is not None and e["step"] >= steps and e["grid_step"] >= steps
     gens = [r for r in m if r["step"] <= steps]
+    # how noisy the ranking is: a candidate's reward noise sd sigma_r sqrt(L) (L: the generation's mean
+    # episode length, its steps over lambda) against its candidates' spread best_f - worst_f
+    noise = float(cfg.get("reward_noise_std", 0.0))
+    ratios, lens, prev = [], [], 0.0
+    for r in gens:
+        ln = (r["step"] - prev) / r["es/lambda"]
+        prev = r["step"]
+        lens.append(ln)
+        spread = r["es/best_f"] - r["es/worst_f"]
+        if spread > 0:
+            ratios.append(noise * math.sqrt(ln) / spread)
     return {
         "dir": d,
         "cfg": cfg,
@@ -189,6 +200,8 @@ def load_run(d, steps):
         "lambda_final": gens[-1]["es/lambda"] if gens else float("nan"),
         "sigma_final": gens[-1]["es/sigma"] if gens else float("nan"),
         "rpsa": rpsa_null.rpsa_table(cfg) is not None,
+        "ep_len": statistics.fmean(lens) if lens else float("nan"),
+        "noise_share": statistics.median(ratios) if ratios else float("nan"),
         "noise": float(cfg.get("reward_noise_std", 0.0)),
         "curve": [(x["grid_step"], x["eval/es_mean"]) for x in evals if x["grid_step"] <= steps],
     }
@@ -220,13 +233,14 @@ def ms(xs, d=1):
 
 def svg_panels(title, panels, ylabel, ymin, ymax, yticks, path, legend):
     """panels: list of (name, draw(x_of, y_of) -> list of svg strings)."""
-    W, H = 380, 300
-    ml, mr, mt, mb = 58, 14, 34, 46
+    W, H = 380, 316
+    ml, mr, mt, mb = 58, 14, 50, 46
     total_w = W * len(panels)
     out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{total_w}" height="{H + 40}" '
            f'viewBox="0 0 {total_w} {H + 40}" font-family="sans-serif" font-size="12">',
            f'<rect width="{total_w}" height="{H + 40}" fill="white"/>',
-           f'<text x="{total_w / 2}" y="18" text-anchor="middle" font-size="14">{title}</text>']
+           f'<text x="{total_w / 2}" y="16" text-anchor="middle" font-size="13">{title[0]}</text>',
+           f'<text x="{total_w / 2}" y="31" text-anchor="middle" font-size="11">{title[1]}</text>']
     for k, (name, draw) in enumerate(panels):
         x0 = k * W + ml
         pw, ph = W - ml - mr, H - mt - mb
@@ -357,6 +371,26 @@ def main():
               f"| {fmt(statistics.fmean(col(f, env, 'gens')))} | {fmt(statistics.fmean(col(r, env, 'gens')))} "
               f"| {ms(col(r, env, 'lambda_mean'))} | {band} | {above}/{len(nl) - above - below}/{below} "
               f"| {ms(col(r, env, 'lambda_final'), 0)} |")
+    w("")
+
+    w("How noisy the ranking is (" + COMMAND + "): *episode length*: a generation's steps over λ, mean over "
+      "generations and runs; *noise sd*: a candidate's return noise σ_r √L at that length; *noise / spread*: "
+      "σ_r √L over the generation's best − worst fitness (as told, noise included), median over generations, "
+      "then mean over runs (min-max). Were the candidates' returns noise alone it would be about "
+      "1/3.08 = 0.32 at λ = 10 and 1/3.73 = 0.27 at λ = 20 (the expected range of 10 and 20 normal "
+      "values, in sd).\n")
+    w("| task | σ_r | rule | episode length | noise sd | noise / spread |")
+    w("|---|---:|---|---:|---:|---|")
+    for env in ENVS:
+        for lv in LEVELS:
+            for rule in ["fixed", "rpsa"]:
+                xs = runs(MAIN[(rule, lv)], env)
+                if not xs:
+                    continue
+                L_ = statistics.fmean(x["ep_len"] for x in xs)
+                ns = [x["noise_share"] for x in xs]
+                w(f"| {env} | {lv:g} | {rule} | {L_:.0f} | {lv * math.sqrt(L_):.1f} | {fmt(statistics.fmean(ns), 3)} "
+                  f"({fmt(min(ns), 3)}-{fmt(max(ns), 3)}) |")
     w("")
 
     # ---------------------------------------------------------------- Q1
@@ -551,7 +585,7 @@ def main():
     # ---------------------------------------------------------------- figures
     def lam_panel(env):
         def draw(x_of, y_of):
-            o = [f'<line x1="{x_of(0.0, -60):.1f}" x2="{x_of(3.0, 60):.1f}" y1="{y_of(10):.1f}" y2="{y_of(10):.1f}" '
+            o = [f'<line x1="{x_of(0.0, -51):.1f}" x2="{x_of(3.0, 51):.1f}" y1="{y_of(10):.1f}" y2="{y_of(10):.1f}" '
                  f'stroke="#777" stroke-width="2" stroke-dasharray="5,3"/>']
             series = [(MAIN[("rpsa", lv)], lv, 0.0, "#1f5fbf") for lv in LEVELS]
             series += [("rpsa_clambda0.1_s3", 3.0, 34.0, "#d07a00"), ("rpsa_literal_s3", 3.0, -34.0, "#2a9d3a")]
@@ -567,7 +601,8 @@ def main():
             return o
         return draw
 
-    svg_panels("RPSA's mean λ over the run against reward noise (points: runs; bars: shuffled-r null 2.5-97.5%)",
+    svg_panels(("RPSA's mean λ over the run against reward noise (5 seeds, 300k steps)",
+                "points: each run's mean λ; bars: its shuffled-r null, 2.5-97.5%; dashed: fixed λ = 10"),
                [(env, lam_panel(env)) for env in ENVS], "mean λ over the run", 0, 100, [0, 10, 20, 40, 60, 80, 100],
                os.path.join(a.fig_dir, "lambda_vs_noise.svg"),
                [("#1f5fbf", "RPSA (c_λ = 1)", "dot"), ("#d07a00", "c_λ = 0.1", "dot"),
@@ -617,23 +652,25 @@ def main():
     for env in ENVS:
         p = os.path.join(a.fig_dir, f".returns_{env}.svg")
         lo, hi, ticks = ranges[env]
-        svg_panels("", [(env, ret_panel(env))], "ES-mean test return at 300k", lo, hi, ticks, p, [])
+        svg_panels(("", ""), [(env, ret_panel(env))], "ES-mean test return at 300k", lo, hi, ticks, p, [])
         parts.append(open(p).read().split("\n"))
         os.remove(p)
     W = 380
-    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W * 2}" height="380" viewBox="0 0 {W * 2} 380" '
-           'font-family="sans-serif" font-size="12">', f'<rect width="{W * 2}" height="380" fill="white"/>',
-           f'<text x="{W}" y="18" text-anchor="middle" font-size="14">Noise-free test return of the ES mean at 300k '
-           'against reward noise (bars: mean ± sd; circles: seeds)</text>']
+    out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{W * 2}" height="390" viewBox="0 0 {W * 2} 390" '
+           'font-family="sans-serif" font-size="12">', f'<rect width="{W * 2}" height="390" fill="white"/>',
+           f'<text x="{W}" y="16" text-anchor="middle" font-size="13">Noise-free test return of the ES mean at 300k '
+           'against reward noise</text>',
+           f'<text x="{W}" y="31" text-anchor="middle" font-size="11">bars: mean ± sd over 5 seeds; circles: '
+           'seeds; fixed λ = 10 against RPSA</text>']
     for k, lines in enumerate(parts):
         out.append(f'<g transform="translate({k * W},0)">')
-        out.extend(l for l in lines[3:] if l and not l.startswith("</svg"))
+        out.extend(l for l in lines[4:] if l and not l.startswith("</svg"))
         out.append("</g>")
     lx = 10
     for color, label in [("#555", "fixed λ = 10"), ("#1f5fbf", "RPSA (c_λ = 1)"), ("#d07a00", "RPSA c_λ = 0.1"),
                          ("#2a9d3a", "RPSA literal sign")]:
-        out.append(f'<line x1="{lx}" x2="{lx + 14}" y1="{358}" y2="{358}" stroke="{color}" stroke-width="3"/>')
-        out.append(f'<text x="{lx + 18}" y="362">{label}</text>')
+        out.append(f'<line x1="{lx}" x2="{lx + 14}" y1="372" y2="372" stroke="{color}" stroke-width="3"/>')
+        out.append(f'<text x="{lx + 18}" y="376">{label}</text>')
         lx += 30 + 6.6 * len(label)
     out.append("</svg>")
     open(os.path.join(a.fig_dir, "returns_vs_noise.svg"), "w").write("\n".join(out) + "\n")
