@@ -335,7 +335,8 @@ def main():
       "(10 episodes) at 300k. Tests: Welch's t (t distribution via the regularised incomplete beta), "
       "the paired t over seeds (the fixed and RPSA runs of a seed share m0, the first generation and "
       f"the noise stream), percentile bootstrap 95% CIs ({a.boot} resamples, seeded). Holm over the two "
-      "tasks where a claim is per task.\n")
+      "tasks where a claim is per task. With 5 seeds the percentile bootstrap is narrower than the t "
+      "interval (it can exclude 0 where the t test gives p > 0.05); the verdicts rest on the t tests.\n")
     if missing:
         w("**Runs not in the analysis** (no evaluation at 300k): " + ", ".join(missing) + ".\n")
     else:
