@@ -126,10 +126,10 @@ def main():
     w("## Returns\n")
     w(f"{COMMAND}. Mean ± sd over the seeds in *seeds* (those with a finished plain run; the clipped "
       "column uses the same seeds); *Δ*: plain − clipped, mean of the per-seed differences; *p pair*: "
-      "paired t over seeds; *p W*: Welch. *reported*: `eval/return`, the policy the hybrid reports (the "
+      "paired t over seeds; *p pair Holm*: Holm over the tasks compared; *p W*: Welch. *reported*: `eval/return`, the policy the hybrid reports (the "
       "better of ES mean and SAC actor on the selection episodes); *ES mean*: `eval/es_mean`.\n")
-    w("| task | seeds | policy | measure | clipped | plain | Δ | per-seed Δ | p pair | p W |")
-    w("|---|---|---|---|---|---|---:|---|---:|---:|")
+    w("| task | seeds | policy | measure | clipped | plain | Δ | per-seed Δ | p pair | p pair Holm | p W |")
+    w("|---|---|---|---|---|---|---:|---|---:|---:|---:|")
     summary = []
     compared = []
     for task in TASKS:
@@ -149,12 +149,24 @@ def main():
                 ds = [x - y for x, y in zip(pl, cl)]
                 _, _, _, pp = A.one_sample(ds)
                 _, _, _, pw = A.welch(pl, cl)
-                summary.append((task, pol, meas, cl, pl, ds, pp, pw))
-                w(f"| {task} | {','.join(map(str, ss))} | {pol} | {meas} | {ms(cl)} | {ms(pl)} "
-                  f"| {fmt(statistics.fmean(ds))} | {', '.join(fmt(d) for d in ds)} | {fp(pp)} | {fp(pw)} |")
+                summary.append((task, pol, meas, cl, pl, ds, pp, pw, ss))
+    # Holm over the tasks compared, per policy and measure (on the paired p)
+    holm_of = {}
+    for pol in ["reported", "ES mean"]:
+        for meas in ["final", "AUC"]:
+            rows = [x for x in summary if x[1] == pol and x[2] == meas]
+            for x, h in zip(rows, A.holm([x[6] for x in rows])):
+                holm_of[(x[0], pol, meas)] = h
+    summary = [x + (holm_of[(x[0], x[1], x[2])],) for x in summary]
+    for task, pol, meas, cl, pl, ds, pp, pw, ss, h in sorted(summary, key=lambda x: TASKS.index(x[0])):
+        w(f"| {task} | {','.join(map(str, ss))} | {pol} | {meas} | {ms(cl)} | {ms(pl)} "
+          f"| {fmt(statistics.fmean(ds))} | {', '.join(fmt(d) for d in ds)} | {fp(pp)} | {fp(h)} | {fp(pw)} |")
     if not compared:
         w("No task has 2 finished plain runs yet.\n")
     w("")
+    fin = [(t, s_, k) for t, ss in compared for s_ in ss for k in (0, 1)]
+    es_rep = sum(1 for t, s_, k in fin if not data[(t, s_)][k]["evals"][-1].get("eval/chose_sac"))
+    w(f"At {a.steps // 1000}k the reported policy is the ES mean in {es_rep} of the {len(fin)} runs compared.\n")
 
     w("## Mechanism, per run\n")
     w(f"{COMMAND}, from metrics.jsonl (generations ending by {a.steps // 1000}k). *gens*: generations; "
@@ -162,10 +174,11 @@ def main():
       "(`charts/injected_return` = `es/best_f`), count and share; *clip, first 3 / last 5*: median "
       "`es/inject_clip` (1 = the actor's step put in whole; always 1 for plain); *σ at 25k/50k/100k*, "
       "*λ at 100k*: of the last generation ending by then; *SAC reported*: evaluations (of those up to "
-      "100k) in which the reported policy was the SAC actor (`eval/chose_sac`).\n")
+      "100k) in which the reported policy was the SAC actor (`eval/chose_sac`); *SAC best at step*: the "
+      "generations' last steps where the SAC actor was the best candidate, with its return.\n")
     w("| task | seed | rule | gens | SAC best | clip, first 3 | clip, last 5 | σ at 25k | σ at 50k | σ at 100k "
-      "| λ at 100k | SAC reported |")
-    w("|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---|")
+      "| λ at 100k | SAC reported | SAC best at step (its return) |")
+    w("|---|---:|---|---:|---|---:|---:|---:|---:|---:|---:|---|---|")
     mech = {}
     for task in TASKS:
         for s in SEEDS:
@@ -174,8 +187,10 @@ def main():
                 if r is None or not r["m"]:
                     continue
                 m = r["m"]
-                best = sum(1 for g in m if g.get("charts/injected_return") is not None
-                           and g["charts/injected_return"] >= g["es/best_f"] - 1e-9 * max(1.0, abs(g["es/best_f"])))
+                bests = [g for g in m if g.get("charts/injected_return") is not None
+                         and g["charts/injected_return"] >= g["es/best_f"] - 1e-9 * max(1.0, abs(g["es/best_f"]))]
+                best = len(bests)
+                where = ", ".join(f"{g['step'] / 1000:.1f}k ({g['charts/injected_return']:.0f})" for g in bests)
                 inj = sum(1 for g in m if g.get("charts/injected_return") is not None)
                 clip = [g["es/inject_clip"] for g in m if g.get("es/inject_clip") is not None]
                 ch = [e.get("eval/chose_sac") for e in r["evals"] if e.get("eval/chose_sac") is not None]
@@ -187,7 +202,7 @@ def main():
                 w(f"| {task} | {s} | {rule}{tag} | {len(m)} | {best}/{inj} ({100 * best / max(inj, 1):.0f}%) "
                   f"| {statistics.median(clip[:3]):.2g} | {statistics.median(clip[-5:]):.2g} "
                   f"| {' | '.join(f'{x:.2e}' if x == x else '–' for x in sg)} | {fmt(lam, 0)} "
-                  f"| {int(sum(ch))}/{len(ch)} |")
+                  f"| {int(sum(ch))}/{len(ch)} | {where} |")
     w("")
     w("σ per generation (es/sigma; *clip*: es/inject_clip), clipped against plain, at the generations "
       "ending nearest to each 10k:\n")
@@ -209,7 +224,7 @@ def main():
     text = "\n".join(L) + "\n"
     open(a.out, "w").write(text)
     for row in summary:
-        task, pol, meas, cl, pl, ds, pp, pw = row
+        task, pol, meas, cl, pl, ds, pp, pw = row[:8]
         sys.stderr.write(f"{task} {pol} {meas}: clipped {statistics.fmean(cl):.1f} plain {statistics.fmean(pl):.1f} "
                          f"d {statistics.fmean(ds):.1f} pp {pp:.3f} pw {pw:.3f}\n")
 
