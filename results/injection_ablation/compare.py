@@ -223,10 +223,7 @@ def main():
     w("")
     text = "\n".join(L) + "\n"
     open(a.out, "w").write(text)
-    for row in summary:
-        task, pol, meas, cl, pl, ds, pp, pw = row[:8]
-        sys.stderr.write(f"{task} {pol} {meas}: clipped {statistics.fmean(cl):.1f} plain {statistics.fmean(pl):.1f} "
-                         f"d {statistics.fmean(ds):.1f} pp {pp:.3f} pw {pw:.3f}\n")
+    sys.stderr.write(f"wrote {a.out}\n")
 
 
 if __name__ == "__main__":

@@ -6,7 +6,7 @@ at sigma_r = 3.
 
   python3 results/noise_study/analyse.py [--runs results/noise_study/runs]
           [--out results/noise_study/report.md] [--fig-dir results/noise_study]
-          [--steps 300000] [--perms 1000] [--boot 10000] [--seed 20240528]
+          [--steps 300000] [--perms 1000] [--boot 10000] [--seed 20240528] [--summary]
 
 Writes report.md, lambda_vs_noise.svg and returns_vs_noise.svg. Standard library only.
 
@@ -292,6 +292,7 @@ def main():
     ap.add_argument("--perms", type=int, default=1000)
     ap.add_argument("--boot", type=int, default=10000)
     ap.add_argument("--seed", type=int, default=20240528)
+    ap.add_argument("--summary", action="store_true", help="the key numbers as JSON on stderr")
     a = ap.parse_args()
 
     variants = list(MAIN.values()) + EXTRA
@@ -680,7 +681,10 @@ def main():
                "trend": trend_rows, "inter": [r[:4] + [r[6]] for r in inter],
                "q3": {":".join(map(str, k)): v for k, v in q3.items()},
                "above": k_above, "below": k_below, "n_null": n_all, "p_binom": p_binom, "missing": missing}
-    sys.stderr.write(json.dumps(summary, indent=1, default=str) + "\n")
+    if a.summary:
+        sys.stderr.write(json.dumps(summary, indent=1, default=str) + "\n")
+    sys.stderr.write(f"wrote {a.out}, {os.path.join(a.fig_dir, 'lambda_vs_noise.svg')}, "
+                     f"{os.path.join(a.fig_dir, 'returns_vs_noise.svg')} ({len(R)} runs)\n")
 
 
 if __name__ == "__main__":
