@@ -30,7 +30,7 @@ use crate::ranking::{
     WeightScheme, argsort, parents, recombination_weights, success_rank_difference,
 };
 use crate::sampler::NormalStream;
-use crate::strategy::{Population, Strategy};
+use crate::strategy::{Population, Strategy, check_inject, generation_metrics};
 
 /// Parameters of R1-ES; `Default` holds Li & Zhang's values. Unknown keys are
 /// an error. The initial mean m0 and step size σ0 are arguments of
@@ -408,7 +408,6 @@ impl R1es {
         }
         std::mem::swap(&mut self.state.mean, &mut self.new_mean);
 
-        let mut metrics = Metrics::new();
         let t = self.state.generation;
         let mut q = f64::NAN;
         if !self.state.prev_fitness.is_empty() {
@@ -429,14 +428,8 @@ impl R1es {
         self.state.generation += 1;
         self.asked = false;
 
+        let mut metrics = generation_metrics(t, mu, &self.state.prev_fitness, self.state.sigma);
         metrics
-            .set("es/generation", t as f64)
-            .set("es/lambda", lambda as f64)
-            .set("es/mu", mu as f64)
-            .set("es/best_f", self.state.prev_fitness[0])
-            .set("es/median_f", self.state.prev_fitness[lambda / 2])
-            .set("es/worst_f", self.state.prev_fitness[lambda - 1])
-            .set("es/sigma", self.state.sigma)
             .set("es/q", q)
             .set("es/s", self.state.s)
             .set("es/path_norm", path_sq.sqrt());
@@ -544,26 +537,8 @@ impl Strategy for R1es {
     }
 
     fn inject(&mut self, index: usize, x: &[f64]) -> Result<f64, EsError> {
-        if !self.asked {
-            return Err(EsError::NotAsked {
-                call: "inject",
-                generation: self.state.generation,
-            });
-        }
-        if index >= self.state.lambda {
-            return Err(EsError::InjectIndex {
-                index,
-                lambda: self.state.lambda,
-            });
-        }
-        if x.len() != self.dim {
-            return Err(EsError::Dimension {
-                what: "injected x",
-                expected: self.dim,
-                got: x.len(),
-            });
-        }
-        check_finite("injected x", x)?;
+        let st = &self.state;
+        check_inject(self.asked, st.generation, index, st.lambda, x, self.dim)?;
         // Hansen (2011), "Injecting external solutions into CMA-ES": the step
         // y = (x − m)/σ is shortened to Mahalanobis norm at most
         // c_y = √n + 2n/(n + 2).

@@ -41,7 +41,7 @@ use crate::lambda::Resizable;
 use crate::r1es::default_lambda;
 use crate::ranking::{WeightScheme, argsort, recombination_weights};
 use crate::sampler::NormalStream;
-use crate::strategy::{Population, Strategy};
+use crate::strategy::{Population, Strategy, check_inject, check_tell, generation_metrics};
 
 /// Parameters of sep-CMA-ES; `None`: PyPop7's default (module docs).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -274,26 +274,8 @@ impl Strategy for SepCmaes {
     }
 
     fn inject(&mut self, index: usize, x: &[f64]) -> Result<f64, EsError> {
-        if !self.asked {
-            return Err(EsError::NotAsked {
-                call: "inject",
-                generation: self.state.generation,
-            });
-        }
-        if index >= self.state.lambda {
-            return Err(EsError::InjectIndex {
-                index,
-                lambda: self.state.lambda,
-            });
-        }
-        if x.len() != self.dim {
-            return Err(EsError::Dimension {
-                what: "injected x",
-                expected: self.dim,
-                got: x.len(),
-            });
-        }
-        check_finite("injected x", x)?;
+        let st = &self.state;
+        check_inject(self.asked, st.generation, index, st.lambda, x, self.dim)?;
         let (n, sigma) = (self.dim, self.state.sigma);
         let z = &mut self.z[index * n..(index + 1) * n];
         for (((zi, &xi), &mi), &di) in z.iter_mut().zip(x).zip(&self.state.mean).zip(&self.d) {
@@ -321,22 +303,8 @@ impl Strategy for SepCmaes {
     }
 
     fn tell(&mut self, fitness: &[f64]) -> Result<Metrics, EsError> {
-        if !self.asked {
-            return Err(EsError::NotAsked {
-                call: "tell",
-                generation: self.state.generation,
-            });
-        }
         let lambda = self.state.lambda;
-        if fitness.len() != lambda {
-            return Err(EsError::FitnessLength {
-                expected: lambda,
-                got: fitness.len(),
-            });
-        }
-        if let Some(index) = fitness.iter().position(|f| f.is_nan()) {
-            return Err(EsError::NanFitness { index });
-        }
+        check_tell(self.asked, self.state.generation, fitness, lambda)?;
         let n = self.dim;
         let r = self.rates;
         argsort(fitness, &mut self.idx);
@@ -386,15 +354,8 @@ impl Strategy for SepCmaes {
             .extend(self.idx.iter().map(|&i| fitness[i]));
         self.state.generation += 1;
         self.asked = false;
-        let mut m = Metrics::new();
-        m.set("es/generation", t as f64)
-            .set("es/lambda", lambda as f64)
-            .set("es/mu", self.weights.len() as f64)
-            .set("es/best_f", self.state.ranked[0])
-            .set("es/median_f", self.state.ranked[lambda / 2])
-            .set("es/worst_f", self.state.ranked[lambda - 1])
-            .set("es/sigma", self.state.sigma)
-            .set("es/path_norm", s_norm);
+        let mut m = generation_metrics(t, self.weights.len(), &self.state.ranked, self.state.sigma);
+        m.set("es/path_norm", s_norm);
         Ok(m)
     }
 

@@ -17,6 +17,7 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::EsError;
+use crate::error::check_finite;
 
 /// λ candidate solutions of dimension n, stored row-major in one flat buffer
 /// that a strategy reuses from generation to generation (no allocation per
@@ -325,4 +326,76 @@ impl<S: Strategy> Strategy for Maximize<S> {
             Objective::Maximise => Objective::Minimise,
         }
     }
+}
+
+/// The checks every strategy's `inject` makes before it touches the
+/// population: a population asked, an index inside it, a finite `x` of
+/// dimension `dim`.
+pub(crate) fn check_inject(
+    asked: bool,
+    generation: u64,
+    index: usize,
+    lambda: usize,
+    x: &[f64],
+    dim: usize,
+) -> Result<(), EsError> {
+    if !asked {
+        return Err(EsError::NotAsked {
+            call: "inject",
+            generation,
+        });
+    }
+    if index >= lambda {
+        return Err(EsError::InjectIndex { index, lambda });
+    }
+    if x.len() != dim {
+        return Err(EsError::Dimension {
+            what: "injected x",
+            expected: dim,
+            got: x.len(),
+        });
+    }
+    check_finite("injected x", x)
+}
+
+/// The checks every strategy's `tell` makes: a population asked, one
+/// fitness per candidate, no NaN.
+pub(crate) fn check_tell(
+    asked: bool,
+    generation: u64,
+    fitness: &[f64],
+    lambda: usize,
+) -> Result<(), EsError> {
+    if !asked {
+        return Err(EsError::NotAsked {
+            call: "tell",
+            generation,
+        });
+    }
+    if fitness.len() != lambda {
+        return Err(EsError::FitnessLength {
+            expected: lambda,
+            got: fitness.len(),
+        });
+    }
+    match fitness.iter().position(|f| f.is_nan()) {
+        Some(index) => Err(EsError::NanFitness { index }),
+        None => Ok(()),
+    }
+}
+
+/// The metrics every strategy's `tell` starts with: generation t, λ, μ and
+/// the best, median and worst of the fitness `ranked` (ascending), σ after
+/// the update.
+pub(crate) fn generation_metrics(t: u64, mu: usize, ranked: &[f64], sigma: f64) -> Metrics {
+    let lambda = ranked.len();
+    let mut m = Metrics::new();
+    m.set("es/generation", t as f64)
+        .set("es/lambda", lambda as f64)
+        .set("es/mu", mu as f64)
+        .set("es/best_f", ranked[0])
+        .set("es/median_f", ranked[lambda / 2])
+        .set("es/worst_f", ranked[lambda - 1])
+        .set("es/sigma", sigma);
+    m
 }
