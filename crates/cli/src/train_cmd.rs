@@ -85,8 +85,8 @@ pub struct ResumeArgs {
 pub struct EvalArgs {
     /// Run directory written by `rpsa train`
     pub dir: PathBuf,
-    /// Deterministic episodes
-    #[arg(long, default_value_t = 10)]
+    /// Deterministic episodes (1 to 100000)
+    #[arg(long, default_value_t = 10, value_parser = clap::builder::RangedU64ValueParser::<usize>::new().range(1..=100_000))]
     pub episodes: usize,
     /// Seed of the episodes' initial states
     #[arg(long, default_value_t = 12345)]

@@ -373,3 +373,15 @@ fn rpsa_es_goes_through_the_registry() {
     let err = fails(es(&["--opt", "c_sigma=0.5"]));
     assert!(err.contains("es.r1es") && err.contains("c_sigma"), "{err}");
 }
+
+#[test]
+fn eval_refuses_zero_episodes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let err = fails(
+        Command::new(BIN)
+            .args(["eval", tmp.path().to_str().unwrap(), "--episodes", "0"])
+            .output()
+            .unwrap(),
+    );
+    assert!(err.contains("--episodes") && err.contains("0"), "{err}");
+}

@@ -284,6 +284,12 @@ impl TrainConfig {
         };
         let mut parsed = Vec::with_capacity(sets.len());
         for set in sets {
+            if set.contains(['\n', '\r']) {
+                return Err(ErlError::Config(format!(
+                    "--set {set:?}: a value may not hold a line break; give each key=value \
+                     as its own --set"
+                )));
+            }
             let (key, raw) = set.split_once('=').ok_or_else(|| {
                 ErlError::Config(format!(
                     "--set {set:?}: expected key=value, e.g. sac.batch_size=256"
@@ -639,6 +645,14 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("episodez") && e.contains("episodes"), "{e}");
+    }
+
+    #[test]
+    fn a_set_with_a_line_break_is_refused() {
+        let e = TrainConfig::resolve(base(), None, &["seed=3\nsteps=1000".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line break") && e.contains("seed=3"), "{e}");
     }
 
     #[test]
