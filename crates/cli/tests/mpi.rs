@@ -267,3 +267,40 @@ fn sigusr1_to_mpirun_stops_a_grid_across_ranks_and_the_same_command_continues() 
         same_files(a, &b, &b.display().to_string());
     }
 }
+
+#[test]
+fn lmmaes_under_rpsa_on_hopper_is_the_same_bytes_without_mpi_and_at_np_2() {
+    // `rpsa train --algo rpsa-rl --set es.kind=lmmaes --env Hopper-v5`, with
+    // and without mpirun: the replicas build LM-MA-ES through the registry.
+    let tmp = tempfile::tempdir().unwrap();
+    let mut dirs = Vec::new();
+    for np in [0, 2] {
+        let out = tmp.path().join(format!("np{np}"));
+        let mut c = rpsa(np);
+        c.args([
+            "train",
+            "--algo",
+            "rpsa-rl",
+            "--env",
+            "Hopper-v5",
+            "--steps",
+            "2500",
+            "--seed",
+            "5",
+            "--threads",
+            "1",
+            "--quiet",
+        ]);
+        for s in SMALL
+            .iter()
+            .chain(&["es.kind=lmmaes", "es.lmmaes={lambda = 6}"])
+        {
+            c.args(["--set", s]);
+        }
+        c.arg("--out").arg(&out);
+        ok(c.output().unwrap(), &format!("np {np}"));
+        dirs.push(out);
+    }
+    assert!(read(&dirs[0], "config.toml").contains("kind = \"lmmaes\""));
+    same_files(&dirs[0], &dirs[1], "lmmaes at np 2");
+}

@@ -172,18 +172,25 @@ fn a_server_without_a_run_exits_on_cancel() {
 #[test]
 fn any_registered_strategy_runs_the_same_across_ranks() {
     // The replicas build the ES through the registry from the run's config:
-    // sep-CMA-ES under RPSA, in the hybrid, gives the same bytes on 1 and 3 ranks.
-    let extra = ["es.kind=sepcmaes", "es.sepcmaes={lambda = 6}"];
-    let mut reference = None;
-    for ranks in [1, 3] {
-        let tmp = tempfile::tempdir().unwrap();
-        let t = Trainer::create(small(Algo::RpsaRl, 2500, 1, &extra), tmp.path()).unwrap();
-        run_ranked(t, ranks);
-        let got = files(tmp.path());
-        assert!(got.0.contains("es/rpsa_r"), "{}", got.0);
-        match &reference {
-            None => reference = Some(got),
-            Some(r) => assert!(r == &got, "sep-CMA-ES run differs with {ranks} ranks"),
+    // sep-CMA-ES and LM-MA-ES under RPSA, in the hybrid, give the same bytes
+    // on 1 and 3 ranks.
+    for kind in ["sepcmaes", "lmmaes"] {
+        let extra = [
+            format!("es.kind={kind}"),
+            format!("es.{kind}={{lambda = 6}}"),
+        ];
+        let extra: Vec<&str> = extra.iter().map(String::as_str).collect();
+        let mut reference = None;
+        for ranks in [1, 3] {
+            let tmp = tempfile::tempdir().unwrap();
+            let t = Trainer::create(small(Algo::RpsaRl, 2500, 1, &extra), tmp.path()).unwrap();
+            run_ranked(t, ranks);
+            let got = files(tmp.path());
+            assert!(got.0.contains("es/rpsa_r"), "{}", got.0);
+            match &reference {
+                None => reference = Some(got),
+                Some(r) => assert!(r == &got, "{kind} run differs with {ranks} ranks"),
+            }
         }
     }
 }

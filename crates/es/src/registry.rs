@@ -15,6 +15,7 @@ use serde::de::DeserializeOwned;
 use crate::EsError;
 use crate::dynamic::DynStrategy;
 use crate::lambda::{LambdaControl, Resizable, Rpsa};
+use crate::lmmaes::{Lmmaes, LmmaesConfig};
 use crate::r1es::{R1es, R1esConfig};
 use crate::sepcmaes::{SepCmaes, SepCmaesConfig};
 use crate::strategy::Maximize;
@@ -48,6 +49,7 @@ fn builtin() -> BTreeMap<String, Builder> {
     let mut m: BTreeMap<String, Builder> = BTreeMap::new();
     m.insert("r1es".into(), build_r1es);
     m.insert("sepcmaes".into(), build_sepcmaes);
+    m.insert("lmmaes".into(), build_lmmaes);
     m
 }
 
@@ -129,4 +131,10 @@ fn build_sepcmaes(cfg: &EsConfig) -> Result<Box<dyn DynStrategy>, EsError> {
     let mut o: SepCmaesConfig = options(cfg)?;
     o.seed = cfg.seed;
     finish(SepCmaes::new(o, cfg.m0.clone(), cfg.sigma0)?, cfg)
+}
+
+fn build_lmmaes(cfg: &EsConfig) -> Result<Box<dyn DynStrategy>, EsError> {
+    let mut o: LmmaesConfig = options(cfg)?;
+    o.seed = cfg.seed;
+    finish(Lmmaes::new(o, cfg.m0.clone(), cfg.sigma0)?, cfg)
 }

@@ -50,7 +50,9 @@ def test_ask_tell_matches_the_cli(tmp_path, case):
         lambdas.append(len(X))
         es.tell(X, rpsa.test_function(fn, X))
         if g in want:
+            # With RPSA the checkpoint holds the layer's state: R1-ES's inside.
             st = want[g]["strategy"]
+            st = st.get("inner", st)
             assert es.countiter == st["generation"] == g
             # Bit for bit: the same floats, not close ones.
             assert es.mean.tolist() == st["mean"], f"mean differs at generation {g}"

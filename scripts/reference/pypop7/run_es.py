@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
-"""PyPop7 0.0.82 SEPCMAES reference data for rpsa-es's sep-CMA-ES.
+"""PyPop7 0.0.82 reference data for rpsa-es's large-scale strategies.
 
-Runs `pypop7.optimizers.es.sepcmaes.SEPCMAES` on `pypop7.benchmarks.base_functions`
+Runs PyPop7's class for --class sepcmaes (`es.sepcmaes.SEPCMAES`) or lmmaes
+(`es.lmmaes.LMMAES`) on `pypop7.benchmarks.base_functions`
 (sphere and cigar at n = 100, sphere at n = 1000, rosenbrock at n = 100), bounds
 [-10, 10]^n (the initial mean is drawn uniformly inside them by PyPop7),
 sigma = 20/3, fitness_threshold = 1e-8, seeds 0..SEEDS-1, every other option
@@ -10,8 +11,8 @@ PyPop7's default (restarts included). Evaluations to f <= 1e-8 are PyPop7's
 get there within the budget records its best f.
 
 Usage (from the repository root, in the venv of setup.sh):
-  .deps/venv-pypop7/bin/python scripts/reference/pypop7/run_sepcmaes.py [--out PATH] [--seeds N]
-Writes JSON (the committed file: crates/es/tests/data/pypop7_sepcmaes.json).
+  .deps/venv-pypop7/bin/python scripts/reference/pypop7/run_es.py --class KIND [--out PATH] [--seeds N]
+Writes JSON (the committed files: crates/es/tests/data/pypop7_<KIND>.json).
 """
 import argparse
 import json
@@ -21,13 +22,20 @@ import time
 import numpy as np
 from importlib.metadata import version
 from pypop7.benchmarks import base_functions
+from pypop7.optimizers.es.lmmaes import LMMAES
 from pypop7.optimizers.es.sepcmaes import SEPCMAES
 
-CASES = [("sphere", 100, 200_000), ("cigar", 100, 400_000), ("sphere", 1000, 1_000_000),
-         ("rosenbrock", 100, 2_000_000)]
+CLASSES = {"sepcmaes": SEPCMAES, "lmmaes": LMMAES}
+# (function, n, evaluation budget) per class.
+CASES = {
+    "sepcmaes": [("sphere", 100, 200_000), ("cigar", 100, 400_000), ("sphere", 1000, 1_000_000),
+                 ("rosenbrock", 100, 2_000_000)],
+    "lmmaes": [("sphere", 100, 200_000), ("cigar", 100, 1_000_000), ("sphere", 1000, 1_000_000),
+               ("rosenbrock", 100, 1_000_000)],
+}
 
 
-def run_one(name, dim, budget, seed):
+def run_one(cls, name, dim, budget, seed):
     problem = {
         "fitness_function": getattr(base_functions, name),
         "ndim_problem": dim,
@@ -42,7 +50,7 @@ def run_one(name, dim, budget, seed):
         "verbose": False,
     }
     t0 = time.perf_counter()
-    res = SEPCMAES(problem, options).optimize()
+    res = cls(problem, options).optimize()
     reached = res["best_so_far_y"] <= 1e-8
     return {
         "seed": seed,
@@ -55,19 +63,22 @@ def run_one(name, dim, budget, seed):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--out", default="crates/es/tests/data/pypop7_sepcmaes.json")
+    ap.add_argument("--class", dest="kind", choices=sorted(CLASSES), required=True)
+    ap.add_argument("--out", default=None)
     ap.add_argument("--seeds", type=int, default=11)
     args = ap.parse_args()
+    cls = CLASSES[args.kind]
+    out_path = args.out or f"crates/es/tests/data/pypop7_{args.kind}.json"
     out = {
-        "class": "SEPCMAES",
+        "class": cls.__name__,
         "pypop7": version("pypop7"),
         "numpy": np.__version__,
         "python": platform.python_version(),
         "setting": {"bounds": [-10.0, 10.0], "sigma": 20.0 / 3.0, "fitness_threshold": 1e-8},
         "convergence": [],
     }
-    for name, dim, budget in CASES:
-        runs = [run_one(name, dim, budget, seed) for seed in range(args.seeds)]
+    for name, dim, budget in CASES[args.kind]:
+        runs = [run_one(cls, name, dim, budget, seed) for seed in range(args.seeds)]
         ev = [r["evaluations"] for r in runs]
         med = float(np.median(ev)) if all(e is not None for e in ev) else None
         row = {"function": name, "dim": dim, "budget": budget, "runs": runs,
@@ -76,7 +87,7 @@ def main():
         out["convergence"].append(row)
         print(json.dumps({k: row[k] for k in ("function", "dim", "median_evaluations", "median_log10_best_f")}),
               flush=True)
-    with open(args.out, "w") as f:
+    with open(out_path, "w") as f:
         json.dump(out, f, indent=1)
         f.write("\n")
 

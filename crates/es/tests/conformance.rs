@@ -1,12 +1,13 @@
-//! Conformance of sep-CMA-ES with PyPop7 0.0.82's `SEPCMAES`, in the setup
-//! of `rpsa es --es sepcmaes --fn F --dim N --sigma0 20/3 --x0 uniform:-10:10
+//! Conformance of the large-scale strategies with their PyPop7 0.0.82
+//! classes (sep-CMA-ES with `SEPCMAES`, LM-MA-ES with `LMMAES`), in the setup
+//! of `rpsa es --es KIND --fn F --dim N --sigma0 20/3 --x0 uniform:-10:10
 //! --target 1e-8 --max-evals B`: median evaluations to f <= 1e-8 within ±20%
 //! of PyPop7's on sphere-100, cigar-100 and sphere-1000, and within ±35% on
-//! rosenbrock-100 (otherwise the median log10 best f at the budget within
-//! 0.5), on seeds other than the reference's.
+//! rosenbrock-100; where PyPop7's median run does not get there, the median
+//! log10 best f at the budget within 0.5. On seeds other than the reference's.
 //!
-//! The reference is `tests/data/pypop7_sepcmaes.json`, written by
-//! `scripts/reference/pypop7/run_sepcmaes.py` (pinned venv:
+//! The references are `tests/data/pypop7_<KIND>.json`, written by
+//! `scripts/reference/pypop7/run_es.py --class KIND` (pinned venv:
 //! `scripts/reference/pypop7/setup.sh`), seeds 0-10.
 
 use std::ops::ControlFlow;
@@ -16,9 +17,9 @@ use rpsa_es::registry::{self, EsConfig};
 use rpsa_es::{Driver, InitialMean, LambdaControl, Stopping};
 use serde_json::Value;
 
-fn reference() -> Value {
-    let path =
-        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/pypop7_sepcmaes.json");
+fn reference(kind: &str) -> Value {
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join(format!("tests/data/pypop7_{kind}.json"));
     serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap()
 }
 
@@ -34,6 +35,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 /// (evaluations to 1e-8 or +inf, log10 best f) of our runs on `seeds`.
 fn ours(
+    kind: &str,
     function: TestFunction,
     dim: usize,
     budget: u64,
@@ -48,7 +50,7 @@ fn ours(
             }
             .sample(dim, seed);
             let es = registry::build(&EsConfig {
-                kind: "sepcmaes".into(),
+                kind: kind.into(),
                 options: Value::Null,
                 lambda: LambdaControl::Fixed,
                 seed,
@@ -75,8 +77,8 @@ fn ours(
         .collect()
 }
 
-fn check(function: TestFunction, dim: usize, tolerance: f64) {
-    let reference = reference();
+fn check(kind: &str, function: TestFunction, dim: usize, tolerance: f64) {
+    let reference = reference(kind);
     let row = reference["convergence"]
         .as_array()
         .unwrap()
@@ -87,14 +89,14 @@ fn check(function: TestFunction, dim: usize, tolerance: f64) {
     let seeds = row["runs"].as_array().unwrap().len() as u64;
     assert!(seeds >= 5);
     // Seeds the reference did not use.
-    let runs = ours(function, dim, budget, 1000..1000 + seeds);
+    let runs = ours(kind, function, dim, budget, 1000..1000 + seeds);
     let evals = median(runs.iter().map(|r| r.0).collect());
     match row["median_evaluations"].as_f64() {
         Some(theirs) => {
             let ratio = evals / theirs;
             assert!(
                 (1.0 - tolerance..=1.0 + tolerance).contains(&ratio),
-                "{function} n={dim}: median evaluations {evals} against PyPop7's {theirs} (ratio {ratio:.3})"
+                "{kind} {function} n={dim}: median evaluations {evals} against PyPop7's {theirs} (ratio {ratio:.3})"
             );
         }
         None => {
@@ -102,28 +104,48 @@ fn check(function: TestFunction, dim: usize, tolerance: f64) {
             let log_f = median(runs.iter().map(|r| r.1).collect());
             assert!(
                 (log_f - theirs).abs() <= 0.5,
-                "{function} n={dim}: median log10 best f {log_f:.2} against PyPop7's {theirs:.2}"
+                "{kind} {function} n={dim}: median log10 best f {log_f:.2} against PyPop7's {theirs:.2}"
             );
         }
     }
 }
 
 #[test]
-fn sphere_100() {
-    check(TestFunction::Sphere, 100, 0.20);
+fn sepcmaes_sphere_100() {
+    check("sepcmaes", TestFunction::Sphere, 100, 0.20);
 }
 
 #[test]
-fn cigar_100() {
-    check(TestFunction::Cigar, 100, 0.20);
+fn sepcmaes_cigar_100() {
+    check("sepcmaes", TestFunction::Cigar, 100, 0.20);
 }
 
 #[test]
-fn sphere_1000() {
-    check(TestFunction::Sphere, 1000, 0.20);
+fn sepcmaes_sphere_1000() {
+    check("sepcmaes", TestFunction::Sphere, 1000, 0.20);
 }
 
 #[test]
-fn rosenbrock_100() {
-    check(TestFunction::Rosenbrock, 100, 0.35);
+fn sepcmaes_rosenbrock_100() {
+    check("sepcmaes", TestFunction::Rosenbrock, 100, 0.35);
+}
+
+#[test]
+fn lmmaes_sphere_100() {
+    check("lmmaes", TestFunction::Sphere, 100, 0.20);
+}
+
+#[test]
+fn lmmaes_cigar_100() {
+    check("lmmaes", TestFunction::Cigar, 100, 0.20);
+}
+
+#[test]
+fn lmmaes_sphere_1000() {
+    check("lmmaes", TestFunction::Sphere, 1000, 0.20);
+}
+
+#[test]
+fn lmmaes_rosenbrock_100() {
+    check("lmmaes", TestFunction::Rosenbrock, 100, 0.35);
 }
