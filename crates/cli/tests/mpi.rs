@@ -210,11 +210,11 @@ fn a_grid_across_ranks_survives_a_killed_rank_and_the_same_command_resumes_it() 
     let code = wait_exit(&mut job);
     assert_ne!(code, Some(0), "the job went on without rank 1");
     // The runs of the dead job stop at their next checkpoint (their runner is
-    // gone) and release their locks.
+    // gone) and release their locks. A run that mpirun killed with the job
+    // (one just starting on rank 1) leaves a lock naming a dead process, which
+    // the next command takes over: wait until no live process holds a run.
     wait_for("the orphaned runs to stop", || {
-        grid_runs(&root, 3)
-            .iter()
-            .all(|d| !d.join("run.lock").exists())
+        grid_runs(&root, 3).iter().all(|d| !lock_held(d))
     });
     let out = ok(
         mpirun(3).arg("experiment").arg(&spec).output().unwrap(),
@@ -303,4 +303,21 @@ fn lmmaes_under_rpsa_on_hopper_is_the_same_bytes_without_mpi_and_at_np_2() {
     }
     assert!(read(&dirs[0], "config.toml").contains("kind = \"lmmaes\""));
     same_files(&dirs[0], &dirs[1], "lmmaes at np 2");
+}
+
+/// Whether a live process holds the run directory's lock (the lock file holds
+/// its pid; a zombie counts as dead, as the lock's own check has it).
+fn lock_held(dir: &Path) -> bool {
+    let Ok(text) = std::fs::read_to_string(dir.join("run.lock")) else {
+        return false;
+    };
+    let Ok(pid) = text.trim().parse::<u32>() else {
+        return true; // being written
+    };
+    match std::fs::read_to_string(format!("/proc/{pid}/stat")) {
+        Ok(stat) => !stat
+            .rsplit_once(") ")
+            .is_some_and(|(_, rest)| rest.starts_with('Z')),
+        Err(_) => false,
+    }
 }
