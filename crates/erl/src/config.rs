@@ -79,14 +79,12 @@ impl EsSection {
     /// What [`rpsa_es::registry::build`] needs for this section (maximising,
     /// the strategy's seed `seed`, initial mean `m0`).
     pub fn es_config(&self, seed: u64, m0: Vec<f64>) -> Result<EsConfig, ErlError> {
-        let json = |v: &dyn erased::Ser| v.to_json();
         let options = if self.kind == "r1es" {
-            json(&self.r1es)
+            serde_json::to_value(&self.r1es)
         } else {
-            match self.sections.get(&self.kind) {
-                Some(v) => json(v),
-                None => Ok(serde_json::Value::Null),
-            }
+            self.sections
+                .get(&self.kind)
+                .map_or(Ok(serde_json::Value::Null), serde_json::to_value)
         }
         .map_err(|e| ErlError::Config(format!("es.{}: {e}", self.kind)))?;
         Ok(EsConfig {
@@ -98,18 +96,6 @@ impl EsSection {
             sigma0: self.sigma0,
             maximize: true,
         })
-    }
-}
-
-/// Serialises either section type to JSON (the registry's options).
-mod erased {
-    pub trait Ser {
-        fn to_json(&self) -> Result<serde_json::Value, serde_json::Error>;
-    }
-    impl<T: serde::Serialize> Ser for T {
-        fn to_json(&self) -> Result<serde_json::Value, serde_json::Error> {
-            serde_json::to_value(self)
-        }
     }
 }
 
