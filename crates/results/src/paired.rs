@@ -181,16 +181,9 @@ pub struct PairedAggregate {
 }
 
 impl PairedAggregate {
-    /// *supported* when the CI lies above one half, *contradicted* when it
-    /// lies below, else *not shown*.
+    /// [`crate::report::probability_verdict`] of the CI.
     pub fn verdict(&self) -> Verdict {
-        if self.ci95.0 > 0.5 {
-            Verdict::Supported
-        } else if self.ci95.1 < 0.5 {
-            Verdict::Contradicted
-        } else {
-            Verdict::NotShown
-        }
+        crate::report::probability_verdict(self.ci95)
     }
 }
 

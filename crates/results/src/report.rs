@@ -390,17 +390,23 @@ pub struct Aggregate {
     pub claim: bool,
 }
 
+/// The verdict on a pooled probability from its 95% CI: *supported* when
+/// the CI lies above one half, *contradicted* when it lies below, else *not
+/// shown*.
+pub(crate) fn probability_verdict(ci95: (f64, f64)) -> Verdict {
+    if ci95.0 > 0.5 {
+        Verdict::Supported
+    } else if ci95.1 < 0.5 {
+        Verdict::Contradicted
+    } else {
+        Verdict::NotShown
+    }
+}
+
 impl Aggregate {
-    /// *supported* when the CI lies above one half, *contradicted* when it
-    /// lies below, else *not shown*.
+    /// [`probability_verdict`] of the CI.
     pub fn verdict(&self) -> Verdict {
-        if self.ci95.0 > 0.5 {
-            Verdict::Supported
-        } else if self.ci95.1 < 0.5 {
-            Verdict::Contradicted
-        } else {
-            Verdict::NotShown
-        }
+        probability_verdict(self.ci95)
     }
 }
 
