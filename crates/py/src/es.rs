@@ -125,11 +125,14 @@ impl Es {
     fn set_threads(&mut self, threads: Option<usize>) {
         self.dyn_mut().set_threads(threads)
     }
+    fn dyn_ref(&self) -> &dyn DynStrategy {
+        match self {
+            Es::Plain(e) => e,
+            Es::Rpsa(e) => e,
+        }
+    }
     fn state(&self) -> Result<serde_json::Value, EsError> {
-        let bytes = match self {
-            Es::Plain(e) => e.state_bytes()?,
-            Es::Rpsa(e) => e.state_bytes()?,
-        };
+        let bytes = self.dyn_ref().state_bytes()?;
         serde_json::from_slice(&bytes).map_err(|e| EsError::IncompatibleState(e.to_string()))
     }
     fn set_state(&mut self, state: &serde_json::Value) -> Result<(), EsError> {
