@@ -10,7 +10,7 @@ use rpsa_core::derive_rng;
 
 use crate::{ReplayBuffer, RlError, Sac, SacConfig, SacEngine};
 
-pub use crate::fused::matmul;
+pub use crate::nn::matmul;
 
 /// Floating-point operations (a multiply-add counts 2) of the matrix products
 /// of one update, as both engines compute it: the actor forward on `s` and

@@ -79,6 +79,7 @@ impl ReplayBuffer {
     pub fn new(capacity: usize, obs_dim: usize, act_dim: usize) -> Result<Self, RlError> {
         if capacity == 0 {
             return Err(RlError::Config {
+                learner: "replay buffer",
                 field: "buffer_size",
                 value: "0".into(),
                 allowed: ">= 1",

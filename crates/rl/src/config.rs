@@ -183,6 +183,7 @@ impl SacConfig {
             "paper" => Ok(Self::paper()),
             "sb3" => Ok(Self::sb3()),
             _ => Err(RlError::Config {
+                learner: "SAC",
                 field: "preset",
                 value: name.to_string(),
                 allowed: "\"paper\" or \"sb3\"",
@@ -199,6 +200,7 @@ impl SacConfig {
             allowed: &'static str,
         ) -> Result<(), RlError> {
             Err(RlError::Config {
+                learner: "SAC",
                 field,
                 value: value.to_string(),
                 allowed,

@@ -4,8 +4,10 @@
 #[derive(Debug, thiserror::Error)]
 pub enum RlError {
     /// A configuration field outside its allowed range.
-    #[error("invalid SAC config: `{field}` = {value}; allowed: {allowed}")]
+    #[error("invalid {learner} config: `{field}` = {value}; allowed: {allowed}")]
     Config {
+        /// The learner whose settings they are ("SAC", "TD3").
+        learner: &'static str,
         field: &'static str,
         value: String,
         allowed: &'static str,

@@ -13,9 +13,8 @@
 //! depend on where it runs, so results are bit-identical for any number of
 //! threads.
 //!
-//! Conventions: row-major; a layer is `y = x·W + b` with `W` `[n_in, n_out]`;
-//! `relu'(z) = [h > 0]` read from the stored activation `h = relu(z)`
-//! (PyTorch's rule, gradient 0 at 0). The math is in the doc of each step
+//! The kernels, the twin critics' passes and the conventions are
+//! `crate::nn`'s, shared with TD3 (`crate::td3`). The math is in the doc of each step
 //! and checked against central differences in the tests, against PyTorch
 //! running Stable-Baselines3's SAC loss code on a fixed batch
 //! (`crates/rl/tests/torch_reference.rs`), and, with the cargo feature
@@ -31,181 +30,17 @@
 // loops walk several arrays by one index: both read better so than bundled.
 #![allow(clippy::too_many_arguments, clippy::needless_range_loop)]
 
-use gemm::Parallelism;
-
 use crate::RlError;
 use crate::engine::{CriticHalf, GradEngine, HALF_LN_2PI, LN_2, StepBatch};
+use crate::nn::{
+    Dims, Twin, back_input, back_weights, both, concat, critic_regression, linear, par, relu_mask,
+    scatter_twin_grads, trunk_backward, trunk_forward,
+};
 use crate::params::ParamSet;
-
-/// `dst[m, n] (+)= lhs[m, k] · rhs[k, n]`, each operand given by its row and
-/// column strides, so transposes are free. `acc`: add to `dst`'s contents.
-fn sgemm(
-    m: usize,
-    n: usize,
-    k: usize,
-    dst: &mut [f32],
-    acc: bool,
-    lhs: &[f32],
-    (lhs_rs, lhs_cs): (usize, usize),
-    rhs: &[f32],
-    (rhs_rs, rhs_cs): (usize, usize),
-) {
-    if m == 0 || n == 0 {
-        return;
-    }
-    // Bounds of the last element each operand is read or written at.
-    assert!(dst.len() >= m * n, "gemm dst too small");
-    if k > 0 {
-        assert!(
-            lhs.len() > (m - 1) * lhs_rs + (k - 1) * lhs_cs,
-            "gemm lhs too small"
-        );
-        assert!(
-            rhs.len() > (k - 1) * rhs_rs + (n - 1) * rhs_cs,
-            "gemm rhs too small"
-        );
-    }
-    // SAFETY: every index gemm touches is `i·rs + j·cs` with `i`, `j` below
-    // the dimensions given; the asserts above bound the largest of them by the
-    // slices' lengths. `dst` is exclusively borrowed, the operands shared.
-    unsafe {
-        gemm::gemm(
-            m,
-            n,
-            k,
-            dst.as_mut_ptr(),
-            1,
-            n as isize,
-            acc,
-            lhs.as_ptr(),
-            lhs_cs as isize,
-            lhs_rs as isize,
-            rhs.as_ptr(),
-            rhs_cs as isize,
-            rhs_rs as isize,
-            1.0,
-            1.0,
-            false,
-            false,
-            false,
-            Parallelism::None,
-        );
-    }
-}
-
-/// `dst[m, n] = lhs[m, k] · rhs[k, n]`, all row-major, the way the engine
-/// calls `gemm` (re-exported as `bench::matmul` for the benchmarks).
-pub fn matmul(m: usize, n: usize, k: usize, dst: &mut [f32], lhs: &[f32], rhs: &[f32]) {
-    sgemm(m, n, k, dst, false, lhs, (k, 1), rhs, (n, 1));
-}
-
-/// `y[b, n] = x[b, k] · w[k, n] + bias[n]`, then ReLU if `relu`: the
-/// product, then one pass adding the bias (a per-row fill before an
-/// accumulating product cost 6 % of an update in `memcpy` calls).
-fn linear(
-    x: &[f32],
-    w: &[f32],
-    bias: &[f32],
-    y: &mut [f32],
-    b: usize,
-    k: usize,
-    n: usize,
-    relu: bool,
-) {
-    let y = &mut y[..b * n];
-    sgemm(b, n, k, y, false, x, (k, 1), w, (n, 1));
-    let bias = &bias[..n];
-    for row in y.chunks_exact_mut(n) {
-        if relu {
-            for (v, &c) in row.iter_mut().zip(bias) {
-                *v = (*v + c).max(0.0);
-            }
-        } else {
-            for (v, &c) in row.iter_mut().zip(bias) {
-                *v += c;
-            }
-        }
-    }
-}
-
-/// `dx[b, k] (+)= dy[b, n] · w[k, n]ᵀ`.
-fn back_input(dy: &[f32], w: &[f32], dx: &mut [f32], b: usize, k: usize, n: usize, acc: bool) {
-    sgemm(b, k, n, &mut dx[..b * k], acc, dy, (n, 1), w, (1, n));
-}
-
-/// `dw[k, n] = x[b, k]ᵀ · dy[b, n]`, `db[n] = Σ_rows dy`.
-fn back_weights(
-    x: &[f32],
-    dy: &[f32],
-    dw: &mut [f32],
-    db: &mut [f32],
-    b: usize,
-    k: usize,
-    n: usize,
-) {
-    sgemm(k, n, b, &mut dw[..k * n], false, x, (1, k), dy, (n, 1));
-    db[..n].fill(0.0);
-    for row in dy[..b * n].chunks_exact(n) {
-        for (d, &g) in db.iter_mut().zip(row) {
-            *d += g;
-        }
-    }
-}
-
-/// `g ← g · [h > 0]`: the ReLU's backward from its output.
-fn relu_mask(g: &mut [f32], h: &[f32]) {
-    // A select on every element, not a conditional store: this vectorises.
-    for (g, &h) in g.iter_mut().zip(h) {
-        *g = if h > 0.0 { *g } else { 0.0 };
-    }
-}
 
 /// `log σ(x) = min(x, 0) − ln(1 + e^{−|x|})`.
 fn log_sigmoid(x: f32) -> f32 {
     x.min(0.0) - (-x.abs()).exp().ln_1p()
-}
-
-/// Widths and batch of one update (built once: nothing is allocated per update).
-#[derive(Debug, Clone)]
-struct Dims {
-    b: usize,
-    o: usize,
-    a: usize,
-    hidden: Vec<usize>,
-    /// Layer widths of a critic: `[o + a, h1, …, hk, 1]`.
-    critic: Vec<usize>,
-    /// Start of each critic layer's weight in one critic's own gradient
-    /// (`[W₀, b₀, W₁, b₁, …]`).
-    critic_offs: Vec<usize>,
-    /// Input widths of the actor's trunk layers: `[o, h1, …, h(k−1)]`.
-    actor_in: Vec<usize>,
-}
-
-impl Dims {
-    fn new(b: usize, o: usize, a: usize, hidden: &[usize]) -> Self {
-        let mut critic = vec![o + a];
-        critic.extend(hidden);
-        critic.push(1);
-        let critic_offs = critic
-            .windows(2)
-            .scan(0, |at, w| {
-                let start = *at;
-                *at += w[0] * w[1] + w[1];
-                Some(start)
-            })
-            .collect();
-        let mut actor_in = vec![o];
-        actor_in.extend(&hidden[..hidden.len() - 1]);
-        Self {
-            b,
-            o,
-            a,
-            hidden: hidden.to_vec(),
-            critic,
-            critic_offs,
-            actor_in,
-        }
-    }
 }
 
 /// One actor pass: trunk activations, heads, the squashed sample.
@@ -245,22 +80,8 @@ impl ActorPass {
         ls_min: f32,
         ls_max: f32,
     ) {
-        let ins = &d.actor_in[..];
         let nh = d.hidden.len();
-        for l in 0..nh {
-            let (prev, rest) = self.h.split_at_mut(l);
-            let x = if l == 0 { obs } else { &prev[l - 1] };
-            linear(
-                x,
-                p.tensor(2 * l),
-                p.tensor(2 * l + 1),
-                &mut rest[0],
-                d.b,
-                ins[l],
-                d.hidden[l],
-                true,
-            );
-        }
+        trunk_forward(d, p, obs, &mut self.h);
         let (hk, k) = (&self.h[nh - 1], d.hidden[nh - 1]);
         linear(
             hk,
@@ -300,86 +121,6 @@ impl ActorPass {
     }
 }
 
-/// The buffers of one critic of the pair.
-#[derive(Debug, Clone)]
-struct Twin {
-    h: Vec<Vec<f32>>,
-    q: Vec<f32>,
-    /// Gradient ping-pong buffers, `[b, max width]`.
-    g0: Vec<f32>,
-    g1: Vec<f32>,
-    /// This critic's parameter gradient, tensors in the critic's order.
-    grad: Vec<f32>,
-    /// `∂/∂a` of the actor-step loss through this critic, `[b, a]`.
-    d_act: Vec<f32>,
-}
-
-/// `(weight, bias)` of critic `t`, layer `l` in a twin [`ParamSet`].
-fn twin_layer(p: &ParamSet, t: usize, l: usize) -> (&[f32], &[f32]) {
-    let (w, bias) = (p.tensor(2 * l), p.tensor(2 * l + 1));
-    let (nw, nb) = (w.len() / 2, bias.len() / 2);
-    (&w[t * nw..(t + 1) * nw], &bias[t * nb..(t + 1) * nb])
-}
-
-impl Twin {
-    fn new(d: &Dims) -> Self {
-        let sizes = &d.critic[..];
-        let wmax = *sizes.iter().max().unwrap_or(&1);
-        let n: usize = sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum();
-        Self {
-            h: d.hidden.iter().map(|&w| vec![0.0; d.b * w]).collect(),
-            q: vec![0.0; d.b],
-            g0: vec![0.0; d.b * wmax],
-            g1: vec![0.0; d.b * wmax],
-            grad: vec![0.0; n],
-            d_act: vec![0.0; d.b * d.a],
-        }
-    }
-
-    /// `q = Q_t(x)` for `x` `[b, o + a]`.
-    fn forward(&mut self, d: &Dims, p: &ParamSet, t: usize, x: &[f32]) {
-        let s = &d.critic[..];
-        let nl = s.len() - 1;
-        for l in 0..nl {
-            let (w, bias) = twin_layer(p, t, l);
-            if l + 1 < nl {
-                let (prev, rest) = self.h.split_at_mut(l);
-                let xin = if l == 0 { x } else { &prev[l - 1] };
-                linear(xin, w, bias, &mut rest[0], d.b, s[l], s[l + 1], true);
-            } else {
-                linear(&self.h[l - 1], w, bias, &mut self.q, d.b, s[l], 1, false);
-            }
-        }
-    }
-
-    /// Backward from `dq` (held in `g0[..b]`) through the stored forward on `x`.
-    /// `weights`: write `∂/∂θ` into `grad`; otherwise only `∂/∂a` (the
-    /// last `a` input columns) into `d_act`.
-    fn backward(&mut self, d: &Dims, p: &ParamSet, t: usize, x: &[f32], weights: bool) {
-        let s = &d.critic[..];
-        let nl = s.len() - 1;
-        let (mut g, mut gn) = (std::mem::take(&mut self.g0), std::mem::take(&mut self.g1));
-        for l in (0..nl).rev() {
-            let (k, n) = (s[l], s[l + 1]);
-            let xin = if l == 0 { x } else { &self.h[l - 1][..] };
-            let (w, _) = twin_layer(p, t, l);
-            if weights {
-                let (gw, gb) = self.grad[d.critic_offs[l]..].split_at_mut(k * n);
-                back_weights(xin, &g, gw, gb, d.b, k, n);
-            }
-            if l > 0 {
-                back_input(&g, w, &mut gn, d.b, k, n, false);
-                relu_mask(&mut gn[..d.b * k], &self.h[l - 1]);
-                std::mem::swap(&mut g, &mut gn);
-            } else if !weights {
-                // Only the action columns of the input: rows o.. of W₀.
-                back_input(&g, &w[d.o * n..], &mut self.d_act, d.b, d.a, n, false);
-            }
-        }
-        (self.g0, self.g1) = (g, gn);
-    }
-}
-
 /// Preallocated state of the fused engine for one batch size and network shape.
 #[derive(Debug, Clone)]
 pub(crate) struct Fused {
@@ -398,30 +139,6 @@ pub(crate) struct Fused {
     g1: Vec<f32>,
 }
 
-/// Runs `a` and `b`, on two threads when the current rayon pool has more
-/// than one. Each closure's arithmetic is the same wherever it runs.
-fn par<A, B>(a: A, b: B)
-where
-    A: FnOnce() + Send,
-    B: FnOnce() + Send,
-{
-    if rayon::current_num_threads() > 1 {
-        rayon::join(a, b);
-    } else {
-        a();
-        b();
-    }
-}
-
-/// `f(0, twins[0])` and `f(1, twins[1])`, through [`par`].
-fn both<F>(twins: &mut [Twin; 2], f: F)
-where
-    F: Fn(usize, &mut Twin) + Sync,
-{
-    let [t0, t1] = twins;
-    par(|| f(0, t0), || f(1, t1));
-}
-
 impl Fused {
     pub fn new(batch: usize, obs_dim: usize, act_dim: usize, hidden: &[usize]) -> Self {
         let d = Dims::new(batch, obs_dim, act_dim, hidden);
@@ -438,13 +155,6 @@ impl Fused {
             g0: vec![0.0; batch * wmax],
             g1: vec![0.0; batch * wmax],
             d,
-        }
-    }
-
-    fn concat(x: &mut [f32], obs: &[f32], act: &[f32], o: usize, a: usize) {
-        for (r, row) in x.chunks_exact_mut(o + a).enumerate() {
-            row[..o].copy_from_slice(&obs[r * o..(r + 1) * o]);
-            row[o..].copy_from_slice(&act[r * a..(r + 1) * a]);
         }
     }
 
@@ -480,7 +190,7 @@ impl Fused {
         let logp_mean = self.pi.logp.iter().sum::<f32>() / b as f32;
 
         // Target (no gradient).
-        Self::concat(&mut self.x_next, next_obs, &self.next.act, o, a);
+        concat(&mut self.x_next, next_obs, &self.next.act, o, a);
         let x_next = &self.x_next;
         both(&mut self.twins, |t, tw| tw.forward(d, target, t, x_next));
         for r in 0..b {
@@ -489,35 +199,15 @@ impl Fused {
         }
 
         // Critic loss: mean over both critics and the batch; dQ = (Q − y)/b.
-        let y = &self.y;
-        both(&mut self.twins, |t, tw| {
-            tw.forward(d, critic, t, obs_act);
-            for r in 0..b {
-                tw.g0[r] = (tw.q[r] - y[r]) / b as f32;
-            }
-            tw.backward(d, critic, t, obs_act, true);
-        });
-        let (mut sq, mut qs) = (0.0f32, 0.0f32);
-        for tw in &self.twins {
-            for r in 0..b {
-                let e = tw.q[r] - y[r];
-                sq += e * e;
-                qs += tw.q[r];
-            }
-        }
-        // Scatter each critic's gradient into the twin layout ([2, ..] per tensor).
-        let s = &d.critic[..];
-        let mut own = 0;
-        for l in 0..s.len() - 1 {
-            for (k, n) in [(2 * l, s[l] * s[l + 1]), (2 * l + 1, s[l + 1])] {
-                let r = critic.range(k);
-                for (t, tw) in self.twins.iter().enumerate() {
-                    g_critic[r.start + t * n..r.start + (t + 1) * n]
-                        .copy_from_slice(&tw.grad[own..own + n]);
-                }
-                own += n;
-            }
-        }
+        let (sq, qs) = critic_regression(
+            &mut self.twins,
+            d,
+            critic,
+            obs_act,
+            &self.y,
+            (1.0, b as f32),
+        );
+        scatter_twin_grads(&self.twins, d, critic, g_critic);
         CriticHalf {
             logp_mean,
             loss: sq / (2 * b) as f32,
@@ -546,7 +236,7 @@ impl Fused {
     ) -> f32 {
         let d = &self.d;
         let (b, o, a) = (d.b, d.o, d.a);
-        Self::concat(&mut self.x_pi, obs, &self.pi.act, o, a);
+        concat(&mut self.x_pi, obs, &self.pi.act, o, a);
         let x_pi = &self.x_pi;
         both(&mut self.twins, |t, tw| tw.forward(d, critic, t, x_pi));
         // The min picks one critic per row; ∂L/∂Q = −1/b there (ties: the first).
@@ -605,28 +295,7 @@ impl Fused {
                 },
             );
         }
-        let ins = &d.actor_in[..];
-        for l in (0..nh).rev() {
-            let (kin, n) = (ins[l], d.hidden[l]);
-            let xin = if l == 0 { obs } else { &self.pi.h[l - 1][..] };
-            let (rw, rb) = (actor.range(2 * l), actor.range(2 * l + 1));
-            let (gw, gb) = g_actor[rw.start..rb.end].split_at_mut(rw.len());
-            if l == 0 {
-                // The input is the observation: no gradient of it.
-                back_weights(xin, &g, gw, gb, b, kin, n);
-                continue;
-            }
-            let (gr, gn_m) = (&g, &mut gn);
-            let h = &self.pi.h;
-            par(
-                || back_weights(xin, gr, gw, gb, b, kin, n),
-                || {
-                    back_input(gr, actor.tensor(2 * l), gn_m, b, kin, n, false);
-                    relu_mask(&mut gn_m[..b * kin], &h[l - 1]);
-                },
-            );
-            std::mem::swap(&mut g, &mut gn);
-        }
+        trunk_backward(d, actor, obs, &self.pi.h, &mut g, &mut gn, g_actor);
         (self.g0, self.g1) = (g, gn);
         loss / b as f32
     }

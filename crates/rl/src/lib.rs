@@ -1,4 +1,6 @@
-//! Off-policy reinforcement learning: a replay buffer, Soft Actor-Critic (its
+//! Off-policy reinforcement learning behind one interface
+//! ([`OffPolicyLearner`], with a registry in [`learner`]): SAC and TD3 on
+//! shared network kernels (`nn.rs`), a replay buffer, Soft Actor-Critic (its
 //! gradient engines behind one trait, `engine.rs`: a fused CPU engine on the
 //! `gemm` crate, and, with the cargo feature `burn`, burn's Flex backend with
 //! autodiff), the actor's flat-vector view and a hand-written deterministic
@@ -9,6 +11,7 @@
 //! - [`ReplayBuffer`]: struct-of-arrays ring buffer, seeded sampling, binary checkpoints.
 //! - [`Sac`]: `act`, `act_deterministic`, `update`, `actor_flat`/`set_actor_flat`,
 //!   `save_state`/`load_state`.
+//! - [`Td3`], [`Td3Config`]: TD3 with SB3's defaults and the RL Zoo's exploration noise.
 //! - [`FlatPolicy`], [`ActorLayout`]: the flat-vector layout (see [`policy`]).
 //!
 //! The SAC collection loop (warm-up, when updates start, evaluations) is the
@@ -24,12 +27,17 @@ pub mod config;
 mod engine;
 pub mod error;
 mod fused;
+pub mod learner;
+mod nn;
 mod params;
 pub mod policy;
 pub mod sac;
+pub mod td3;
 
 pub use buffer::{Batch, ReplayBuffer};
 pub use config::{SacConfig, SacEngine};
 pub use error::RlError;
+pub use learner::{Collection, LearnerConfig, OffPolicyLearner};
 pub use policy::{ActorLayout, Block, FlatPolicy, Scratch};
 pub use sac::Sac;
+pub use td3::{Td3, Td3Config};

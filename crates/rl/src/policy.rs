@@ -97,6 +97,7 @@ impl ActorLayout {
         }
         if hidden.is_empty() || hidden.contains(&0) {
             return Err(RlError::Config {
+                learner: "actor",
                 field: "hidden",
                 value: format!("{hidden:?}"),
                 allowed: "one or more widths >= 1",
@@ -321,6 +322,20 @@ fn heads_generic(
     head(h, params, off, layout.act_dim, log_std);
 }
 
+/// The mean head alone (the pre-tanh action of a deterministic actor).
+#[inline(always)]
+fn mean_generic(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    a: &mut [f32],
+    b: &mut [f32],
+    mean: &mut [f32],
+) {
+    let (h, off) = trunk(layout, params, obs, a, b);
+    head(h, params, off, layout.act_dim, mean);
+}
+
 /// Scratch memory for one forward pass; reuse it to avoid allocation.
 #[derive(Debug, Clone, Default)]
 pub struct Scratch {
@@ -369,6 +384,20 @@ pub(crate) fn actor_heads(
     heads_isa(Isa::detect(), layout, params, obs, a, b, mean, log_std)
 }
 
+/// Evaluates the mean head (pre-tanh, no rescaling) into `mean`; reads only
+/// the [`ActorLayout::deterministic_dim`] prefix of `params`.
+pub(crate) fn actor_mean(
+    layout: &ActorLayout,
+    params: &[f32],
+    obs: &[f64],
+    scratch: &mut Scratch,
+    mean: &mut [f32],
+) {
+    scratch.fit(layout);
+    let Scratch { a, b, .. } = scratch;
+    mean_isa(Isa::detect(), layout, params, obs, a, b, mean)
+}
+
 /// Evaluates the deterministic action (environment scale) into `out`.
 pub(crate) fn actor_deterministic(
     layout: &ActorLayout,
@@ -396,6 +425,18 @@ rpsa_core::isa_dispatch! {
         mean: &mut [f32],
         log_std: &mut [f32],
     ) => heads_generic;
+}
+
+rpsa_core::isa_dispatch! {
+    /// [`mean_generic`] compiled for `isa`.
+    fn mean_isa(
+        layout: &ActorLayout,
+        params: &[f32],
+        obs: &[f64],
+        a: &mut [f32],
+        b: &mut [f32],
+        mean: &mut [f32],
+    ) => mean_generic;
 }
 
 rpsa_core::isa_dispatch! {

@@ -35,6 +35,53 @@ use crate::policy::{ActorLayout, FlatPolicy, Scratch, actor_heads, check_bounds}
 
 const MAGIC: &[u8; 8] = b"RPSASAC1";
 
+/// Twin critics `[s, a] → h1 → … → 1` in one [`ParamSet`] (layout:
+/// [`Sac::critic_blocks`]), PyTorch's default `nn.Linear` initialisation
+/// drawn from `rng`, each twin its own draw per layer, like two separate
+/// `nn.Linear` modules. SAC's and TD3's critics.
+pub(crate) fn twin_critics(rng: &mut Rng, in_dim: usize, hidden: &[usize]) -> ParamSet {
+    let mut critic = ParamSet::new();
+    let mut sizes = vec![in_dim];
+    sizes.extend(hidden);
+    sizes.push(1);
+    for (l, w) in sizes.windows(2).enumerate() {
+        let (n_in, n_out) = (w[0], w[1]);
+        let mut weight = Vec::with_capacity(2 * n_in * n_out);
+        let mut bias = Vec::with_capacity(2 * n_out);
+        for _ in 0..2 {
+            weight.extend(ParamSet::uniform(rng, n_in * n_out, n_in));
+            bias.extend(ParamSet::uniform(rng, n_out, n_in));
+        }
+        critic.push(format!("critic.{l}.weight"), vec![2, n_in, n_out], weight);
+        critic.push(format!("critic.{l}.bias"), vec![2, 1, n_out], bias);
+    }
+    critic
+}
+
+/// The critics' input `obs_act` (`[s, a]`, the stored environment-scale
+/// actions mapped to `[-1, 1]`) and `disc` (`γ (1 − terminated)`) of `batch`.
+pub(crate) fn obs_act_disc(
+    batch: &Batch,
+    layout: &ActorLayout,
+    gamma: f64,
+    obs_act: &mut Vec<f32>,
+    disc: &mut Vec<f32>,
+) {
+    let (bs, o, a) = (batch.size, layout.obs_dim, layout.act_dim);
+    obs_act.clear();
+    for r in 0..bs {
+        obs_act.extend_from_slice(&batch.obs[r * o..(r + 1) * o]);
+        for j in 0..a {
+            let (lo, hi) = (layout.act_low[j], layout.act_high[j]);
+            let x = batch.actions[r * a + j] as f64;
+            obs_act.push((2.0 * (x - lo) / (hi - lo) - 1.0) as f32);
+        }
+    }
+    let gamma = gamma as f32;
+    disc.clear();
+    disc.extend(batch.terminated.iter().map(|&d| gamma * (1.0 - d)));
+}
+
 /// A SAC learner: actor, twin critics, target critics, temperature, optimisers.
 pub struct Sac {
     config: SacConfig,
@@ -143,22 +190,7 @@ impl Sac {
         }
 
         let mut rng = derive_rng(seed, &[streams::NET_INIT, 1]);
-        let mut critic = ParamSet::new();
-        let mut sizes = vec![obs_dim + act_dim];
-        sizes.extend(&config.hidden);
-        sizes.push(1);
-        for (l, w) in sizes.windows(2).enumerate() {
-            let (n_in, n_out) = (w[0], w[1]);
-            // Each twin its own draw, like two separate nn.Linear modules.
-            let mut weight = Vec::with_capacity(2 * n_in * n_out);
-            let mut bias = Vec::with_capacity(2 * n_out);
-            for _ in 0..2 {
-                weight.extend(ParamSet::uniform(&mut rng, n_in * n_out, n_in));
-                bias.extend(ParamSet::uniform(&mut rng, n_out, n_in));
-            }
-            critic.push(format!("critic.{l}.weight"), vec![2, n_in, n_out], weight);
-            critic.push(format!("critic.{l}.bias"), vec![2, 1, n_out], bias);
-        }
+        let critic = twin_critics(&mut rng, obs_dim + act_dim, &config.hidden);
         let target = critic.clone();
         let target_entropy = config.target_entropy.unwrap_or(-(act_dim as f64)) as f32;
         let engine = engine::build(
@@ -431,21 +463,13 @@ impl Sac {
     /// `obs_act` (`[s, a]`, the stored env-scale actions mapped to `[-1, 1]`
     /// for the critics) and `disc` (`γ (1 − terminated)`) from `self.batch`.
     fn prepare_batch(&mut self) {
-        let (bs, o, a) = (self.batch.size, self.obs_dim, self.act_dim);
-        self.obs_act.clear();
-        for r in 0..bs {
-            self.obs_act
-                .extend_from_slice(&self.batch.obs[r * o..(r + 1) * o]);
-            for j in 0..a {
-                let (lo, hi) = (self.layout.act_low[j], self.layout.act_high[j]);
-                let x = self.batch.actions[r * a + j] as f64;
-                self.obs_act.push((2.0 * (x - lo) / (hi - lo) - 1.0) as f32);
-            }
-        }
-        let gamma = self.config.gamma as f32;
-        self.disc.clear();
-        self.disc
-            .extend(self.batch.terminated.iter().map(|&d| gamma * (1.0 - d)));
+        obs_act_disc(
+            &self.batch,
+            &self.layout,
+            self.config.gamma,
+            &mut self.obs_act,
+            &mut self.disc,
+        );
     }
 
     fn ls_bounds(&self) -> (f32, f32) {

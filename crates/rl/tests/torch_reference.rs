@@ -11,78 +11,11 @@
 //! keeps `1 − tanh² u ≥ 0.1`, where the 1e-6 moves values by about 1e-5 at
 //! most, so both are held to the same f32 tolerance.
 
+mod common;
+
+use common::{HIGH, LOW, Reference, compare, critic_flat, data, floats, ours, tensor};
 use rpsa_agents::{Batch, Sac, SacConfig, SacEngine};
 use serde_json::Value;
-
-/// An f32 tolerance: `|x − ref| ≤ RTOL·|ref| + ATOL·scale`, `scale` the
-/// largest magnitude of the compared vector (or 1 for a loss).
-const RTOL: f64 = 1e-4;
-const ATOL: f64 = 1e-5;
-
-struct Reference {
-    json: Value,
-}
-
-impl Reference {
-    fn load() -> Self {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/tests/data/sac_torch_reference.json"
-        );
-        let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
-        Self {
-            json: serde_json::from_str(&text).unwrap(),
-        }
-    }
-
-    fn usize(&self, k: &str) -> usize {
-        self.json[k].as_u64().unwrap_or_else(|| panic!("`{k}`")) as usize
-    }
-
-    fn f64(&self, k: &str) -> f64 {
-        self.json[k].as_f64().unwrap_or_else(|| panic!("`{k}`"))
-    }
-
-    fn hidden(&self) -> Vec<usize> {
-        self.json["hidden"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|v| v.as_u64().unwrap() as usize)
-            .collect()
-    }
-}
-
-fn floats(v: &Value) -> Vec<f32> {
-    v.as_array()
-        .unwrap_or_else(|| panic!("not an array: {v}"))
-        .iter()
-        .map(|x| x.as_f64().unwrap() as f32)
-        .collect()
-}
-
-/// A PyTorch tensor `{shape, data}`.
-fn tensor(t: &Value) -> (Vec<usize>, Vec<f32>) {
-    let shape = t["shape"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|v| v.as_u64().unwrap() as usize)
-        .collect();
-    (shape, floats(&t["data"]))
-}
-
-/// `[out, in]` (PyTorch's Linear weight) to `[in, out]` (`y = x·W`).
-fn transpose(w: &[f32], out: usize, inp: usize) -> Vec<f32> {
-    assert_eq!(w.len(), out * inp);
-    let mut t = vec![0.0; w.len()];
-    for o in 0..out {
-        for i in 0..inp {
-            t[i * out + o] = w[o * inp + i];
-        }
-    }
-    t
-}
 
 /// The SB3 actor's parameter names in the order of our flat vector.
 fn actor_names(n_hidden: usize) -> Vec<String> {
@@ -98,23 +31,6 @@ fn actor_names(n_hidden: usize) -> Vec<String> {
     names
 }
 
-/// `src[name]`: a parameter `{shape, data}` (`param`) or a gradient array.
-fn data(src: &Value, name: &str, param: bool) -> Vec<f32> {
-    if param {
-        tensor(&src[name]).1
-    } else {
-        floats(&src[name])
-    }
-}
-
-/// `data` in our layout, given its PyTorch shape: Linear weights transposed.
-fn ours(shape: &[usize], data: Vec<f32>) -> Vec<f32> {
-    match shape {
-        [out, inp] => transpose(&data, *out, *inp),
-        _ => data,
-    }
-}
-
 /// The actor's flat vector from SB3's tensors (`param`) or gradients.
 fn actor_flat(r: &Reference, src: &Value, param: bool) -> Vec<f32> {
     let mut flat = Vec::new();
@@ -124,27 +40,6 @@ fn actor_flat(r: &Reference, src: &Value, param: bool) -> Vec<f32> {
     }
     flat
 }
-
-/// The twin critics' flat vector (`[2, in, out]` weights, `[2, 1, out]`
-/// biases per layer) from SB3's `qf{k}.{2l}.weight|bias`.
-fn critic_flat(r: &Reference, src: &Value, param: bool) -> Vec<f32> {
-    let mut flat = Vec::new();
-    for l in 0..r.hidden().len() + 1 {
-        for part in ["weight", "bias"] {
-            for k in 0..2 {
-                let name = format!("qf{k}.{}.{part}", 2 * l);
-                let (shape, _) = tensor(&r.json["critic"][&name]);
-                flat.extend(ours(&shape, data(src, &name, param)));
-            }
-        }
-    }
-    flat
-}
-
-/// Action bounds that are not `[-1, 1]`, so that the mapping of stored
-/// (environment-scale) actions to the critics' `[-1, 1]` is in the check.
-const LOW: [f64; 2] = [-2.0, -0.5];
-const HIGH: [f64; 2] = [2.0, 1.5];
 
 fn learner(r: &Reference, engine: SacEngine) -> Sac {
     let log_alpha = r.f64("log_alpha");
@@ -168,8 +63,8 @@ fn learner(r: &Reference, engine: SacEngine) -> Sac {
     sac.set_actor_flat(&actor_flat(r, &json["actor"], true))
         .unwrap();
     sac.set_critics_flat(
-        &critic_flat(r, &json["critic"], true),
-        &critic_flat(r, &json["critic_target"], true),
+        &critic_flat(r, "critic", &json["critic"], true),
+        &critic_flat(r, "critic", &json["critic_target"], true),
     )
     .unwrap();
     sac
@@ -201,28 +96,6 @@ fn batch(r: &Reference) -> (Batch, Vec<f32>) {
     (b, noise)
 }
 
-/// Failures of `got` against `want` (empty: all agree), and the largest
-/// error relative to the tolerance.
-fn compare(what: &str, got: &[f32], want: &[f32], out: &mut Vec<String>) -> f64 {
-    assert_eq!(got.len(), want.len(), "{what}: lengths");
-    let scale = want
-        .iter()
-        .fold(0.0f64, |m, &x| m.max(x.abs() as f64))
-        .max(1e-3);
-    let mut worst = 0.0f64;
-    for (i, (&g, &w)) in got.iter().zip(want).enumerate() {
-        let tol = RTOL * (w as f64).abs() + ATOL * scale;
-        let err = (g as f64 - w as f64).abs();
-        worst = worst.max(err / tol);
-        if err.is_nan() || err > tol {
-            out.push(format!(
-                "{what}[{i}]: engine {g}, PyTorch {w} (tolerance {tol:.2e})"
-            ));
-        }
-    }
-    worst
-}
-
 fn check_case(r: &Reference, engine: SacEngine, case: &str) -> f64 {
     let c = &r.json["cases"][case];
     assert!(c.is_object(), "case `{case}` missing");
@@ -246,7 +119,7 @@ fn check_case(r: &Reference, engine: SacEngine, case: &str) -> f64 {
         let want = c[key].as_f64().unwrap() as f32;
         worst = worst.max(compare(what, &[got], &[want], &mut bad));
     }
-    let want = critic_flat(r, &c["critic_grad"], false);
+    let want = critic_flat(r, "critic", &c["critic_grad"], false);
     worst = worst.max(compare("critic gradient", &p.critic_grad, &want, &mut bad));
     let want = actor_flat(r, &c["actor_grad"], false);
     worst = worst.max(compare("actor gradient", &p.actor_grad, &want, &mut bad));
@@ -262,7 +135,7 @@ fn check_case(r: &Reference, engine: SacEngine, case: &str) -> f64 {
 
 #[test]
 fn engines_match_pytorch_sb3_losses_and_gradients() {
-    let r = Reference::load();
+    let r = Reference::load("sac_torch_reference.json");
     for engine in SacEngine::built() {
         for case in ["sb3_epsilon0", "sb3"] {
             check_case(&r, engine, case);
@@ -276,10 +149,10 @@ fn engines_match_pytorch_sb3_losses_and_gradients() {
 /// not on others is asserted by the script.)
 #[test]
 fn the_reference_can_fail() {
-    let r = Reference::load();
+    let r = Reference::load("sac_torch_reference.json");
     let c = &r.json["cases"]["sb3_epsilon0"];
     let ga = actor_flat(&r, &c["actor_grad"], false);
-    let gc = critic_flat(&r, &c["critic_grad"], false);
+    let gc = critic_flat(&r, "critic", &c["critic_grad"], false);
     for g in [&ga, &gc] {
         assert!(g.iter().any(|x| x.abs() > 1e-2), "gradient all but zero");
     }
@@ -288,7 +161,7 @@ fn the_reference_can_fail() {
 
     // Target := critic: the critic loss and gradient must then disagree.
     let json = &r.json;
-    let critic = critic_flat(&r, &json["critic"], true);
+    let critic = critic_flat(&r, "critic", &json["critic"], true);
     sac.set_critics_flat(&critic, &critic).unwrap();
     let wrong = sac.probe(&b, &noise).unwrap();
     let mut bad = Vec::new();
@@ -303,7 +176,7 @@ fn the_reference_can_fail() {
 
 #[test]
 fn probe_refuses_bad_input_and_changes_nothing() {
-    let r = Reference::load();
+    let r = Reference::load("sac_torch_reference.json");
     let mut sac = learner(&r, SacEngine::Fused);
     let before = sac.save_state().unwrap();
     let (b, noise) = batch(&r);
