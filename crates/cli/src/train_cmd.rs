@@ -309,7 +309,7 @@ pub fn resume(args: &ResumeArgs, ranks: &Ranks) -> Result<()> {
         let mut trainer = Trainer::resume(&args.dir)
             .with_context(|| format!("resuming {}", args.dir.display()))?;
         if let Some(ch) = trainer.isa_change()
-            && trainer.config().algo.uses_sac()
+            && trainer.config().algo.uses_rl()
         {
             eprintln!(
                 "note: {}'s checkpoint was written on a machine with {}, this one has {}: SAC's \

@@ -1,11 +1,12 @@
-//! The algorithms of the paper's comparison: the one place their names are
-//! written. The trainer's presets, the config files, the experiment grids,
+//! The algorithm presets: the paper's four and the TD3 pairings, the one
+//! place their names are written. The trainer's presets, the config files, the experiment grids,
 //! the plots and the reports all take the names from [`Algo`].
 
 use serde::{Deserialize, Serialize};
 
-/// The four algorithms of the paper's comparison, as presets of one code
-/// path. Serialised (config files, experiment grids) by [`Algo::name`].
+/// The algorithm presets of one code path: the paper's four and their
+/// TD3 counterparts. Serialised (config files, experiment grids) by
+/// [`Algo::name`].
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
 #[serde(into = "&'static str", try_from = "String")]
 pub enum Algo {
@@ -17,6 +18,10 @@ pub enum Algo {
     R1es,
     /// SAC alone: no ES.
     Sac,
+    /// TD3 alone (Fujimoto et al. 2018): no ES.
+    Td3,
+    /// The paper's framework with TD3 in SAC's place: R1-ES with RPSA + TD3.
+    RpsaTd3,
 }
 
 /// A name that is not one of [`Algo::ALL`]'s.
@@ -27,8 +32,19 @@ pub struct UnknownAlgo {
 }
 
 impl Algo {
-    /// Every algorithm, in the order of the paper's legend.
-    pub const ALL: [Algo; 4] = [Algo::RpsaRl, Algo::R1esRl, Algo::R1es, Algo::Sac];
+    /// Every preset: the paper's four in the order of its legend, then the
+    /// TD3 pairings.
+    pub const ALL: [Algo; 6] = [
+        Algo::RpsaRl,
+        Algo::R1esRl,
+        Algo::R1es,
+        Algo::Sac,
+        Algo::Td3,
+        Algo::RpsaTd3,
+    ];
+
+    /// The four algorithms of the paper's comparison, in its legend's order.
+    pub const PAPER: [Algo; 4] = [Algo::RpsaRl, Algo::R1esRl, Algo::R1es, Algo::Sac];
 
     /// [`Algo::ALL`]'s names, in the same order.
     pub const NAMES: [&'static str; Algo::ALL.len()] = {
@@ -48,6 +64,8 @@ impl Algo {
             Algo::R1esRl => "r1es-rl",
             Algo::R1es => "r1es",
             Algo::Sac => "sac",
+            Algo::Td3 => "td3",
+            Algo::RpsaTd3 => "rpsa-td3",
         }
     }
 
@@ -61,12 +79,33 @@ impl Algo {
 
     /// Whether it runs the ES half.
     pub const fn uses_es(self) -> bool {
-        !matches!(self, Algo::Sac)
+        !matches!(self, Algo::Sac | Algo::Td3)
     }
 
-    /// Whether it runs the SAC half (replay buffer, gradient steps).
-    pub const fn uses_sac(self) -> bool {
+    /// Whether it runs an off-policy learner (replay buffer, gradient steps).
+    pub const fn uses_rl(self) -> bool {
         !matches!(self, Algo::R1es)
+    }
+
+    /// The registry name of its off-policy learner (`rpsa_agents::learner`),
+    /// `None` for R1-ES alone.
+    pub const fn learner(self) -> Option<&'static str> {
+        match self {
+            Algo::R1es => None,
+            Algo::Td3 | Algo::RpsaTd3 => Some("td3"),
+            Algo::RpsaRl | Algo::R1esRl | Algo::Sac => Some("sac"),
+        }
+    }
+
+    /// Whether it is a hybrid that deploys either its ES mean or its
+    /// learner's actor, chosen on held-out selection episodes.
+    pub const fn is_hybrid(self) -> bool {
+        self.uses_es() && self.uses_rl()
+    }
+
+    /// Whether its λ follows RPSA (eqs. 16-20) by preset.
+    pub const fn uses_rpsa(self) -> bool {
+        matches!(self, Algo::RpsaRl | Algo::RpsaTd3)
     }
 }
 
@@ -134,11 +173,16 @@ mod tests {
             serde_json::from_str::<W>(&j).unwrap(),
             W { algo: Algo::R1esRl }
         );
-        let e = serde_json::from_str::<W>(r#"{"algo":"td3"}"#)
+        let e = serde_json::from_str::<W>(r#"{"algo":"ppo"}"#)
             .unwrap_err()
             .to_string();
-        assert!(e.contains("td3") && e.contains("rpsa-rl"), "{e}");
-        assert!(Algo::Sac.uses_sac() && !Algo::Sac.uses_es());
-        assert!(Algo::R1es.uses_es() && !Algo::R1es.uses_sac());
+        assert!(e.contains("ppo") && e.contains("rpsa-td3"), "{e}");
+        assert!(Algo::Sac.uses_rl() && !Algo::Sac.uses_es());
+        assert!(Algo::R1es.uses_es() && !Algo::R1es.uses_rl());
+        assert!(Algo::Td3.uses_rl() && !Algo::Td3.uses_es());
+        assert_eq!(Algo::RpsaTd3.learner(), Some("td3"));
+        assert!(Algo::RpsaTd3.is_hybrid() && Algo::RpsaTd3.uses_rpsa());
+        assert!(!Algo::Td3.is_hybrid() && !Algo::R1es.is_hybrid());
+        assert_eq!(Algo::PAPER, Algo::ALL[..4]);
     }
 }

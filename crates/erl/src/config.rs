@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use rpsa_agents::SacConfig;
+use rpsa_agents::{LearnerConfig, SacConfig, Td3Config};
 use rpsa_es::registry::{self, EsConfig};
 use rpsa_es::{LambdaControl, R1esConfig, RpsaConfig};
 use serde::{Deserialize, Serialize};
@@ -70,9 +70,10 @@ fn r1es_kind() -> String {
 impl EsSection {
     /// The λ rule of a preset: RPSA for rpsa-rl, fixed otherwise.
     fn lambda_of(algo: Algo) -> LambdaControl {
-        match algo {
-            Algo::RpsaRl => LambdaControl::Rpsa(RpsaConfig::default()),
-            _ => LambdaControl::Fixed,
+        if algo.uses_rpsa() {
+            LambdaControl::Rpsa(RpsaConfig::default())
+        } else {
+            LambdaControl::Fixed
         }
     }
 
@@ -195,7 +196,14 @@ pub struct TrainConfig {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub reward_noise_std: f64,
     pub es: EsSection,
+    /// SAC's settings: read by the SAC-using presets, and by R1-ES alone for
+    /// its initial network (the SAC actor's deterministic part, so that all
+    /// presets start from the same network).
     pub sac: SacConfig,
+    /// TD3's settings, present in the TD3 presets (`td3`, `rpsa-td3`) and
+    /// only there.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub td3: Option<Td3Config>,
     pub hybrid: HybridSection,
     pub eval: EvalSection,
 }
@@ -227,6 +235,7 @@ impl TrainConfig {
                 sections: BTreeMap::new(),
             },
             sac: SacConfig::paper(),
+            td3: (algo.learner() == Some("td3")).then(Td3Config::sb3_zoo),
             hybrid: HybridSection {
                 omega: 1,
                 injection: InjectionMode::RlToEs,
@@ -309,12 +318,17 @@ impl TrainConfig {
         }
         if let Some(t) = overlay.as_mut() {
             migrate_lambda(t);
-            // The file's λ rule belongs to the file's algorithm.
+            // The file's λ rule belongs to the file's algorithm, and so does
+            // its [td3] section when the other algorithm has no TD3.
             if let Some(fa) = file_algo
                 && fa != algo
-                && let Some(es) = t.get_mut("es").and_then(|es| es.as_table_mut())
             {
-                es.remove("lambda");
+                if let Some(es) = t.get_mut("es").and_then(|es| es.as_table_mut()) {
+                    es.remove("lambda");
+                }
+                if algo.learner() != Some("td3") {
+                    t.remove("td3");
+                }
             }
         }
         let mut value = to_value(&b)?;
@@ -425,7 +439,7 @@ impl TrainConfig {
         if self.eval.episodes == 0 {
             return bad("eval.episodes", "0".into(), ">= 1");
         }
-        if self.eval.select_episodes == 0 && matches!(self.algo, Algo::RpsaRl | Algo::R1esRl) {
+        if self.eval.select_episodes == 0 && self.algo.is_hybrid() {
             return bad(
                 "eval.select_episodes",
                 "0".into(),
@@ -446,11 +460,11 @@ impl TrainConfig {
             );
         }
         match self.algo {
-            Algo::RpsaRl if self.es.lambda.rpsa().is_none() => {
+            a if a.uses_rpsa() && self.es.lambda.rpsa().is_none() => {
                 return bad(
                     "es.lambda.kind",
                     format!("{:?}", self.es.lambda.kind()),
-                    &format!("\"rpsa\" for algo {}", Algo::RpsaRl),
+                    &format!("\"rpsa\" for algo {a}"),
                 );
             }
             // R1-ES alone may take RPSA (`--set es.lambda.kind=rpsa`): the
@@ -478,7 +492,42 @@ impl TrainConfig {
         self.sac
             .validate()
             .map_err(|e| ErlError::Config(format!("sac: {e}")))?;
+        match (self.algo.learner(), &self.td3) {
+            (Some("td3"), None) => {
+                return bad(
+                    "td3",
+                    "absent".into(),
+                    &format!("a [td3] section for algo {}", self.algo),
+                );
+            }
+            (Some("td3"), Some(t)) => t
+                .validate()
+                .map_err(|e| ErlError::Config(format!("td3: {e}")))?,
+            (_, Some(_)) => {
+                return bad(
+                    "td3",
+                    "a [td3] section".into(),
+                    &format!("none for algo {} (it has no TD3)", self.algo),
+                );
+            }
+            _ => {}
+        }
         Ok(())
+    }
+
+    /// The settings of the run's off-policy learner (`None`: R1-ES alone).
+    pub fn learner_config(&self) -> Option<LearnerConfig> {
+        match (self.algo.learner()?, &self.td3) {
+            ("td3", Some(t)) => Some(LearnerConfig::Td3(t.clone())),
+            _ => Some(LearnerConfig::Sac(self.sac.clone())),
+        }
+    }
+
+    /// The settings whose network is the actor (and the ES's search space):
+    /// the learner's, or SAC's for R1-ES alone.
+    pub fn actor_config(&self) -> LearnerConfig {
+        self.learner_config()
+            .unwrap_or_else(|| LearnerConfig::Sac(self.sac.clone()))
     }
 
     pub fn to_toml(&self) -> Result<String, ErlError> {

@@ -27,12 +27,18 @@ fn cfg(algo: Algo, steps: u64) -> TrainConfig {
     .iter()
     .map(|s| s.to_string())
     .collect();
-    TrainConfig::resolve(
+    let mut c = TrainConfig::resolve(
         TrainConfig::preset(algo, "Pendulum-v1", steps, 11),
         None,
         &sets,
     )
-    .unwrap()
+    .unwrap();
+    // TD3's networks and collection as small as SAC's.
+    if let Some(t) = c.td3.as_mut() {
+        (t.hidden, t.batch_size) = (vec![16, 16], 32);
+        (t.learning_starts, t.buffer_size) = (100, 10_000);
+    }
+    c
 }
 
 fn records(dir: &Path) -> Vec<serde_json::Value> {
@@ -107,7 +113,9 @@ fn evaluations_use_nothing_after_their_step() {
 
 #[test]
 fn hybrids_report_the_policy_chosen_on_held_out_episodes() {
-    for algo in [Algo::RpsaRl, Algo::R1esRl] {
+    for algo in [Algo::RpsaRl, Algo::R1esRl, Algo::RpsaTd3] {
+        let kind = algo.learner().unwrap();
+        let (sel, ev) = (format!("select/{kind}"), format!("eval/{kind}"));
         let recs = run(algo, 3000, None);
         let mut chose = [0, 0];
         for r in &recs {
@@ -115,25 +123,30 @@ fn hybrids_report_the_policy_chosen_on_held_out_episodes() {
                 r[k].as_f64()
                     .unwrap_or_else(|| panic!("{algo:?}: {k} missing in {r}"))
             };
-            let (se, ss) = (f("select/es_mean"), f("select/sac"));
-            let want = if se > ss {
-                f("eval/es_mean")
-            } else {
-                f("eval/sac")
-            };
+            let (se, ss) = (f("select/es_mean"), f(&sel));
+            let want = if se > ss { f("eval/es_mean") } else { f(&ev) };
             assert_eq!(f("eval/return"), want, "{r}");
-            assert_eq!(f("eval/chose_sac"), if se > ss { 0.0 } else { 1.0 });
+            assert_eq!(
+                f(&format!("eval/chose_{kind}")),
+                if se > ss { 0.0 } else { 1.0 }
+            );
             chose[(se <= ss) as usize] += 1;
             // The same policy on other seeds: the selection episodes are not
             // the test episodes (at step 0 both policies are the same network).
-            assert_ne!(f("select/sac"), f("eval/sac"), "{r}");
+            assert_ne!(f(&sel), f(&ev), "{r}");
         }
         assert_eq!(chose[0] + chose[1], recs.len());
     }
     // One policy: no selection keys, the return is that policy's test return.
-    for (algo, key) in [(Algo::R1es, "eval/es_mean"), (Algo::Sac, "eval/sac")] {
+    for (algo, key) in [
+        (Algo::R1es, "eval/es_mean"),
+        (Algo::Sac, "eval/sac"),
+        (Algo::Td3, "eval/td3"),
+    ] {
         for r in run(algo, 1200, None) {
-            assert!(r.get("select/sac").is_none() && r.get("select/es_mean").is_none());
+            for k in ["select/sac", "select/td3", "select/es_mean"] {
+                assert!(r.get(k).is_none(), "{algo:?}: {r}");
+            }
             assert_eq!(r["eval/return"], r[key]);
         }
     }

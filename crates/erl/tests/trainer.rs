@@ -23,6 +23,17 @@ fn small(algo: Algo, steps: u64, threads: usize) -> TrainConfig {
         format!("threads={threads}"),
         format!("grad_threads={threads}"),
     ])
+    .chain(
+        [
+            "td3.hidden=[16, 16]",
+            "td3.batch_size=32",
+            "td3.learning_starts=200",
+            "td3.buffer_size=5000",
+        ]
+        .iter()
+        .filter(|_| algo.learner() == Some("td3"))
+        .map(|s| s.to_string()),
+    )
     .collect();
     TrainConfig::resolve(
         TrainConfig::preset(algo, "Pendulum-v1", steps, 7),
@@ -52,11 +63,27 @@ fn every_preset_runs_and_logs() {
             let v: serde_json::Value = serde_json::from_str(line).unwrap();
             assert!(v["eval/return"].as_f64().unwrap().is_finite());
         }
-        if algo.uses_sac() {
+        if let Some(kind) = algo.learner() {
             assert!(
                 metrics.contains("losses/critic"),
                 "{algo:?} did no gradient step"
             );
+            // Columns and checkpoint sections take the learner's name.
+            assert!(
+                eval.contains(&format!("\"eval/{kind}\"")),
+                "{algo:?}: {eval}"
+            );
+            assert!(metrics.contains(&format!("\"charts/{kind}_return\"")));
+            let csv = read(tmp.path(), "eval.csv");
+            assert!(
+                csv.lines()
+                    .next()
+                    .unwrap()
+                    .contains(&format!("eval/{kind}"))
+            );
+            for other in rpsa_agents::learner::KINDS.iter().filter(|k| **k != kind) {
+                assert!(!eval.contains(&format!("eval/{other}")), "{algo:?}");
+            }
         } else {
             assert!(!metrics.contains("losses/critic"));
         }

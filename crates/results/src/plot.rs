@@ -22,13 +22,15 @@ const PANEL: (u32, u32) = (560, 420);
 const SINGLE: (u32, u32) = (860, 600);
 const TITLE_H: u32 = 56;
 
-/// The colour of an algorithm's line (fixed for the paper's four).
+/// The colour of an algorithm's line (fixed for the presets).
 fn color(algo: &str, k: usize) -> RGBColor {
     match Algo::parse(algo) {
         Ok(Algo::RpsaRl) => RGBColor(214, 39, 40),
         Ok(Algo::R1esRl) => RGBColor(31, 119, 180),
         Ok(Algo::R1es) => RGBColor(44, 160, 44),
         Ok(Algo::Sac) => RGBColor(255, 127, 14),
+        Ok(Algo::Td3) => RGBColor(23, 190, 207),
+        Ok(Algo::RpsaTd3) => RGBColor(188, 189, 34),
         Err(_) => [
             RGBColor(148, 103, 189),
             RGBColor(140, 86, 75),
@@ -43,7 +45,7 @@ fn color(algo: &str, k: usize) -> RGBColor {
 fn dashed(algo: &str) -> bool {
     !matches!(
         Algo::parse(algo),
-        Ok(Algo::RpsaRl) | Ok(Algo::R1es) | Ok(Algo::Sac)
+        Ok(Algo::RpsaRl) | Ok(Algo::R1es) | Ok(Algo::Sac) | Ok(Algo::Td3) | Ok(Algo::RpsaTd3)
     )
 }
 

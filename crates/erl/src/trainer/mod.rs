@@ -54,7 +54,8 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
 use rand::RngCore;
-use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer, Sac};
+use rpsa_agents::learner::{self, OffPolicyLearner};
+use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer};
 use rpsa_core::rng::{derive_rng, mix64, streams};
 use rpsa_core::{Checkpoint, LogOffsets, Machine, Metrics, Rng, RunDir, RunLogs};
 use rpsa_envs::rollout::EpisodeBreakdown;
@@ -109,6 +110,33 @@ pub const EVAL_COLUMNS: &[&str] = &[
     "select/es_mean",
     "select/sac",
 ];
+
+/// `columns` with the learner's name in place of `sac` (`eval/sac` →
+/// `eval/td3`): the one place a column takes the learner's name.
+pub fn columns_for(columns: &[&str], learner: &str) -> Vec<String> {
+    columns
+        .iter()
+        .map(|c| match *c {
+            "charts/sac_return" => format!("charts/{learner}_return"),
+            "eval/sac" => format!("eval/{learner}"),
+            "select/sac" => format!("select/{learner}"),
+            other => other.to_string(),
+        })
+        .collect()
+}
+
+fn as_strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+/// The off-policy half of a run: the learner, its replay buffer and the
+/// environment of its own training episodes (an evaluation may fall in the
+/// middle of one). Present for every algorithm but R1-ES alone.
+pub(crate) struct Rl {
+    pub learner: Box<dyn OffPolicyLearner>,
+    pub buffer: ReplayBuffer,
+    pub env: Box<dyn Env>,
+}
 
 /// Makes one environment of a run whose environments the caller provides
 /// ([`Trainer::create_with_envs`]), e.g. one that steps a Python object.
@@ -168,17 +196,14 @@ pub struct Trainer {
     dir: RunDir,
     /// One environment per rollout worker (ES episodes, evaluations).
     envs: Vec<Box<dyn Env>>,
-    /// The SAC actor's training episodes' own environment (an evaluation may
-    /// fall in the middle of one).
-    sac_env: Option<Box<dyn Env>>,
     layout: ActorLayout,
     det_dim: usize,
     es: Option<Box<dyn DynStrategy>>,
-    sac: Option<Sac>,
-    buffer: Option<ReplayBuffer>,
-    /// SAC's warm-up actions (stream `WARMUP`).
+    /// The learner, its buffer and its environment ([`Rl`]).
+    rl: Option<Rl>,
+    /// The learner's warm-up actions (stream `WARMUP`).
     rng_warmup: Rng,
-    /// The SAC actor's exploration noise (stream `POLICY`).
+    /// The learner's exploration noise (stream `POLICY`).
     rng_act: Rng,
     /// Batches and reparameterisation noise of the gradient steps (stream `REPLAY`).
     rng_update: Rng,
@@ -323,11 +348,19 @@ pub(crate) fn rollout_envs_and_layout(
     let space = envs[0].action_space().clone();
     let layout = ActorLayout::new(
         envs[0].observation_space().dim(),
-        cfg.sac.hidden.clone(),
+        cfg.actor_config().hidden().to_vec(),
         space.low.clone(),
         space.high.clone(),
     )?;
     Ok((envs, layout))
+}
+
+/// The error of a learner's phase in a run without one (a bug, not a panic).
+pub(crate) fn no_learner(cfg: &TrainConfig) -> ErlError {
+    ErlError::Data(format!(
+        "algo {} has no off-policy learner for this phase",
+        cfg.algo.name()
+    ))
 }
 
 fn json_err(e: serde_json::Error) -> ErlError {
@@ -486,9 +519,11 @@ impl Trainer {
             es.set_state_bytes(ck.require(&path, "es")?)
                 .map_err(|e| bad("es", e.to_string()))?;
         }
-        if t.sac.is_some() {
-            t.sac = Some(Sac::load_state(ck.require(&path, "sac")?)?);
-            t.buffer = Some(ReplayBuffer::from_bytes(ck.require(&path, "buffer")?)?);
+        if let Some(rl) = t.rl.as_mut() {
+            // The learner's section is named after its kind ("sac", "td3").
+            let kind = rl.learner.kind();
+            rl.learner = learner::load(kind, ck.require(&path, kind)?)?;
+            rl.buffer = ReplayBuffer::from_bytes(ck.require(&path, "buffer")?)?;
         }
         Ok(t)
     }
@@ -532,30 +567,40 @@ impl Trainer {
         };
         let obs_dim = envs[0].observation_space().dim();
         let space = envs[0].action_space().clone();
-        // The SAC agent exists for every algorithm at construction: its actor's
-        // initial parameters are the ES's m0, so all four start from the same network.
-        let sac = Sac::new(
-            cfg.sac.clone(),
+        // A learner exists for every algorithm at construction: its actor's
+        // initial parameters are the ES's m0, so that all start from the same
+        // network (R1-ES alone takes SAC's).
+        let learner = learner::build(
+            &cfg.actor_config(),
             obs_dim,
             &space.low,
             &space.high,
             sub_seed(cfg.seed, streams::NET_INIT),
         )?;
-        let layout = sac.actor_layout().clone();
+        let layout = learner.actor_layout().clone();
         let det_dim = layout.deterministic_dim();
         let es = if cfg.algo.uses_es() {
-            let m0 = sac.actor_flat_f64()[..det_dim].to_vec();
+            let m0 = learner.actor_flat_f64()[..det_dim].to_vec();
             Some(build_es(&cfg, m0)?)
         } else {
             None
         };
-        let (sac, buffer, sac_env) = if cfg.algo.uses_sac() {
-            let buffer = ReplayBuffer::new(cfg.sac.buffer_size, obs_dim, space.dim())?;
-            (Some(sac), Some(buffer), Some(make_env()?))
+        let kind = learner.kind();
+        let rl = if cfg.algo.uses_rl() {
+            let buffer = ReplayBuffer::new(learner.buffer_size(), obs_dim, space.dim())?;
+            Some(Rl {
+                learner,
+                buffer,
+                env: make_env()?,
+            })
         } else {
-            (None, None, None)
+            None
         };
-        let logs = dir.open_logs(&c.offsets, METRICS_COLUMNS, EVAL_COLUMNS)?;
+        let (mc, ec) = (
+            columns_for(METRICS_COLUMNS, kind),
+            columns_for(EVAL_COLUMNS, kind),
+        );
+        let logs = dir.open_logs(&c.offsets, &as_strs(&mc), &as_strs(&ec))?;
         let rng_warmup = derive_rng(cfg.seed, &[streams::WARMUP]);
         let rng_act = derive_rng(cfg.seed, &[streams::POLICY]);
         let rng_update = derive_rng(cfg.seed, &[streams::REPLAY]);
@@ -564,12 +609,10 @@ impl Trainer {
             cfg,
             dir,
             envs,
-            sac_env,
             layout,
             det_dim,
             es,
-            sac,
-            buffer,
+            rl,
             rng_warmup,
             rng_act,
             rng_update,
@@ -674,25 +717,31 @@ impl Trainer {
         if let Some(r) = &rollouts {
             self.inject_es_to_rl(&g, r)?;
         }
-        if self.sac.is_some() {
-            self.sac_episode(&mut g)?;
+        if self.rl.is_some() {
+            self.learner_episode(&mut g)?;
         }
         let rec = self.log_generation(&mut g)?;
         Ok((rec, g.evals))
     }
 
+    /// The registry name of the run's learner (`None`: R1-ES alone).
+    pub fn learner_kind(&self) -> Option<&'static str> {
+        self.rl.as_ref().map(|rl| rl.learner.kind())
+    }
+
     /// The policy the last evaluation chose (for `rpsa eval`).
     pub fn deployed_policy(&self) -> Result<(String, FlatPolicy), ErlError> {
         let name = if self.c.deployed.is_empty() {
-            if self.sac.is_some() { "sac" } else { "es_mean" }
+            self.learner_kind().unwrap_or("es_mean")
         } else {
             self.c.deployed.as_str()
         };
         self.policy(Some(name))
     }
 
-    /// The policy `name` ("es_mean": the ES mean, "sac": the SAC actor), or
-    /// the deployed one for `None` ([`Self::deployed_policy`]).
+    /// The policy `name` ("es_mean": the ES mean; the learner's kind, e.g.
+    /// "sac" or "td3": its actor), or the deployed one for `None`
+    /// ([`Self::deployed_policy`]).
     pub fn policy(&self, name: Option<&str>) -> Result<(String, FlatPolicy), ErlError> {
         match name {
             None => self.deployed_policy(),
@@ -707,16 +756,20 @@ impl Trainer {
                     self.cfg.algo.name()
                 ))),
             },
-            Some("sac") => match &self.sac {
-                Some(sac) => Ok(("sac".into(), sac.flat_policy()?)),
-                None => Err(ErlError::Data(format!(
-                    "policy sac: {} has no SAC actor (it is a {} run)",
+            Some(name) if self.learner_kind() == Some(name) => {
+                let rl = self.rl.as_ref().ok_or_else(|| no_learner(&self.cfg))?;
+                Ok((name.into(), rl.learner.flat_policy()?))
+            }
+            Some(name) if rpsa_agents::learner::KINDS.contains(&name) => {
+                Err(ErlError::Data(format!(
+                    "policy {name}: {} has no {name} actor (it is a {} run)",
                     self.dir.path().display(),
                     self.cfg.algo.name()
-                ))),
-            },
+                )))
+            }
             Some(other) => Err(ErlError::Data(format!(
-                "unknown policy {other:?}: expected es_mean or sac"
+                "unknown policy {other:?}: expected es_mean or {}",
+                self.learner_kind().unwrap_or("a learner's name (sac, td3)")
             ))),
         }
     }
@@ -803,9 +856,9 @@ impl Trainer {
         if let Some(es) = &self.es {
             ck.add("es", es.state_bytes()?);
         }
-        if let (Some(sac), Some(buffer)) = (&self.sac, &self.buffer) {
-            ck.add("sac", sac.save_state()?);
-            ck.add("buffer", buffer.to_bytes());
+        if let Some(rl) = &self.rl {
+            ck.add(rl.learner.kind(), rl.learner.save_state()?);
+            ck.add("buffer", rl.buffer.to_bytes());
         }
         ck.write(&self.dir.checkpoint())?;
         Ok(())

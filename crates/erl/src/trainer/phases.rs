@@ -11,7 +11,7 @@ use rpsa_core::rng::streams;
 use rpsa_envs::rollout::Episode;
 use rpsa_es::{Injection, Strategy};
 
-use super::{Trainer, episode_seed, mean_std};
+use super::{Trainer, episode_seed, mean_std, no_learner};
 use crate::ErlError;
 use crate::config::InjectionMode;
 use crate::rollout::{Job, push_transitions};
@@ -97,7 +97,7 @@ pub(super) enum EsMean {
 
 impl Trainer {
     fn injection(&self, g: &Generation, mode: InjectionMode) -> bool {
-        g.sync && self.cfg.hybrid.injection == mode && self.sac.is_some()
+        g.sync && self.cfg.hybrid.injection == mode && self.rl.is_some()
     }
 
     /// Lines 5-11 (and the injected actor's episode of line 29, `rl-to-es`):
@@ -124,13 +124,14 @@ impl Trainer {
         } else {
             Vec::new()
         };
-        let injected = if rl_to_es {
-            let flat = self.sac.as_ref().expect("sac present").actor_flat_f64();
-            let det = flat[..self.det_dim].to_vec();
-            policies.push(FlatPolicy::from_f64(self.layout.clone(), &det)?);
-            Some(det)
-        } else {
-            None
+        let injected = match (&self.rl, rl_to_es) {
+            (Some(rl), true) => {
+                let flat = rl.learner.actor_flat_f64();
+                let det = flat[..self.det_dim].to_vec();
+                policies.push(FlatPolicy::from_f64(self.layout.clone(), &det)?);
+                Some(det)
+            }
+            _ => None,
         };
         let seed = self.cfg.seed;
         let jobs: Vec<Job> = policies
@@ -145,7 +146,7 @@ impl Trainer {
                 }
             })
             .collect();
-        let record = self.buffer.is_some();
+        let record = self.rl.is_some();
         let mut episodes = self.play(&jobs, record, Some(generation))?;
         g.rollout_s += t0.elapsed().as_secs_f64();
         if let Some(after) = self.tamper_after {
@@ -158,9 +159,9 @@ impl Trainer {
                 add_reward_noise(ep, self.cfg.reward_noise_std, &mut rng);
             }
         }
-        if let Some(buffer) = self.buffer.as_mut() {
+        if let Some(rl) = self.rl.as_mut() {
             for tr in episodes.iter().filter_map(|e| e.transitions.as_ref()) {
-                push_transitions(tr, buffer)?;
+                push_transitions(tr, &mut rl.buffer)?;
             }
         }
         g.es_steps = episodes.iter().map(|e| e.len as u64).sum();
@@ -222,25 +223,28 @@ impl Trainer {
         g: &mut Generation,
     ) -> Result<(), ErlError> {
         let upe = self.cfg.hybrid.updates_per_env_step;
-        let starts = self.cfg.sac.learning_starts as u64;
-        // Without SAC the generation ends with its ES steps.
-        let ends_here = self.sac.is_none();
+        let starts = self
+            .rl
+            .as_ref()
+            .map_or(0, |rl| rl.learner.collection().learning_starts as u64);
+        // Without a learner the generation ends with its ES steps.
+        let ends_here = self.rl.is_none();
         for k in 1..=g.es_steps {
             let j = g.start_step + k;
             self.c.total_steps = j;
-            if let (Some(sac), Some(buffer)) = (self.sac.as_mut(), self.buffer.as_mut())
+            if let Some(rl) = self.rl.as_mut()
                 && j > starts
             {
                 self.c.update_debt += upe;
                 if self.c.update_debt >= 1.0 {
                     let g0 = Instant::now();
-                    buffer.hide_newest((g.es_steps - k) as usize);
+                    rl.buffer.hide_newest((g.es_steps - k) as usize);
                     while self.c.update_debt >= 1.0 {
-                        let um = sac.update(buffer, &mut self.rng_update)?;
+                        let um = rl.learner.update(&rl.buffer, &mut self.rng_update)?;
                         g.add_update(&um);
                         self.c.update_debt -= 1.0;
                     }
-                    buffer.hide_newest(0);
+                    rl.buffer.hide_newest(0);
                     g.gradient_s += g0.elapsed().as_secs_f64();
                 }
             }
@@ -263,7 +267,7 @@ impl Trainer {
         if !self.injection(g, InjectionMode::EsToRl) {
             return Ok(());
         }
-        let sac = self.sac.as_mut().expect("sac present");
+        let rl = self.rl.as_mut().ok_or_else(|| no_learner(&self.cfg))?;
         let bi = r
             .returns()
             .iter()
@@ -271,10 +275,10 @@ impl Trainer {
             .max_by(|a, b| a.1.total_cmp(b.1))
             .map(|(i, _)| i)
             .unwrap_or(0);
-        let mut flat = sac.actor_flat_f64();
+        let mut flat = rl.learner.actor_flat_f64();
         flat[..self.det_dim].copy_from_slice(&r.candidates[bi]);
-        sac.set_actor_flat_f64(&flat)?;
-        sac.reset_actor_optimizer();
+        rl.learner.set_actor_flat_f64(&flat)?;
+        rl.learner.reset_actor_optimizer();
         Ok(())
     }
 
@@ -295,35 +299,36 @@ impl Trainer {
     ///   their step.
     ///
     /// `j` counts every environment step of the run, the ES episodes' too.
-    pub(super) fn sac_episode(&mut self, g: &mut Generation) -> Result<(), ErlError> {
+    pub(super) fn learner_episode(&mut self, g: &mut Generation) -> Result<(), ErlError> {
         let t0 = Instant::now();
         let mut grad_time = 0.0;
         let mut eval_time = 0.0;
         let seed = episode_seed(self.cfg.seed, &[streams::ENV_RESET, g.t, SAC_EPISODE_SLOT]);
-        let env = self.sac_env.as_mut().expect("sac has its own environment");
-        let mut obs = env.reset(seed);
-        let space = env.action_space().clone();
+        let rl = self.rl.as_mut().ok_or_else(|| no_learner(&self.cfg))?;
+        let kind = rl.learner.kind();
+        let rules = rl.learner.collection();
+        let mut obs = rl.env.reset(seed);
+        let space = rl.env.action_space().clone();
         let (mut ret, mut len) = (0.0, 0u64);
         let noise_std = self.cfg.reward_noise_std;
         let mut noise_rng = reward_noise_rng(self.cfg.seed, g.t, SAC_EPISODE_SLOT);
-        let starts = self.cfg.sac.learning_starts as u64;
-        let train_freq = self.cfg.sac.train_freq.max(1) as u64;
+        let starts = rules.learning_starts as u64;
+        let train_freq = rules.train_freq.max(1) as u64;
         loop {
             let j = self.c.total_steps + 1;
-            let sac = self.sac.as_mut().expect("sac present");
+            let rl = self.rl.as_mut().ok_or_else(|| no_learner(&self.cfg))?;
             let action: Vec<f64> = if j <= starts {
                 (0..space.dim())
                     .map(|d| self.rng_warmup.random_range(space.low[d]..space.high[d]))
                     .collect()
             } else {
-                sac.act(&obs, &mut self.rng_act)?
+                rl.learner.act(&obs, &mut self.rng_act)?
             };
-            let env = self.sac_env.as_mut().expect("sac has its own environment");
-            let mut step = env.step(&action)?;
+            let mut step = rl.env.step(&action)?;
             if !step.reward.is_finite() {
                 return Err(ErlError::Data(format!(
                     "{}: non-finite reward {} at step {j}",
-                    env.id(),
+                    rl.env.id(),
                     step.reward
                 )));
             }
@@ -333,15 +338,15 @@ impl Trainer {
             if noise_std > 0.0 {
                 step.reward += noise_std * noise_rng.sample::<f64, _>(StandardNormal);
             }
-            let buffer = self.buffer.as_mut().expect("sac has a buffer");
-            buffer.push(&obs, &action, step.reward, &step.obs, step.terminated)?;
+            rl.buffer
+                .push(&obs, &action, step.reward, &step.obs, step.terminated)?;
             ret += step.reward;
             len += 1;
             self.c.total_steps = j;
             if j > starts && j.is_multiple_of(train_freq) {
                 let g0 = Instant::now();
-                for _ in 0..self.cfg.sac.gradient_steps {
-                    let um = sac.update(buffer, &mut self.rng_update)?;
+                for _ in 0..rules.gradient_steps {
+                    let um = rl.learner.update(&rl.buffer, &mut self.rng_update)?;
                     g.add_update(&um);
                 }
                 grad_time += g0.elapsed().as_secs_f64();
@@ -363,11 +368,11 @@ impl Trainer {
             obs = step.obs;
         }
         self.c.episodes += 1;
-        let sac = self.sac.as_ref().expect("sac present");
+        let rl = self.rl.as_ref().ok_or_else(|| no_learner(&self.cfg))?;
         g.metrics
-            .set("charts/sac_return", ret)
-            .set("charts/sac_length", len as f64)
-            .set("charts/alpha", sac.alpha());
+            .set(format!("charts/{kind}_return"), ret)
+            .set(format!("charts/{kind}_length"), len as f64);
+        g.metrics.extend(&rl.learner.episode_metrics());
         g.sac_episode_s += t0.elapsed().as_secs_f64() - grad_time - eval_time;
         g.gradient_s += grad_time;
         Ok(())
@@ -453,8 +458,8 @@ impl Trainer {
         if let Some(m) = es_mean {
             candidates.push(("es_mean", FlatPolicy::from_f64(self.layout.clone(), m)?));
         }
-        if let Some(sac) = &self.sac {
-            candidates.push(("sac", sac.flat_policy()?));
+        if let Some(rl) = &self.rl {
+            candidates.push((rl.learner.kind(), rl.learner.flat_policy()?));
         }
         let seeds = |stream: u64, n: usize| -> Vec<u64> {
             (0..n as u64)
@@ -473,11 +478,16 @@ impl Trainer {
             tested.push((name, mean, std));
         }
         let chosen = if candidates.len() == 2 {
+            let kind = candidates[1].0;
             let (es_sel, _) = self.episodes_mean(&candidates[0].1, &select_seeds)?;
-            let (sac_sel, _) = self.episodes_mean(&candidates[1].1, &select_seeds)?;
-            rec.set("select/es_mean", es_sel).set("select/sac", sac_sel);
-            let es_wins = es_sel > sac_sel;
-            rec.set("eval/chose_sac", if es_wins { 0.0 } else { 1.0 });
+            let (rl_sel, _) = self.episodes_mean(&candidates[1].1, &select_seeds)?;
+            rec.set("select/es_mean", es_sel)
+                .set(format!("select/{kind}"), rl_sel);
+            let es_wins = es_sel > rl_sel;
+            rec.set(
+                format!("eval/chose_{kind}"),
+                if es_wins { 0.0 } else { 1.0 },
+            );
             if es_wins { 0 } else { 1 }
         } else {
             0
@@ -609,7 +619,7 @@ mod tests {
         assert_eq!(r.episodes.len(), 5, "4 candidates + the injected SAC actor");
         assert!(r.injected.is_some());
         assert_eq!(g.es_steps, 1000);
-        let buffer = t.buffer.as_ref().unwrap();
+        let buffer = &t.rl.as_ref().unwrap().buffer;
         assert_eq!(buffer.len(), 1000, "every ES transition is in the buffer");
         assert_eq!(
             g.mean_before.as_deref(),
@@ -654,7 +664,7 @@ mod tests {
         assert_eq!(t.c.total_steps, 1000);
         // Steps 101..=1000 owe 0.5 each: 450 gradient steps.
         assert_eq!(g.updates, 450);
-        assert_eq!(t.buffer.as_ref().unwrap().visible_len(), 1000);
+        assert_eq!(t.rl.as_ref().unwrap().buffer.visible_len(), 1000);
         // R1-ES alone: no buffer, no update, the steps are counted all the same.
         let (_d, mut t) = trainer(Algo::R1es, &[]);
         let mut g = Generation::new(0, 1, 0);
@@ -671,7 +681,7 @@ mod tests {
         let mut g = Generation::new(0, 1, 0);
         let r = t.ask_and_rollouts(&mut g).unwrap();
         assert_eq!(r.episodes.len(), 4, "es-to-rl plays no extra episode");
-        let log_std_before = t.sac.as_ref().unwrap().actor_flat_f64()[t.det_dim..].to_vec();
+        let log_std_before = t.rl.as_ref().unwrap().learner.actor_flat_f64()[t.det_dim..].to_vec();
         t.inject_es_to_rl(&g, &r).unwrap();
         let best = r
             .returns()
@@ -680,7 +690,7 @@ mod tests {
             .max_by(|a, b| a.1.total_cmp(b.1))
             .unwrap()
             .0;
-        let flat = t.sac.as_ref().unwrap().actor_flat_f64();
+        let flat = t.rl.as_ref().unwrap().learner.actor_flat_f64();
         let det: Vec<f32> = flat[..t.det_dim].iter().map(|&x| x as f32).collect();
         let want: Vec<f32> = r.candidates[best].iter().map(|&x| x as f32).collect();
         assert_eq!(det, want);
@@ -691,18 +701,18 @@ mod tests {
     fn sac_episode_warms_up_then_updates_after_learning_starts() {
         let (_d, mut t) = trainer(Algo::Sac, &["sac.learning_starts=150"]);
         let mut g = Generation::new(0, 1, 0);
-        t.sac_episode(&mut g).unwrap();
+        t.learner_episode(&mut g).unwrap();
         assert_eq!(t.c.total_steps, 200);
         // SB3: an update follows step j when j > learning_starts: 151..=200.
         assert_eq!(g.updates, 50);
         assert_eq!(g.metrics.get("charts/sac_length"), Some(200.0));
         // Warm-up actions are uniform in [low, high) = [-2, 2).
-        let b = t
-            .buffer
-            .as_ref()
-            .unwrap()
-            .sample(2000, &mut rpsa_core::derive_rng(0, &[1]))
-            .unwrap();
+        let b =
+            t.rl.as_ref()
+                .unwrap()
+                .buffer
+                .sample(2000, &mut rpsa_core::derive_rng(0, &[1]))
+                .unwrap();
         assert!(b.actions.iter().all(|&a| (-2.0..2.0).contains(&a)));
         // train_freq 4: updates after steps 152, 156, ..., 400 (63 of them, 2 each).
         let (_d, mut t) = trainer(
@@ -714,8 +724,8 @@ mod tests {
             ],
         );
         let mut g = Generation::new(0, 1, 0);
-        t.sac_episode(&mut g).unwrap();
-        t.sac_episode(&mut g).unwrap();
+        t.learner_episode(&mut g).unwrap();
+        t.learner_episode(&mut g).unwrap();
         assert_eq!(g.updates, 2 * ((400 - 152) / 4 + 1));
     }
 
@@ -780,9 +790,9 @@ mod tests {
         }
         // The buffer holds the noisy rewards of the same transitions.
         let draw = |t: &Trainer| {
-            t.buffer
-                .as_ref()
+            t.rl.as_ref()
                 .unwrap()
+                .buffer
                 .sample(64, &mut rpsa_core::derive_rng(1, &[2]))
                 .unwrap()
         };
@@ -796,7 +806,7 @@ mod tests {
             &["sac.learning_starts=1000", "reward_noise_std=3.0"],
         );
         for t in [&mut sc, &mut sn] {
-            t.sac_episode(&mut Generation::new(0, 1, 0)).unwrap();
+            t.learner_episode(&mut Generation::new(0, 1, 0)).unwrap();
         }
         let (bc, bn) = (draw(&sc), draw(&sn));
         assert_eq!((&bc.obs, &bc.actions), (&bn.obs, &bn.actions));
