@@ -295,7 +295,8 @@ impl TrainConfig {
         let algo_of = |v: &toml::Value, from: &str| -> Result<Algo, ErlError> {
             let name = v.as_str().ok_or_else(|| {
                 ErlError::Config(format!(
-                    "{from}: algo = {v}; allowed: \"rpsa-rl\", \"r1es-rl\", \"r1es\", \"sac\""
+                    "{from}: algo = {v}; allowed: {}",
+                    Algo::NAMES.join(", ")
                 ))
             })?;
             Ok(Algo::parse(name)?)
@@ -315,6 +316,10 @@ impl TrainConfig {
         if algo != b.algo {
             b.algo = algo;
             b.es.lambda = EsSection::lambda_of(algo);
+            b.td3 = match algo.learner() {
+                Some("td3") => b.td3.or_else(|| Some(Td3Config::sb3_zoo())),
+                _ => None,
+            };
         }
         if let Some(t) = overlay.as_mut() {
             migrate_lambda(t);
