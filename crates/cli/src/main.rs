@@ -38,7 +38,7 @@ enum Command {
     Demo(demo::DemoArgs),
     /// Run R1-ES (optionally with RPSA) on a test function and print progress and a JSON summary.
     Es(es::EsArgs),
-    /// Train an agent: rpsa-rl, r1es-rl, r1es or sac (writes a resumable run directory).
+    /// Train an agent: rpsa-rl, r1es-rl, r1es, sac, td3 or rpsa-td3 (writes a resumable run directory).
     Train(train_cmd::TrainArgs),
     /// Continue a run from its checkpoint (`--steps N`: extend it, finished or not, to N steps).
     Resume(train_cmd::ResumeArgs),

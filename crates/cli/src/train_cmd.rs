@@ -33,7 +33,7 @@ pub const DEFAULT_SEED: u64 = 0;
 #[derive(Args)]
 #[command(after_help = PRECEDENCE)]
 pub struct TrainArgs {
-    /// Algorithm: rpsa-rl, r1es-rl, r1es or sac [default: rpsa-rl, or the config file's]
+    /// Algorithm: rpsa-rl, r1es-rl, r1es, sac, td3 or rpsa-td3 [default: rpsa-rl, or the config file's]
     #[arg(long)]
     pub algo: Option<String>,
     /// Gymnasium ID of the environment (see `rpsa env list`) [default: Pendulum-v1, or the config file's]

@@ -26,12 +26,18 @@ fn small(algo: Algo, steps: u64, threads: usize, extra: &[&str]) -> TrainConfig 
     .map(|s| s.to_string())
     .chain([format!("threads={threads}"), "grad_threads=1".to_string()])
     .collect();
-    TrainConfig::resolve(
+    let mut c = TrainConfig::resolve(
         TrainConfig::preset(algo, "Pendulum-v1", steps, 11),
         None,
         &sets,
     )
-    .unwrap()
+    .unwrap();
+    // TD3's networks and collection as small as SAC's.
+    if let Some(t) = c.td3.as_mut() {
+        (t.hidden, t.batch_size) = (vec![16, 16], 32);
+        (t.learning_starts, t.buffer_size) = (200, 5000);
+    }
+    c
 }
 
 fn files(dir: &Path) -> (String, String) {
@@ -81,7 +87,13 @@ fn run_ranked_stats(mut t: Trainer, ranks: usize) -> (RunEnd, Option<DistStats>)
 
 #[test]
 fn the_files_do_not_depend_on_the_number_of_ranks() {
-    for algo in [Algo::R1es, Algo::RpsaRl, Algo::R1esRl, Algo::Sac] {
+    for algo in [
+        Algo::R1es,
+        Algo::RpsaRl,
+        Algo::R1esRl,
+        Algo::Sac,
+        Algo::RpsaTd3,
+    ] {
         let mut reference: Option<(String, String)> = None;
         for (ranks, threads) in [(1, 1), (2, 1), (3, 2)] {
             let tmp = tempfile::tempdir().unwrap();

@@ -112,7 +112,7 @@ fn thread_count_does_not_change_results() {
 
 #[test]
 fn resume_after_interruption_is_bit_exact() {
-    for algo in [Algo::RpsaRl, Algo::R1es] {
+    for algo in [Algo::RpsaRl, Algo::R1es, Algo::RpsaTd3, Algo::Td3] {
         let full = tempfile::tempdir().unwrap();
         let mut t = Trainer::create(small(algo, 3000, 2), full.path()).unwrap();
         t.run(|_| {}).unwrap();
@@ -210,6 +210,22 @@ fn breakdown_plays_the_deployed_episodes_and_picks_a_policy() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("has no ES") && e.contains("sac run"), "{e}");
+    let e = t
+        .evaluate_breakdown(Some("td3"), 1, 5)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("has no td3 actor"), "{e}");
+    // A TD3 hybrid's learner policy goes by its name.
+    let tmp = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(small(Algo::RpsaTd3, 1200, 1), tmp.path()).unwrap();
+    t.run(|_| {}).unwrap();
+    let (td3, _) = t.evaluate_breakdown(Some("td3"), 1, 5).unwrap();
+    assert_eq!(td3, "td3");
+    let e = t
+        .evaluate_breakdown(Some("sac"), 1, 5)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("has no sac actor"), "{e}");
 }
 
 /// Rewrites the `machine` section of a run's checkpoint, as if another
