@@ -64,8 +64,9 @@ pub const CLAIMS: [Pair; 2] = [
 ];
 
 /// Further comparisons, reported without a verdict: each hybrid against the
-/// parts it combines, and SAC against R1-ES alone.
-pub const COMPARISONS: [Pair; 4] = [
+/// parts it combines, SAC against R1-ES alone, and the paper's framework
+/// with TD3 against TD3 (the learners grid).
+pub const COMPARISONS: [Pair; 5] = [
     Pair {
         algo: "r1es-rl",
         against: "sac",
@@ -85,6 +86,11 @@ pub const COMPARISONS: [Pair; 4] = [
         algo: "sac",
         against: "r1es",
         what: "SAC against R1-ES alone",
+    },
+    Pair {
+        algo: "rpsa-td3",
+        against: "td3",
+        what: "RPSA-TD3 (R1-ES + RPSA + TD3) against TD3",
     },
 ];
 

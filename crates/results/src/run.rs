@@ -34,16 +34,19 @@ pub enum Policy {
     EsMean,
     /// `eval/sac`: the SAC actor (runs without one are left out).
     Sac,
+    /// `eval/td3`: the TD3 actor (runs without one are left out).
+    Td3,
 }
 
 impl Policy {
-    pub const NAMES: [&'static str; 3] = ["reported", "es_mean", "sac"];
+    pub const NAMES: [&'static str; 4] = ["reported", "es_mean", "sac", "td3"];
 
     pub fn parse(s: &str) -> Result<Self> {
         match s {
             "reported" | "return" => Ok(Self::Reported),
             "es_mean" => Ok(Self::EsMean),
             "sac" => Ok(Self::Sac),
+            "td3" => Ok(Self::Td3),
             _ => Err(ResultsError::Empty(format!(
                 "--policy {s:?}: allowed: {}",
                 Self::NAMES.join(", ")
@@ -57,6 +60,7 @@ impl Policy {
             Self::Reported => ("eval/return", "eval/return_std"),
             Self::EsMean => ("eval/es_mean", "eval/es_mean_std"),
             Self::Sac => ("eval/sac", "eval/sac_std"),
+            Self::Td3 => ("eval/td3", "eval/td3_std"),
         }
     }
 
@@ -68,6 +72,7 @@ impl Policy {
             }
             Self::EsMean => "the ES mean",
             Self::Sac => "the SAC actor",
+            Self::Td3 => "the TD3 actor",
         }
     }
 }
