@@ -12,6 +12,7 @@
 //! See `crates/es/README.md` for the decisions this crate makes where the
 //! paper is silent (RPSA's sign, ranking of unequal generations, injection).
 
+pub mod cem;
 pub mod driver;
 pub mod dynamic;
 pub mod error;
@@ -27,6 +28,7 @@ pub mod sampler;
 pub mod sepcmaes;
 pub mod strategy;
 
+pub use cem::{Cem, CemConfig, CemState};
 pub use driver::{Checkpoint, Driver, StopReason, Stopping, Summary};
 pub use dynamic::DynStrategy;
 pub use error::EsError;

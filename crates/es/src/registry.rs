@@ -13,6 +13,7 @@ use std::sync::{LazyLock, RwLock};
 use serde::de::DeserializeOwned;
 
 use crate::EsError;
+use crate::cem::{Cem, CemConfig};
 use crate::dynamic::DynStrategy;
 use crate::lambda::{LambdaControl, Resizable, Rpsa};
 use crate::lmmaes::{Lmmaes, LmmaesConfig};
@@ -50,6 +51,7 @@ fn builtin() -> BTreeMap<String, Builder> {
     m.insert("r1es".into(), build_r1es);
     m.insert("sepcmaes".into(), build_sepcmaes);
     m.insert("lmmaes".into(), build_lmmaes);
+    m.insert("cem".into(), build_cem);
     m
 }
 
@@ -137,4 +139,10 @@ fn build_lmmaes(cfg: &EsConfig) -> Result<Box<dyn DynStrategy>, EsError> {
     let mut o: LmmaesConfig = options(cfg)?;
     o.seed = cfg.seed;
     finish(Lmmaes::new(o, cfg.m0.clone(), cfg.sigma0)?, cfg)
+}
+
+fn build_cem(cfg: &EsConfig) -> Result<Box<dyn DynStrategy>, EsError> {
+    let mut o: CemConfig = options(cfg)?;
+    o.seed = cfg.seed;
+    finish(Cem::new(o, cfg.m0.clone(), cfg.sigma0)?, cfg)
 }
