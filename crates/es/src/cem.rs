@@ -364,8 +364,8 @@ mod tests {
         let m = es.mean().to_vec();
         let pop = es.ask().clone();
         for k in 0..5 {
-            for j in 0..6 {
-                let (a, b) = (pop.get(k)[j] - m[j], pop.get(k + 5)[j] - m[j]);
+            for ((a, b), mj) in pop.get(k).iter().zip(pop.get(k + 5)).zip(&m) {
+                let (a, b) = (a - mj, b - mj);
                 assert!((a + b).abs() < 1e-15, "{a} {b}");
             }
         }
