@@ -22,6 +22,9 @@ pub enum Algo {
     Td3,
     /// The paper's framework with TD3 in SAC's place: R1-ES with RPSA + TD3.
     RpsaTd3,
+    /// CEM-RL (Pourchot & Sigaud 2019): a diagonal CEM whose population's
+    /// better half is trained by TD3's critic before it is evaluated.
+    CemRl,
 }
 
 /// A name that is not one of [`Algo::ALL`]'s.
@@ -33,14 +36,15 @@ pub struct UnknownAlgo {
 
 impl Algo {
     /// Every preset: the paper's four in the order of its legend, then the
-    /// TD3 pairings.
-    pub const ALL: [Algo; 6] = [
+    /// TD3 pairings and CEM-RL.
+    pub const ALL: [Algo; 7] = [
         Algo::RpsaRl,
         Algo::R1esRl,
         Algo::R1es,
         Algo::Sac,
         Algo::Td3,
         Algo::RpsaTd3,
+        Algo::CemRl,
     ];
 
     /// The four algorithms of the paper's comparison, in its legend's order.
@@ -66,6 +70,7 @@ impl Algo {
             Algo::Sac => "sac",
             Algo::Td3 => "td3",
             Algo::RpsaTd3 => "rpsa-td3",
+            Algo::CemRl => "cem-rl",
         }
     }
 
@@ -92,7 +97,7 @@ impl Algo {
     pub const fn learner(self) -> Option<&'static str> {
         match self {
             Algo::R1es => None,
-            Algo::Td3 | Algo::RpsaTd3 => Some("td3"),
+            Algo::Td3 | Algo::RpsaTd3 | Algo::CemRl => Some("td3"),
             Algo::RpsaRl | Algo::R1esRl | Algo::Sac => Some("sac"),
         }
     }
@@ -100,7 +105,14 @@ impl Algo {
     /// Whether it is a hybrid that deploys either its ES mean or its
     /// learner's actor, chosen on held-out selection episodes.
     pub const fn is_hybrid(self) -> bool {
-        self.uses_es() && self.uses_rl()
+        self.uses_es() && self.uses_rl() && !matches!(self, Algo::CemRl)
+    }
+
+    /// Whether it is CEM-RL's scheme (`hybrid.scheme = "cem-rl"`): the
+    /// learner trains ES candidates instead of playing episodes of its own,
+    /// and the ES mean is the one policy reported.
+    pub const fn is_cem_rl(self) -> bool {
+        matches!(self, Algo::CemRl)
     }
 
     /// Whether its λ follows RPSA (eqs. 16-20) by preset.
@@ -184,5 +196,7 @@ mod tests {
         assert!(Algo::RpsaTd3.is_hybrid() && Algo::RpsaTd3.uses_rpsa());
         assert!(!Algo::Td3.is_hybrid() && !Algo::R1es.is_hybrid());
         assert_eq!(Algo::PAPER, Algo::ALL[..4]);
+        assert!(Algo::CemRl.uses_es() && Algo::CemRl.uses_rl() && !Algo::CemRl.is_hybrid());
+        assert_eq!(Algo::parse("cem-rl"), Ok(Algo::CemRl));
     }
 }

@@ -100,10 +100,37 @@ impl EsSection {
     }
 }
 
+/// Who trains whom in a hybrid.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Scheme {
+    /// Algorithm 1 of the paper (ERL's scheme): ES candidates and the
+    /// learner's own episodes fill the buffer, the learner takes a gradient
+    /// step per environment step, its actor joins the population (line 29).
+    #[default]
+    Erl,
+    /// CEM-RL (Pourchot & Sigaud 2019, Algorithm 1): before each
+    /// generation's episodes, the first half of the population is trained
+    /// by the shared critic (which learns as many steps as the last
+    /// generation took), then every candidate plays one episode and the
+    /// trained actors are told to the ES as they are; the ES mean is the
+    /// policy reported.
+    CemRl,
+}
+
+impl Scheme {
+    fn is_erl(&self) -> bool {
+        *self == Scheme::Erl
+    }
+}
+
 /// How the two halves of the hybrid exchange information and share compute.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct HybridSection {
+    /// Who trains whom: `"erl"` (default; left out of config.toml) or `"cem-rl"`.
+    #[serde(default, skip_serializing_if = "Scheme::is_erl")]
+    pub scheme: Scheme,
     /// Synchronisation period ω in generations (paper: 1).
     pub omega: u64,
     /// Direction of Algorithm 1 line 29.
@@ -224,8 +251,17 @@ impl TrainConfig {
             checkpoint_every_steps: 50_000,
             reward_noise_std: 0.0,
             es: EsSection {
-                kind: r1es_kind(),
-                sigma0: 0.05,
+                // CEM-RL: its diagonal CEM at the paper's initial variance 1e-3.
+                kind: if algo.is_cem_rl() {
+                    "cem".into()
+                } else {
+                    r1es_kind()
+                },
+                sigma0: if algo.is_cem_rl() {
+                    1e-3f64.sqrt()
+                } else {
+                    0.05
+                },
                 lambda: EsSection::lambda_of(algo),
                 // The paper: λ0 = 10.
                 r1es: R1esConfig {
@@ -237,6 +273,11 @@ impl TrainConfig {
             sac: SacConfig::paper(),
             td3: (algo.learner() == Some("td3")).then(Td3Config::sb3_zoo),
             hybrid: HybridSection {
+                scheme: if algo.is_cem_rl() {
+                    Scheme::CemRl
+                } else {
+                    Scheme::Erl
+                },
                 omega: 1,
                 injection: InjectionMode::RlToEs,
                 updates_per_env_step: 1.0,
@@ -320,6 +361,12 @@ impl TrainConfig {
                 Some("td3") => b.td3.or_else(|| Some(Td3Config::sb3_zoo())),
                 _ => None,
             };
+            let preset = TrainConfig::preset(algo, &b.env, b.steps, b.seed);
+            if algo.is_cem_rl() != b.hybrid.scheme.eq(&Scheme::CemRl) {
+                b.hybrid.scheme = preset.hybrid.scheme;
+                b.es.kind = preset.es.kind;
+                b.es.sigma0 = preset.es.sigma0;
+            }
         }
         if let Some(t) = overlay.as_mut() {
             migrate_lambda(t);
@@ -427,6 +474,16 @@ impl TrainConfig {
                 "reward_noise_std",
                 self.reward_noise_std.to_string(),
                 &format!("a finite number in [0, {MAX_REWARD_NOISE_STD:e}]"),
+            );
+        }
+        if (self.hybrid.scheme == Scheme::CemRl) != self.algo.is_cem_rl() {
+            return bad(
+                "hybrid.scheme",
+                format!("{:?}", self.hybrid.scheme),
+                &format!(
+                    "\"cem-rl\" with algo = \"{}\" and only there (\"erl\" otherwise)",
+                    Algo::CemRl
+                ),
             );
         }
         if self.hybrid.omega == 0 {

@@ -11,6 +11,6 @@ pub mod error;
 pub mod rollout;
 pub mod trainer;
 
-pub use config::{Algo, InjectionMode, TrainConfig};
+pub use config::{Algo, InjectionMode, Scheme, TrainConfig};
 pub use error::ErlError;
 pub use trainer::{EnvFactory, GenerationReport, IsaChange, RunEnd, Trainer};

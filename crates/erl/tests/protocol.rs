@@ -26,6 +26,7 @@ fn cfg(algo: Algo, steps: u64) -> TrainConfig {
     ]
     .iter()
     .map(|s| s.to_string())
+    .chain(algo.is_cem_rl().then(|| "es.cem={lambda = 4}".to_string()))
     .collect();
     let mut c = TrainConfig::resolve(
         TrainConfig::preset(algo, "Pendulum-v1", steps, 11),

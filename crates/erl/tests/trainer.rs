@@ -34,6 +34,12 @@ fn small(algo: Algo, steps: u64, threads: usize) -> TrainConfig {
         .filter(|_| algo.learner() == Some("td3"))
         .map(|s| s.to_string()),
     )
+    .chain(
+        ["es.cem={lambda = 4}"]
+            .iter()
+            .filter(|_| algo.is_cem_rl())
+            .map(|s| s.to_string()),
+    )
     .collect();
     TrainConfig::resolve(
         TrainConfig::preset(algo, "Pendulum-v1", steps, 7),
@@ -68,6 +74,12 @@ fn every_preset_runs_and_logs() {
                 metrics.contains("losses/critic"),
                 "{algo:?} did no gradient step"
             );
+            // CEM-RL's learner trains candidates and is not evaluated itself.
+            if algo.is_cem_rl() {
+                assert!(!eval.contains(&format!("\"eval/{kind}\"")), "{eval}");
+                assert!(metrics.contains("\"charts/trained_members\":2.0"));
+                continue;
+            }
             // Columns and checkpoint sections take the learner's name.
             assert!(
                 eval.contains(&format!("\"eval/{kind}\"")),
@@ -112,7 +124,13 @@ fn thread_count_does_not_change_results() {
 
 #[test]
 fn resume_after_interruption_is_bit_exact() {
-    for algo in [Algo::RpsaRl, Algo::R1es, Algo::RpsaTd3, Algo::Td3] {
+    for algo in [
+        Algo::RpsaRl,
+        Algo::R1es,
+        Algo::RpsaTd3,
+        Algo::Td3,
+        Algo::CemRl,
+    ] {
         let full = tempfile::tempdir().unwrap();
         let mut t = Trainer::create(small(algo, 3000, 2), full.path()).unwrap();
         t.run(|_| {}).unwrap();

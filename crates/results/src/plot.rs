@@ -31,6 +31,7 @@ fn color(algo: &str, k: usize) -> RGBColor {
         Ok(Algo::Sac) => RGBColor(255, 127, 14),
         Ok(Algo::Td3) => RGBColor(23, 190, 207),
         Ok(Algo::RpsaTd3) => RGBColor(188, 189, 34),
+        Ok(Algo::CemRl) => RGBColor(148, 103, 189),
         Err(_) => [
             RGBColor(148, 103, 189),
             RGBColor(140, 86, 75),
@@ -45,7 +46,12 @@ fn color(algo: &str, k: usize) -> RGBColor {
 fn dashed(algo: &str) -> bool {
     !matches!(
         Algo::parse(algo),
-        Ok(Algo::RpsaRl) | Ok(Algo::R1es) | Ok(Algo::Sac) | Ok(Algo::Td3) | Ok(Algo::RpsaTd3)
+        Ok(Algo::RpsaRl)
+            | Ok(Algo::R1es)
+            | Ok(Algo::Sac)
+            | Ok(Algo::Td3)
+            | Ok(Algo::RpsaTd3)
+            | Ok(Algo::CemRl)
     )
 }
 

@@ -74,6 +74,12 @@ pub enum RlError {
         engine: &'static str,
         feature: &'static str,
     },
+    /// An operation a learner does not implement.
+    #[error("the {learner} learner does not implement {what}")]
+    Unsupported {
+        learner: &'static str,
+        what: &'static str,
+    },
     /// An error reported by an environment.
     #[error("environment: {0}")]
     Env(String),

@@ -70,6 +70,26 @@ pub trait OffPolicyLearner: Send {
     fn buffer_size(&self) -> usize;
     /// Everything needed to continue bit-exactly ([`load`] reads it back).
     fn save_state(&self) -> Result<Vec<u8>, RlError>;
+
+    /// CEM-RL's training of one population member `x` (a vector of
+    /// [`actor_flat_f64`](Self::actor_flat_f64)'s length) by the shared
+    /// critic: `critic_steps` critic steps with `x` as the policy, then
+    /// `actor_steps` actor steps from `x`; returns the trained actor and the
+    /// mean losses. Learners that do not implement it say so.
+    fn train_member(
+        &mut self,
+        x: &[f64],
+        critic_steps: usize,
+        actor_steps: usize,
+        buffer: &ReplayBuffer,
+        rng: &mut Rng,
+    ) -> Result<(Vec<f64>, Metrics), RlError> {
+        let _ = (x, critic_steps, actor_steps, buffer, rng);
+        Err(RlError::Unsupported {
+            learner: self.kind(),
+            what: "CEM-RL's member training (hybrid.scheme = \"cem-rl\")",
+        })
+    }
 }
 
 /// Settings of one learner kind.
@@ -244,6 +264,28 @@ impl OffPolicyLearner for Td3 {
     }
     fn save_state(&self) -> Result<Vec<u8>, RlError> {
         Td3::save_state(self)
+    }
+    fn train_member(
+        &mut self,
+        x: &[f64],
+        critic_steps: usize,
+        actor_steps: usize,
+        buffer: &ReplayBuffer,
+        rng: &mut Rng,
+    ) -> Result<(Vec<f64>, Metrics), RlError> {
+        if let Some(i) = x
+            .iter()
+            .position(|v| !v.is_finite() || v.abs() > f32::MAX as f64)
+        {
+            return Err(RlError::NonFiniteInput {
+                what: "population member",
+                index: i,
+                value: x[i],
+            });
+        }
+        let x: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+        let (out, m) = Td3::train_member(self, &x, critic_steps, actor_steps, buffer, rng)?;
+        Ok((out.iter().map(|&v| v as f64).collect(), m))
     }
 }
 

@@ -463,6 +463,91 @@ impl Td3 {
             });
         }
         let update = self.updates + 1;
+        let (loss, q_mean) = self.critic_step(buffer, rng, update)?;
+        if update.is_multiple_of(self.config.policy_delay as u64) {
+            let al = self.engine.actor_half(
+                &self.actor,
+                &self.critic,
+                &self.batch.obs,
+                &mut self.g_actor,
+            );
+            self.commit_actor(al, update)?;
+            polyak(&mut self.critic_target, &self.critic, self.config.tau);
+            polyak(&mut self.actor_target, &self.actor, self.config.tau);
+        }
+        self.updates = update;
+        let mut out = Metrics::new();
+        out.set("losses/critic", loss as f64)
+            .set("losses/actor", self.last_actor_loss as f64)
+            .set("charts/q_mean", q_mean as f64)
+            .set("charts/updates", update as f64);
+        Ok(out)
+    }
+
+    /// CEM-RL's training of one population member (Pourchot & Sigaud 2019,
+    /// Algorithm 1; `es_grad.py`): the actor and the target actor become
+    /// `x` (the actor's flat vector) with fresh Adam moments, the shared
+    /// critic takes `critic_steps` TD3 critic steps against it (each
+    /// followed by the Polyak update of the target critics), then the actor
+    /// `actor_steps` steps on `−mean Q_1(s, μ(s))` (each followed by the
+    /// Polyak update of the target actor). Returns the trained actor and the
+    /// mean losses (`losses/critic`, `losses/actor`).
+    ///
+    /// Draws from `rng`: per critic step a batch and its smoothing noise
+    /// (as [`update`](Self::update)), per actor step a batch.
+    pub fn train_member(
+        &mut self,
+        x: &[f32],
+        critic_steps: usize,
+        actor_steps: usize,
+        buffer: &ReplayBuffer,
+        rng: &mut Rng,
+    ) -> Result<(Vec<f32>, Metrics), RlError> {
+        if let Some(p) = &self.poisoned {
+            return Err(RlError::Poisoned(p.clone()));
+        }
+        check_flat("population member", x, self.actor.numel())?;
+        self.actor.data.copy_from_slice(x);
+        self.actor_target.data.copy_from_slice(x);
+        self.reset_actor_optimizer();
+        let (mut closs, mut aloss) = (0.0f64, 0.0f64);
+        for _ in 0..critic_steps {
+            let update = self.updates + 1;
+            closs += self.critic_step(buffer, rng, update)?.0 as f64;
+            polyak(&mut self.critic_target, &self.critic, self.config.tau);
+            self.updates = update;
+        }
+        for _ in 0..actor_steps {
+            buffer.sample_into(self.config.batch_size, rng, &mut self.batch)?;
+            let al = self.engine.actor_half(
+                &self.actor,
+                &self.critic,
+                &self.batch.obs,
+                &mut self.g_actor,
+            );
+            self.commit_actor(al, self.updates)?;
+            polyak(&mut self.actor_target, &self.actor, self.config.tau);
+            aloss += al as f64;
+        }
+        let mut m = Metrics::new();
+        if critic_steps > 0 {
+            m.set("losses/critic", closs / critic_steps as f64);
+        }
+        if actor_steps > 0 {
+            m.set("losses/actor", aloss / actor_steps as f64);
+        }
+        Ok((self.actor.data.clone(), m))
+    }
+
+    /// One critic step (the first half of [`update`](Self::update)): a batch
+    /// and its smoothing noise from `rng`, the target from the target actor
+    /// and target critics, one Adam step. Returns the loss and the mean Q.
+    fn critic_step(
+        &mut self,
+        buffer: &ReplayBuffer,
+        rng: &mut Rng,
+        update: u64,
+    ) -> Result<(f32, f32), RlError> {
         let (bs, a) = (self.config.batch_size, self.act_dim);
         buffer.sample_into(bs, rng, &mut self.batch)?;
         let (sd, clip) = (
@@ -508,24 +593,7 @@ impl Td3 {
             };
             return Err(self.poison(e));
         }
-        if update.is_multiple_of(self.config.policy_delay as u64) {
-            let al = self.engine.actor_half(
-                &self.actor,
-                &self.critic,
-                &self.batch.obs,
-                &mut self.g_actor,
-            );
-            self.commit_actor(al, update)?;
-            polyak(&mut self.critic_target, &self.critic, self.config.tau);
-            polyak(&mut self.actor_target, &self.actor, self.config.tau);
-        }
-        self.updates = update;
-        let mut out = Metrics::new();
-        out.set("losses/critic", loss as f64)
-            .set("losses/actor", self.last_actor_loss as f64)
-            .set("charts/q_mean", q_mean as f64)
-            .set("charts/updates", update as f64);
-        Ok(out)
+        Ok((loss, q_mean))
     }
 
     /// Checks the actor loss and gradient, then takes the actor step. Runs

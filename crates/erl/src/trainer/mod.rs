@@ -162,6 +162,15 @@ struct Counters {
     deployed: String,
     /// Step of the last evaluation.
     last_eval_step: Option<u64>,
+    /// CEM-RL: the environment steps of the last generation, which set the
+    /// next generation's gradient steps (0 before the first; left out of the
+    /// checkpoint of other schemes).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    prev_gen_steps: u64,
+}
+
+fn is_zero(x: &u64) -> bool {
+    *x == 0
 }
 
 /// What the caller sees after each generation (for progress bars).
@@ -705,6 +714,10 @@ impl Trainer {
     fn generation(&mut self) -> Result<(Metrics, Vec<Metrics>), ErlError> {
         let mut g =
             phases::Generation::new(self.c.generation, self.cfg.hybrid.omega, self.c.total_steps);
+        if self.cfg.algo.is_cem_rl() {
+            let rec = self.cem_rl_generation(&mut g)?;
+            return Ok((rec, g.evals));
+        }
         let rollouts = match self.es.is_some() {
             true => {
                 let r = self.ask_and_rollouts(&mut g)?;
@@ -868,6 +881,13 @@ impl Trainer {
     /// process is rank 0; the others run [`crate::dist::serve`]) from now on.
     /// The run's files are the same bytes as without it.
     pub fn distribute(&mut self, transport: Box<dyn Transport>) -> Result<(), ErlError> {
+        if self.cfg.algo.is_cem_rl() {
+            // Its trained candidates would have to travel to the other ranks.
+            return Err(ErlError::Config(format!(
+                "algo {}: runs in one process (its trained candidates are not sent to other ranks)",
+                self.cfg.algo
+            )));
+        }
         let es_state = match &self.es {
             Some(es) => Some(
                 String::from_utf8(es.state_bytes()?)

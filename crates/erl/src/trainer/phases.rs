@@ -60,11 +60,16 @@ impl Generation {
     }
 
     fn add_update(&mut self, m: &Metrics) {
+        self.add_updates(m, 1);
+    }
+
+    /// `n` gradient steps whose mean metrics are `m`.
+    fn add_updates(&mut self, m: &Metrics, n: u64) {
         for (k, v) in &m.entries {
             let prev = self.loss_sums.get(k).unwrap_or(0.0);
-            self.loss_sums.set(k.clone(), prev + v);
+            self.loss_sums.set(k.clone(), prev + v * n as f64);
         }
-        self.updates += 1;
+        self.updates += n;
     }
 }
 
@@ -227,12 +232,14 @@ impl Trainer {
             .rl
             .as_ref()
             .map_or(0, |rl| rl.learner.collection().learning_starts as u64);
-        // Without a learner the generation ends with its ES steps.
-        let ends_here = self.rl.is_none();
+        // Without a learner's episode the generation ends with its ES steps;
+        // CEM-RL takes its gradient steps before the episodes, not between.
+        let cem = self.cfg.algo.is_cem_rl();
+        let ends_here = self.rl.is_none() || cem;
         for k in 1..=g.es_steps {
             let j = g.start_step + k;
             self.c.total_steps = j;
-            if let Some(rl) = self.rl.as_mut()
+            if let Some(rl) = self.rl.as_mut().filter(|_| !cem)
                 && j > starts
             {
                 self.c.update_debt += upe;
@@ -378,6 +385,103 @@ impl Trainer {
         Ok(())
     }
 
+    /// One generation of CEM-RL (Pourchot & Sigaud 2019, Algorithm 1):
+    /// 1. the ES (the CEM) samples λ candidates around its mean;
+    /// 2. once the steps taken pass `learning_starts` and a generation has
+    ///    been played, each of the first ⌊λ/2⌋ candidates is trained by the
+    ///    learner ([`rpsa_agents::OffPolicyLearner::train_member`]): the shared
+    ///    critic takes (last generation's steps)/⌊λ/2⌋ steps with it as the
+    ///    policy, then the candidate takes as many actor steps as the last
+    ///    generation's steps; the trained actor replaces the candidate
+    ///    (`inject`, unclipped for the CEM);
+    /// 3. every candidate plays one deterministic episode, its transitions
+    ///    into the buffer, and the ES is told their returns;
+    /// 4. the evaluations on the grid inside the episodes deploy the mean
+    ///    sampled around, the one at the generation's end the new mean.
+    ///
+    /// The gradient steps use only transitions of earlier generations, so
+    /// an evaluation labelled s uses nothing after step s.
+    pub(super) fn cem_rl_generation(&mut self, g: &mut Generation) -> Result<Metrics, ErlError> {
+        let es = self.es.as_mut().ok_or_else(|| no_learner(&self.cfg))?;
+        let rl = self.rl.as_mut().ok_or_else(|| no_learner(&self.cfg))?;
+        g.mean_before = Some(es.mean().to_vec());
+        let generation = es.generation();
+        let mut pop: Vec<Vec<f64>> = es.ask().iter().map(|x| x.to_vec()).collect();
+        let lambda = pop.len();
+        let n_grad = lambda / 2;
+        let prev = self.c.prev_gen_steps as usize;
+        let starts = rl.learner.collection().learning_starts as u64;
+        if self.c.total_steps > starts && prev > 0 {
+            let g0 = Instant::now();
+            let critic_steps = prev / n_grad.max(1);
+            let mean = g.mean_before.clone().unwrap_or_default();
+            for (i, x) in pop.iter_mut().enumerate().take(n_grad) {
+                let mut full = rl.learner.actor_flat_f64();
+                full[..self.det_dim].copy_from_slice(x);
+                let (trained, m) = rl.learner.train_member(
+                    &full,
+                    critic_steps,
+                    prev,
+                    &rl.buffer,
+                    &mut self.rng_update,
+                )?;
+                let trained = &trained[..self.det_dim];
+                // A strategy that shortens a foreign step keeps m + f·(x − m).
+                let f = es.inject(i, trained)?;
+                for ((xi, &ti), &mi) in x.iter_mut().zip(trained).zip(&mean) {
+                    *xi = if f == 1.0 { ti } else { mi + f * (ti - mi) };
+                }
+                g.add_updates(&m, critic_steps as u64);
+            }
+            g.metrics.set("charts/trained_members", n_grad as f64);
+            g.gradient_s += g0.elapsed().as_secs_f64();
+        }
+        let ta = Instant::now();
+        let mut policies = Vec::with_capacity(lambda);
+        for x in &pop {
+            policies.push(FlatPolicy::from_f64(self.layout.clone(), x)?);
+        }
+        g.ask_s += ta.elapsed().as_secs_f64();
+        let seed = self.cfg.seed;
+        let jobs: Vec<Job> = policies
+            .iter()
+            .enumerate()
+            .map(|(i, p)| Job {
+                policy: p,
+                seed: episode_seed(seed, &[streams::ENV_RESET, g.t, i as u64]),
+                candidate: Some(i),
+            })
+            .collect();
+        let tr = Instant::now();
+        let mut episodes = self.play(&jobs, true, Some(generation))?;
+        g.rollout_s += tr.elapsed().as_secs_f64();
+        if let Some(after) = self.tamper_after {
+            tamper(&mut episodes, g.start_step, after);
+        }
+        if self.cfg.reward_noise_std > 0.0 {
+            for (i, ep) in episodes.iter_mut().enumerate() {
+                let mut rng = reward_noise_rng(seed, g.t, i as u64);
+                add_reward_noise(ep, self.cfg.reward_noise_std, &mut rng);
+            }
+        }
+        let rl = self.rl.as_mut().ok_or_else(|| no_learner(&self.cfg))?;
+        for tr in episodes.iter().filter_map(|e| e.transitions.as_ref()) {
+            push_transitions(tr, &mut rl.buffer)?;
+        }
+        g.es_steps = episodes.iter().map(|e| e.len as u64).sum();
+        self.c.episodes += episodes.len() as u64;
+        let r = Rollouts {
+            episodes,
+            lambda,
+            candidates: Vec::new(),
+            injected: None,
+        };
+        self.tell(g, &r)?;
+        self.es_steps_updates_and_evaluations(g)?;
+        self.c.prev_gen_steps = g.es_steps;
+        self.log_generation(g)
+    }
+
     /// Writes the generation's metrics and timing records; returns the metrics record.
     pub(super) fn log_generation(&mut self, g: &mut Generation) -> Result<Metrics, ErlError> {
         self.c.updates += g.updates;
@@ -458,7 +562,9 @@ impl Trainer {
         if let Some(m) = es_mean {
             candidates.push(("es_mean", FlatPolicy::from_f64(self.layout.clone(), m)?));
         }
-        if let Some(rl) = &self.rl {
+        // CEM-RL reports its CEM mean, as its paper does (the learner's actor
+        // is only the last population member it trained).
+        if let Some(rl) = self.rl.as_ref().filter(|_| !self.cfg.algo.is_cem_rl()) {
             candidates.push((rl.learner.kind(), rl.learner.flat_policy()?));
         }
         let seeds = |stream: u64, n: usize| -> Vec<u64> {
