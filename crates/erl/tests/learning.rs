@@ -7,15 +7,10 @@
 use rpsa_agents::SacConfig;
 use rpsa_erl::{Algo, TrainConfig, Trainer};
 
-#[test]
-#[ignore]
-fn pendulum_learns() {
-    let seed: u64 = std::env::var("SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or(0);
-    let mut cfg = TrainConfig::preset(Algo::Sac, "Pendulum-v1", 15_000, seed);
-    cfg.sac = SacConfig::sb3();
+/// Trains `cfg` on one thread, evaluating every 1000 steps on 10 episodes,
+/// and asserts that some evaluation reaches -200.
+fn learns(mut cfg: TrainConfig) {
+    let seed = cfg.seed;
     cfg.eval.every_steps = 1000;
     cfg.eval.episodes = 10;
     cfg.threads = 1;
@@ -31,7 +26,19 @@ fn pendulum_learns() {
     })
     .unwrap();
     eprintln!("seed {seed}: best eval {best:.1}");
-    assert!(best >= -200.0, "best eval {best}");
+    assert!(best >= -200.0, "seed {seed}: best eval {best}");
+}
+
+#[test]
+#[ignore]
+fn pendulum_learns() {
+    let seed: u64 = std::env::var("SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(0);
+    let mut cfg = TrainConfig::preset(Algo::Sac, "Pendulum-v1", 15_000, seed);
+    cfg.sac = SacConfig::sb3();
+    learns(cfg);
 }
 
 /// TD3 learns through the same loop (`rpsa train --algo td3`, its preset:
@@ -50,21 +57,5 @@ fn td3_pendulum_learns() {
                 .duration_since(std::time::UNIX_EPOCH)
                 .map_or(1, |d| d.subsec_nanos() as u64 % 1000)
         });
-    let mut cfg = TrainConfig::preset(Algo::Td3, "Pendulum-v1", 15_000, seed);
-    cfg.eval.every_steps = 1000;
-    cfg.eval.episodes = 10;
-    cfg.threads = 1;
-    let tmp = tempfile::tempdir().unwrap();
-    let mut t = Trainer::create(cfg, tmp.path()).unwrap();
-    let mut best = f64::NEG_INFINITY;
-    t.run(|r| {
-        for e in &r.evals {
-            let ret = e.get("eval/return").unwrap();
-            eprintln!("seed {seed} step {} eval {ret:.1}", e.get("step").unwrap());
-            best = best.max(ret);
-        }
-    })
-    .unwrap();
-    eprintln!("seed {seed}: best eval {best:.1}");
-    assert!(best >= -200.0, "seed {seed}: best eval {best}");
+    learns(TrainConfig::preset(Algo::Td3, "Pendulum-v1", 15_000, seed));
 }

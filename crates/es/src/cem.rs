@@ -207,15 +207,7 @@ impl Cem {
 impl Strategy for Cem {
     type State = CemState;
 
-    fn dim(&self) -> usize {
-        self.dim
-    }
-    fn lambda(&self) -> usize {
-        self.state.lambda
-    }
-    fn generation(&self) -> u64 {
-        self.state.generation
-    }
+    crate::strategy::state_accessors!();
 
     fn ask(&mut self) -> &Population {
         if !self.asked {

@@ -235,15 +235,7 @@ impl Lmmaes {
 impl Strategy for Lmmaes {
     type State = LmmaesState;
 
-    fn dim(&self) -> usize {
-        self.dim
-    }
-    fn lambda(&self) -> usize {
-        self.state.lambda
-    }
-    fn generation(&self) -> u64 {
-        self.state.generation
-    }
+    crate::strategy::state_accessors!();
 
     fn ask(&mut self) -> &Population {
         if !self.asked {

@@ -513,17 +513,7 @@ impl Resizable for R1es {
 impl Strategy for R1es {
     type State = R1esState;
 
-    fn dim(&self) -> usize {
-        self.dim
-    }
-
-    fn lambda(&self) -> usize {
-        self.state.lambda
-    }
-
-    fn generation(&self) -> u64 {
-        self.state.generation
-    }
+    crate::strategy::state_accessors!();
 
     fn ask(&mut self) -> &Population {
         if !self.asked {

@@ -239,15 +239,7 @@ impl SepCmaes {
 impl Strategy for SepCmaes {
     type State = SepCmaesState;
 
-    fn dim(&self) -> usize {
-        self.dim
-    }
-    fn lambda(&self) -> usize {
-        self.state.lambda
-    }
-    fn generation(&self) -> u64 {
-        self.state.generation
-    }
+    crate::strategy::state_accessors!();
 
     fn ask(&mut self) -> &Population {
         if !self.asked {

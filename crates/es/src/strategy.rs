@@ -328,6 +328,24 @@ impl<S: Strategy> Strategy for Maximize<S> {
     }
 }
 
+/// The accessors of a strategy whose struct keeps `dim` and a `state`
+/// with `lambda` and `generation` (every built-in one): `dim`, `lambda`,
+/// `generation` of [`Strategy`], written once.
+macro_rules! state_accessors {
+    () => {
+        fn dim(&self) -> usize {
+            self.dim
+        }
+        fn lambda(&self) -> usize {
+            self.state.lambda
+        }
+        fn generation(&self) -> u64 {
+            self.state.generation
+        }
+    };
+}
+pub(crate) use state_accessors;
+
 /// The checks every strategy's `inject` makes before it touches the
 /// population: a population asked, an index inside it, a finite `x` of
 /// dimension `dim`.

@@ -154,13 +154,32 @@ impl Trainer {
         let record = self.rl.is_some();
         let mut episodes = self.play(&jobs, record, Some(generation))?;
         g.rollout_s += t0.elapsed().as_secs_f64();
+        self.take_es_episodes(g, &mut episodes, lambda)?;
+        Ok(Rollouts {
+            episodes,
+            lambda,
+            candidates,
+            injected,
+        })
+    }
+
+    /// What a generation does with its ES episodes once played (λ
+    /// candidates, then the injected actor's): the test hook's tampering,
+    /// the reward noise of each episode's slot, their transitions into the
+    /// buffer (in job order), the step and episode counts.
+    fn take_es_episodes(
+        &mut self,
+        g: &mut Generation,
+        episodes: &mut [Episode],
+        lambda: usize,
+    ) -> Result<(), ErlError> {
         if let Some(after) = self.tamper_after {
-            tamper(&mut episodes, g.start_step, after);
+            tamper(episodes, g.start_step, after);
         }
         if self.cfg.reward_noise_std > 0.0 {
             for (i, ep) in episodes.iter_mut().enumerate() {
                 let slot = if i < lambda { i as u64 } else { INJECT_SLOT };
-                let mut rng = reward_noise_rng(seed, g.t, slot);
+                let mut rng = reward_noise_rng(self.cfg.seed, g.t, slot);
                 add_reward_noise(ep, self.cfg.reward_noise_std, &mut rng);
             }
         }
@@ -171,12 +190,7 @@ impl Trainer {
         }
         g.es_steps = episodes.iter().map(|e| e.len as u64).sum();
         self.c.episodes += episodes.len() as u64;
-        Ok(Rollouts {
-            episodes,
-            lambda,
-            candidates,
-            injected,
-        })
+        Ok(())
     }
 
     /// Lines 12-21 (and line 29, `rl-to-es`): the R1-ES update of m, p and σ
@@ -455,21 +469,7 @@ impl Trainer {
         let tr = Instant::now();
         let mut episodes = self.play(&jobs, true, Some(generation))?;
         g.rollout_s += tr.elapsed().as_secs_f64();
-        if let Some(after) = self.tamper_after {
-            tamper(&mut episodes, g.start_step, after);
-        }
-        if self.cfg.reward_noise_std > 0.0 {
-            for (i, ep) in episodes.iter_mut().enumerate() {
-                let mut rng = reward_noise_rng(seed, g.t, i as u64);
-                add_reward_noise(ep, self.cfg.reward_noise_std, &mut rng);
-            }
-        }
-        let rl = self.rl.as_mut().ok_or_else(|| no_learner(&self.cfg))?;
-        for tr in episodes.iter().filter_map(|e| e.transitions.as_ref()) {
-            push_transitions(tr, &mut rl.buffer)?;
-        }
-        g.es_steps = episodes.iter().map(|e| e.len as u64).sum();
-        self.c.episodes += episodes.len() as u64;
+        self.take_es_episodes(g, &mut episodes, lambda)?;
         let r = Rollouts {
             episodes,
             lambda,
