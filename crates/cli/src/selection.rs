@@ -24,7 +24,7 @@ pub struct RunSelection {
     #[arg(long, value_name = "STEPS")]
     pub steps: Option<u64>,
     /// Which policy's test returns: `reported` (eval/return: for a hybrid the
-    /// policy chosen on held-out selection episodes), `es_mean` or `sac`
+    /// policy chosen on held-out selection episodes), `es_mean`, `sac` or `td3`
     /// (runs without that policy are left out)
     #[arg(long, default_value = "reported")]
     pub policy: String,

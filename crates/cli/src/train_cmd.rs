@@ -91,9 +91,10 @@ pub struct EvalArgs {
     /// Seed of the episodes' initial states
     #[arg(long, default_value_t = 12345)]
     pub seed: u64,
-    /// The policy to evaluate: es_mean (the ES mean) or sac (the SAC actor);
-    /// default: the one the run's last evaluation chose
-    #[arg(long, value_parser = ["es_mean", "sac"])]
+    /// The policy to evaluate: es_mean (the ES mean), or the learner's actor
+    /// by the learner's name (sac, td3); default: the one the run's last
+    /// evaluation chose
+    #[arg(long, value_parser = ["es_mean", "sac", "td3"])]
     pub policy: Option<String>,
     /// Also show what each episode did: its length, how it ended, the sums of
     /// the task's reward terms (reward_forward, reward_survive, ...), the mean
