@@ -102,7 +102,8 @@ def train(
     verbose: bool = True,
     progress: Callable[[dict], None] | None = None,
 ) -> TrainResult:
-    """Trains ``algo`` ("rpsa-rl", "r1es-rl", "r1es", "sac", "td3", "rpsa-td3") on ``env`` for
+    """Trains ``algo`` ("rpsa-rl", "r1es-rl", "r1es", "sac", "td3", "rpsa-td3",
+    "cem-rl") on ``env`` for
     ``steps`` environment steps, writing the run directory ``out`` exactly as
     ``rpsa train --out`` does (config.toml, meta.json, metrics.jsonl/.csv,
     eval.jsonl/.csv, timing.jsonl, checkpoint.bin).
