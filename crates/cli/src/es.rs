@@ -133,6 +133,12 @@ pub fn run(args: &EsArgs) -> Result<()> {
     if args.dim == 0 {
         bail!("--dim must be at least 1");
     }
+    // m0, the mean and a few vectors of n: refused before they are allocated
+    // (λ × n is checked when the strategy is built).
+    let bytes = rpsa_core::memory::product(&[args.dim, 8, 8]);
+    if let Err(e) = rpsa_core::memory::check("--dim", args.dim, bytes) {
+        bail!("{e}");
+    }
     let m0 = x0.sample(args.dim, args.seed);
     let rpsa = args.rpsa.then(|| {
         let d = RpsaConfig::default();

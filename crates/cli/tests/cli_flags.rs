@@ -385,3 +385,38 @@ fn eval_refuses_zero_episodes() {
     );
     assert!(err.contains("--episodes") && err.contains("0"), "{err}");
 }
+
+/// Sizes beyond the machine's memory are refused before they are allocated,
+/// naming the setting and the memory it would take (they aborted the
+/// process on a failed allocation, exit 134).
+#[test]
+fn sizes_beyond_memory_are_named_not_aborted() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = Command::new(BIN)
+        .args([
+            "train",
+            "--algo",
+            "r1es",
+            "--env",
+            "Pendulum-v1",
+            "--steps",
+            "100",
+        ])
+        .args(["--set", "es.r1es.lambda=1000000000", "--quiet", "--out"])
+        .arg(tmp.path().join("run"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("es.r1es.lambda = 1000000000") && err.contains("of memory"),
+        "{err}"
+    );
+    let out = rpsa(&["es", "--dim", "10000000000000", "--max-evals", "10"]);
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--dim = 10000000000000") && err.contains("TiB"),
+        "{err}"
+    );
+}

@@ -14,6 +14,7 @@ pub mod checkpoint;
 pub mod fsio;
 pub mod isa;
 pub mod lock;
+pub mod memory;
 pub mod metrics;
 pub mod observers;
 pub mod rng;

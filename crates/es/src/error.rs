@@ -46,6 +46,9 @@ pub enum EsError {
     /// An unknown or ill-configured kind in the [`crate::registry`].
     #[error("{0}")]
     Registry(String),
+    /// A size whose memory exceeds the machine's (λ × n).
+    #[error(transparent)]
+    Memory(#[from] rpsa_core::memory::TooLarge),
     /// A string that does not parse (test function, noise model, initial mean).
     #[error("cannot parse {what} from {input:?}: {expected}")]
     Parse {

@@ -90,7 +90,15 @@ pub fn build(cfg: &EsConfig) -> Result<Box<dyn DynStrategy>, EsError> {
         r.get(&cfg.kind).copied()
     };
     match builder {
-        Some(b) => b(cfg),
+        Some(b) => {
+            let es = b(cfg)?;
+            // The population (λ × n) and what a strategy keeps per candidate
+            // (its normals, a copy): refused before the first `ask` allocates it.
+            let (lambda, n) = (es.lambda(), es.dim());
+            let bytes = rpsa_core::memory::product(&[lambda, n, 8, 3]);
+            rpsa_core::memory::check(&format!("es.{}.lambda", cfg.kind), lambda, bytes)?;
+            Ok(es)
+        }
         None => Err(EsError::Registry(format!(
             "unknown ES kind {:?}; registered: {}",
             cfg.kind,
