@@ -174,10 +174,19 @@ fn drive(mut trainer: Trainer, quiet: bool, pause_at: Option<u64>) -> Result<()>
     });
     pb.finish_and_clear();
     let end = result.with_context(|| {
-        format!(
-            "training in {} stopped; the last checkpoint there is intact",
-            dir.display()
-        )
+        // Say what exists: a checkpoint (continue from it) or none yet.
+        if dir.join(rpsa_erl::trainer::CHECKPOINT_FILE).is_file() {
+            format!(
+                "training in {} stopped; its last checkpoint is intact (`rpsa resume {}` continues from it)",
+                dir.display(),
+                dir.display()
+            )
+        } else {
+            format!(
+                "training in {} stopped before its first checkpoint; nothing to resume",
+                dir.display()
+            )
+        }
     })?;
     if end == RunEnd::Stopped {
         return Err(signals::Stopped(format!(

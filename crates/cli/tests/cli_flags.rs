@@ -420,3 +420,35 @@ fn sizes_beyond_memory_are_named_not_aborted() {
         "{err}"
     );
 }
+
+/// A σ0 that puts the candidates beyond an actor's f32 range blames the ES
+/// (it blamed SAC in a run without one) and says that no checkpoint exists
+/// (it claimed an intact one).
+#[test]
+fn a_runaway_es_is_blamed_on_the_es_and_no_checkpoint_is_claimed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = Command::new(BIN)
+        .args([
+            "train",
+            "--algo",
+            "r1es",
+            "--env",
+            "Pendulum-v1",
+            "--steps",
+            "1000",
+        ])
+        .args(["--set", "es.sigma0=1e150", "--quiet", "--out"])
+        .arg(tmp.path().join("run"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("ES: candidate 0 of generation 0") && !err.contains("SAC"),
+        "{err}"
+    );
+    assert!(
+        err.contains("before its first checkpoint") && !err.contains("intact"),
+        "{err}"
+    );
+}

@@ -7,7 +7,9 @@ pub enum ErlError {
     Env(#[from] rpsa_envs::EnvError),
     #[error("ES: {0}")]
     Es(#[from] rpsa_es::EsError),
-    #[error("SAC: {0}")]
+    /// The learner's or an actor's error (the learner is named in it where
+    /// it matters: "invalid TD3 config ...").
+    #[error("{0}")]
     Rl(#[from] rpsa_agents::RlError),
     #[error(transparent)]
     Fs(#[from] rpsa_core::FsError),

@@ -120,8 +120,8 @@ impl Trainer {
         let pop = es.ask();
         let lambda = pop.len();
         let mut policies = Vec::with_capacity(lambda + 1);
-        for x in pop.iter() {
-            policies.push(FlatPolicy::from_f64(self.layout.clone(), x)?);
+        for (i, x) in pop.iter().enumerate() {
+            policies.push(candidate_policy(&self.layout, x, generation, i)?);
         }
         g.ask_s += ta.elapsed().as_secs_f64();
         let candidates: Vec<Vec<f64>> = if es_to_rl {
@@ -452,8 +452,8 @@ impl Trainer {
         }
         let ta = Instant::now();
         let mut policies = Vec::with_capacity(lambda);
-        for x in &pop {
-            policies.push(FlatPolicy::from_f64(self.layout.clone(), x)?);
+        for (i, x) in pop.iter().enumerate() {
+            policies.push(candidate_policy(&self.layout, x, generation, i)?);
         }
         g.ask_s += ta.elapsed().as_secs_f64();
         let seed = self.cfg.seed;
@@ -625,6 +625,28 @@ impl Trainer {
         let rets: Vec<f64> = eps.iter().map(|e| e.ret).collect();
         Ok(mean_std(&rets))
     }
+}
+
+/// Candidate `i` of ES generation `t` as a policy; a candidate beyond f32's
+/// range (a σ that grew without bound) is an error that names the ES, the
+/// generation and the candidate.
+fn candidate_policy(
+    layout: &rpsa_agents::ActorLayout,
+    x: &[f64],
+    t: u64,
+    i: usize,
+) -> Result<FlatPolicy, ErlError> {
+    if let Some(j) = x
+        .iter()
+        .position(|v| !v.is_finite() || v.abs() > f32::MAX as f64)
+    {
+        return Err(ErlError::Data(format!(
+            "ES: candidate {i} of generation {t} has coordinate {j} = {:e}, beyond an actor's \
+             f32 range (es.sigma0 or the step size too large?)",
+            x[j]
+        )));
+    }
+    Ok(FlatPolicy::from_f64(layout.clone(), x)?)
 }
 
 /// The stream of the reward noise of the episode in `slot` of generation `t`
