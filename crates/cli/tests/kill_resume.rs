@@ -220,3 +220,83 @@ fn resume_on_another_instruction_set_says_so_and_records_it() {
         "{err}"
     );
 }
+
+/// Every file of a run directory and its bytes (the lock aside).
+fn snapshot(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            !p.file_name()
+                .unwrap()
+                .to_string_lossy()
+                .starts_with("run.lock")
+        })
+        .map(|p| (p.display().to_string(), std::fs::read(&p).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+/// A log that lost records before the checkpoint (emptied, deleted, cut
+/// inside a record) cannot be repaired: `rpsa resume --steps` refuses,
+/// naming the file, and leaves config.toml and every log as they were (it
+/// padded the log with NUL bytes and rewrote the budget).
+#[test]
+fn resume_refuses_a_log_that_lost_records_and_changes_nothing() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    ok(
+        train_cmd_of("r1es", "2000", &dir).output().unwrap(),
+        "train",
+    );
+    let metrics = std::fs::read(dir.join("metrics.jsonl")).unwrap();
+    for (what, damage) in [
+        ("emptied", b"".to_vec()),
+        ("cut", metrics[..metrics.len() / 2].to_vec()),
+    ] {
+        std::fs::write(dir.join("metrics.jsonl"), &damage).unwrap();
+        let before = snapshot(&dir);
+        let out = Command::new(BIN)
+            .args([
+                "resume",
+                dir.to_str().unwrap(),
+                "--steps",
+                "6000",
+                "--quiet",
+            ])
+            .output()
+            .unwrap();
+        assert!(!out.status.success(), "{what}: {out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(
+            err.contains("metrics.jsonl") && err.contains("nothing was changed"),
+            "{what}: {err}"
+        );
+        assert_eq!(
+            snapshot(&dir),
+            before,
+            "{what}: the command changed the run"
+        );
+    }
+    // Lines after the checkpoint are what resume cuts: the run continues.
+    let mut longer = metrics.clone();
+    longer.extend_from_slice(b"{\"step\":99999.0,\"half");
+    std::fs::write(dir.join("metrics.jsonl"), &longer).unwrap();
+    ok(
+        Command::new(BIN)
+            .args([
+                "resume",
+                dir.to_str().unwrap(),
+                "--steps",
+                "3000",
+                "--quiet",
+            ])
+            .output()
+            .unwrap(),
+        "resume",
+    );
+    let now = read(&dir, "metrics.jsonl");
+    assert!(now.starts_with(std::str::from_utf8(&metrics).unwrap()));
+    assert!(!now.contains("half"), "{now}");
+}

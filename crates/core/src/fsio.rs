@@ -21,6 +21,9 @@ pub enum FsError {
     },
     #[error("{path}: not JSON ({reason})")]
     NotJson { path: PathBuf, reason: String },
+    /// A run's log that does not hold what its checkpoint recorded.
+    #[error("{path}: {reason}; nothing was changed")]
+    Log { path: PathBuf, reason: String },
 }
 
 /// Writes `bytes` to `path` atomically: a temporary file in the same folder,

@@ -123,13 +123,83 @@ impl RunDir {
         atomic_write(&self.meta(), text.as_bytes())
     }
 
-    /// Opens the logs for appending, cut back to `offsets` (zero: new files).
+    /// Checks, before anything is written, that every log holds the records
+    /// its checkpoint recorded: at least `offsets` bytes, ending at a line
+    /// break, each JSONL line up to there a JSON object. What lies beyond
+    /// (lines written after the checkpoint, a cut last line) is what
+    /// [`open_logs`](Self::open_logs) cuts off. A log that is shorter, cut
+    /// inside a record or unreadable before its offset cannot be repaired:
+    /// the error names the file and the line, and no file is touched.
+    pub fn check_logs(&self, offsets: &LogOffsets) -> Result<(), FsError> {
+        let logs = [
+            (self.metrics(), offsets.metrics_bytes, true),
+            (
+                self.file(Self::METRICS_CSV),
+                offsets.metrics_csv_bytes,
+                false,
+            ),
+            (self.eval(), offsets.eval_bytes, true),
+            (self.file(Self::EVAL_CSV), offsets.eval_csv_bytes, false),
+            (self.timing(), offsets.timing_bytes, true),
+        ];
+        for (path, keep, jsonl) in logs {
+            if keep == 0 {
+                continue;
+            }
+            let bad = |reason: String| FsError::Log {
+                path: path.clone(),
+                reason,
+            };
+            let bytes = match std::fs::read(&path) {
+                Ok(b) => b,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+                    return Err(bad(format!(
+                        "missing; the checkpoint recorded {keep} bytes of it, so the run cannot \
+                         continue from that checkpoint"
+                    )));
+                }
+                Err(source) => return Err(FsError::Read { path, source }),
+            };
+            let keep = keep as usize;
+            if bytes.len() < keep {
+                return Err(bad(format!(
+                    "holds {} bytes where the checkpoint recorded {keep}: records written before \
+                     the checkpoint are gone, so the run cannot continue from it",
+                    bytes.len()
+                )));
+            }
+            if bytes[keep - 1] != b'\n' {
+                return Err(bad(format!(
+                    "the checkpoint's length ({keep} bytes) ends inside a record"
+                )));
+            }
+            if jsonl {
+                // The records up to the checkpoint, its last line break left out.
+                for (i, line) in bytes[..keep - 1].split(|&b| b == b'\n').enumerate() {
+                    let ok = serde_json::from_slice::<serde_json::Value>(line)
+                        .is_ok_and(|v| v.is_object());
+                    if !ok {
+                        return Err(bad(format!(
+                            "line {} (before the checkpoint) is not a JSON record",
+                            i + 1
+                        )));
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Opens the logs for appending, cut back to `offsets` (zero: new
+    /// files), after [`check_logs`](Self::check_logs): a log that cannot be
+    /// cut back to its checkpoint is an error and nothing is touched.
     pub fn open_logs(
         &self,
         offsets: &LogOffsets,
         metrics_columns: &[&str],
         eval_columns: &[&str],
     ) -> Result<RunLogs, FsError> {
+        self.check_logs(offsets)?;
         let cols = |c: &[&str]| c.iter().map(|s| s.to_string()).collect::<Vec<_>>();
         Ok(RunLogs {
             metrics: JsonlWriter::open(&self.metrics(), offsets.metrics_bytes)?,
@@ -203,6 +273,92 @@ impl RunLogs {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn logs_that_lost_records_before_the_checkpoint_are_refused_untouched() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = RunDir::new(tmp.path().join("run"));
+        dir.create().unwrap();
+        let mut logs = dir
+            .open_logs(&LogOffsets::default(), &["a"], &["b"])
+            .unwrap();
+        let mut m = Metrics::new();
+        m.set("a", 1.0);
+        for _ in 0..3 {
+            logs.write_metrics(&m).unwrap();
+            logs.write_eval(&m).unwrap();
+            logs.write_timing(&m).unwrap();
+        }
+        let off = logs.sync().unwrap();
+        drop(logs);
+        let snapshot = |d: &RunDir| -> Vec<(String, Vec<u8>)> {
+            let mut v: Vec<_> = std::fs::read_dir(d.path())
+                .unwrap()
+                .map(|e| {
+                    let p = e.unwrap().path();
+                    (p.display().to_string(), std::fs::read(&p).unwrap())
+                })
+                .collect();
+            v.sort();
+            v
+        };
+        let whole = std::fs::read(dir.metrics()).unwrap();
+        let cases: [(&str, Box<dyn Fn(&Path)>, &str); 4] = [
+            (
+                "emptied",
+                Box::new(|p| std::fs::write(p, b"").unwrap()),
+                "holds 0 bytes",
+            ),
+            (
+                "deleted",
+                Box::new(|p| std::fs::remove_file(p).unwrap()),
+                "missing",
+            ),
+            (
+                "cut in its last record",
+                Box::new(|p| {
+                    let b = std::fs::read(p).unwrap();
+                    std::fs::write(p, &b[..b.len() - 3]).unwrap()
+                }),
+                "holds",
+            ),
+            (
+                "garbled",
+                Box::new(|p| {
+                    let mut b = std::fs::read(p).unwrap();
+                    b[0] = b'#';
+                    std::fs::write(p, &b).unwrap()
+                }),
+                "line 1",
+            ),
+        ];
+        for (what, damage, says) in cases {
+            std::fs::write(dir.metrics(), &whole).unwrap();
+            damage(&dir.metrics());
+            let before = snapshot(&dir);
+            let e = match dir.open_logs(&off, &["a"], &["b"]) {
+                Err(e) => e.to_string(),
+                Ok(_) => panic!("{what}: accepted"),
+            };
+            assert!(
+                e.contains("metrics.jsonl")
+                    && e.contains(says)
+                    && e.contains("nothing was changed"),
+                "{what}: {e}"
+            );
+            assert_eq!(snapshot(&dir), before, "{what}: a file changed");
+        }
+        // Lines after the checkpoint (a crash before the next one) are cut.
+        std::fs::write(dir.metrics(), &whole).unwrap();
+        let mut f = std::fs::OpenOptions::new()
+            .append(true)
+            .open(dir.metrics())
+            .unwrap();
+        std::io::Write::write_all(&mut f, b"{\"a\":2}\n{\"a\":").unwrap();
+        drop(f);
+        drop(dir.open_logs(&off, &["a"], &["b"]).unwrap());
+        assert_eq!(std::fs::read(dir.metrics()).unwrap(), whole);
+    }
 
     #[test]
     fn logs_are_cut_back_to_the_checkpointed_offsets() {
