@@ -303,7 +303,8 @@ mod tests {
             v
         };
         let whole = std::fs::read(dir.metrics()).unwrap();
-        let cases: [(&str, Box<dyn Fn(&Path)>, &str); 4] = [
+        type Damage = Box<dyn Fn(&Path)>;
+        let cases: [(&str, Damage, &str); 4] = [
             (
                 "emptied",
                 Box::new(|p| std::fs::write(p, b"").unwrap()),
