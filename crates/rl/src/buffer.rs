@@ -12,6 +12,7 @@ use rand::Rng as _;
 use rpsa_core::Rng;
 
 use crate::RlError;
+use crate::checks::{length, within_f32};
 use crate::codec::{Reader, Writer};
 
 const MAGIC: &[u8; 8] = b"RPSARB01";
@@ -54,24 +55,8 @@ pub struct Batch {
 }
 
 fn check(what: &'static str, v: &[f64], dim: usize) -> Result<(), RlError> {
-    if v.len() != dim {
-        return Err(RlError::Dim {
-            what,
-            expected: dim,
-            got: v.len(),
-        });
-    }
-    if let Some(i) = v
-        .iter()
-        .position(|x| !x.is_finite() || x.abs() > f32::MAX as f64)
-    {
-        return Err(RlError::NonFiniteInput {
-            what,
-            index: i,
-            value: v[i],
-        });
-    }
-    Ok(())
+    length(what, v.len(), dim)?;
+    within_f32(what, v)
 }
 
 impl ReplayBuffer {

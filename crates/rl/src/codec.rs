@@ -3,6 +3,7 @@
 //! and never a panic.
 
 use crate::RlError;
+use crate::params::{AdamState, ParamSet};
 
 pub(crate) struct Writer {
     pub buf: Vec<u8>,
@@ -35,6 +36,17 @@ impl Writer {
         self.u64(v.len() as u64);
         for x in v {
             self.buf.extend_from_slice(&x.to_le_bytes());
+        }
+    }
+    /// Each network's values, then each optimiser's step count and moments.
+    pub fn networks(&mut self, nets: &[&ParamSet], opts: &[&AdamState]) {
+        for p in nets {
+            self.f32s(&p.data);
+        }
+        for s in opts {
+            self.u64(s.t);
+            self.f32s(&s.m);
+            self.f32s(&s.v);
         }
     }
 }
@@ -120,6 +132,30 @@ impl<'a> Reader<'a> {
     pub fn finish(&self) -> Result<(), RlError> {
         if self.pos != self.data.len() {
             return Err(self.err(format!("{} trailing bytes", self.data.len() - self.pos)));
+        }
+        Ok(())
+    }
+    /// Reads what [`Writer::networks`] wrote into `nets` (by name) and
+    /// `opts`, each of the length it has; then checks that the file ends
+    /// there and that every network is finite.
+    pub fn networks(
+        &mut self,
+        nets: &mut [(&str, &mut ParamSet)],
+        opts: &mut [&mut AdamState],
+    ) -> Result<(), RlError> {
+        for (name, p) in nets.iter_mut() {
+            p.data = self.f32s_exact(p.data.len(), name)?;
+        }
+        for s in opts.iter_mut() {
+            s.t = self.u64()?;
+            s.m = self.f32s_exact(s.m.len(), "adam first moment")?;
+            s.v = self.f32s_exact(s.v.len(), "adam second moment")?;
+        }
+        self.finish()?;
+        for (net, p) in nets.iter() {
+            if let Some(k) = p.first_non_finite(&p.data) {
+                return Err(self.err(format!("{net} parameter `{}` is not finite", p.names[k])));
+            }
         }
         Ok(())
     }

@@ -3,6 +3,7 @@
 use serde::{Deserialize, Serialize};
 
 use crate::RlError;
+use crate::checks::shared_settings;
 
 /// How [`crate::Sac::update`] computes a gradient step.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -194,85 +195,38 @@ impl SacConfig {
     /// Checks every field; the error names the field and its allowed range,
     /// or, for an engine this build lacks, the cargo feature to add.
     pub fn validate(&self) -> Result<(), RlError> {
-        fn err(
-            field: &'static str,
-            value: impl std::fmt::Display,
-            allowed: &'static str,
-        ) -> Result<(), RlError> {
-            Err(RlError::Config {
-                learner: "SAC",
-                field,
-                value: value.to_string(),
-                allowed,
-            })
-        }
-        if self.hidden.is_empty() || self.hidden.iter().any(|&h| h == 0 || h > 1 << 16) {
-            return err(
-                "hidden",
-                format!("{:?}", self.hidden),
-                "one or more widths in 1..=65536",
-            );
-        }
-        for (field, v) in [
+        let s = shared_settings!("SAC", self);
+        s.check_head(&[
             ("actor_lr", self.actor_lr),
             ("critic_lr", self.critic_lr),
             ("alpha_lr", self.alpha_lr),
-        ] {
-            if !(v.is_finite() && v > 0.0 && v <= 1.0) {
-                return err(field, v, "(0, 1]");
-            }
-        }
-        if self.batch_size == 0 || self.batch_size > 1 << 20 {
-            return err("batch_size", self.batch_size, "1..=1048576");
-        }
-        if self.buffer_size == 0 || self.buffer_size > 1 << 31 {
-            return err("buffer_size", self.buffer_size, "1..=2^31");
-        }
-        if !(self.gamma.is_finite() && (0.0..=1.0).contains(&self.gamma)) {
-            return err("gamma", self.gamma, "[0, 1]");
-        }
-        if !(self.tau.is_finite() && self.tau > 0.0 && self.tau <= 1.0) {
-            return err("tau", self.tau, "(0, 1]");
-        }
-        if self.train_freq == 0 {
-            return err("train_freq", self.train_freq, ">= 1");
-        }
+        ])?;
         if self.target_update_interval == 0 {
-            return err(
+            return Err(s.err(
                 "target_update_interval",
                 self.target_update_interval,
                 ">= 1",
-            );
+            ));
         }
         if !(self.init_alpha.is_finite() && self.init_alpha > 0.0) {
-            return err("init_alpha", self.init_alpha, "finite and > 0");
+            return Err(s.err("init_alpha", self.init_alpha, "finite and > 0"));
         }
         if let Some(t) = self.target_entropy
             && !t.is_finite()
         {
-            return err("target_entropy", t, "a finite number or absent (−dim(A))");
+            return Err(s.err("target_entropy", t, "a finite number or absent (−dim(A))"));
         }
         if !(self.log_std_min.is_finite()
             && self.log_std_max.is_finite()
             && self.log_std_min < self.log_std_max)
         {
-            return err(
+            return Err(s.err(
                 "log_std_min",
                 format!("{} (log_std_max {})", self.log_std_min, self.log_std_max),
                 "finite, log_std_min < log_std_max",
-            );
+            ));
         }
-        for (field, v) in [
-            ("adam_beta1", self.adam_beta1),
-            ("adam_beta2", self.adam_beta2),
-        ] {
-            if !(v.is_finite() && (0.0..1.0).contains(&v)) {
-                return err(field, v, "[0, 1)");
-            }
-        }
-        if !(self.adam_eps.is_finite() && self.adam_eps > 0.0) {
-            return err("adam_eps", self.adam_eps, "finite and > 0");
-        }
+        s.check_adam()?;
         self.engine.check_built()
     }
 }

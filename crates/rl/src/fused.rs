@@ -33,8 +33,8 @@
 use crate::RlError;
 use crate::engine::{CriticHalf, GradEngine, HALF_LN_2PI, LN_2, StepBatch};
 use crate::nn::{
-    Dims, Twin, back_input, back_weights, both, concat, critic_regression, linear, par, relu_mask,
-    scatter_twin_grads, trunk_backward, trunk_forward,
+    Dims, StepBuffers, actor_backward, actor_head, both, concat, critic_regression, par,
+    trunk_forward,
 };
 use crate::params::ParamSet;
 
@@ -59,7 +59,7 @@ struct ActorPass {
 impl ActorPass {
     fn new(d: &Dims) -> Self {
         Self {
-            h: d.hidden.iter().map(|&w| vec![0.0; d.b * w]).collect(),
+            h: d.hidden_buffers(),
             mean: vec![0.0; d.b * d.a],
             ls_raw: vec![0.0; d.b * d.a],
             std: vec![0.0; d.b * d.a],
@@ -80,29 +80,9 @@ impl ActorPass {
         ls_min: f32,
         ls_max: f32,
     ) {
-        let nh = d.hidden.len();
         trunk_forward(d, p, obs, &mut self.h);
-        let (hk, k) = (&self.h[nh - 1], d.hidden[nh - 1]);
-        linear(
-            hk,
-            p.tensor(2 * nh),
-            p.tensor(2 * nh + 1),
-            &mut self.mean,
-            d.b,
-            k,
-            d.a,
-            false,
-        );
-        linear(
-            hk,
-            p.tensor(2 * nh + 2),
-            p.tensor(2 * nh + 3),
-            &mut self.ls_raw,
-            d.b,
-            k,
-            d.a,
-            false,
-        );
+        actor_head(d, p, &self.h, 0, &mut self.mean);
+        actor_head(d, p, &self.h, 1, &mut self.ls_raw);
         for r in 0..d.b {
             let mut lp = 0.0f32;
             for j in r * d.a..(r + 1) * d.a {
@@ -124,37 +104,21 @@ impl ActorPass {
 /// Preallocated state of the fused engine for one batch size and network shape.
 #[derive(Debug, Clone)]
 pub(crate) struct Fused {
-    d: Dims,
+    s: StepBuffers,
     pi: ActorPass,
     next: ActorPass,
-    /// `[s', ã']` then `[s, ã]`, `[b, o + a]`.
-    x_next: Vec<f32>,
-    x_pi: Vec<f32>,
-    y: Vec<f32>,
-    twins: [Twin; 2],
-    /// Actor backward buffers.
-    d_mean: Vec<f32>,
+    /// `∂L/∂` the log-std head's output, `[b, a]`.
     d_ls: Vec<f32>,
-    g0: Vec<f32>,
-    g1: Vec<f32>,
 }
 
 impl Fused {
     pub fn new(batch: usize, obs_dim: usize, act_dim: usize, hidden: &[usize]) -> Self {
-        let d = Dims::new(batch, obs_dim, act_dim, hidden);
-        let wmax = *hidden.iter().max().unwrap_or(&1);
+        let s = StepBuffers::new(batch, obs_dim, act_dim, hidden);
         Self {
-            pi: ActorPass::new(&d),
-            next: ActorPass::new(&d),
-            x_next: vec![0.0; batch * (obs_dim + act_dim)],
-            x_pi: vec![0.0; batch * (obs_dim + act_dim)],
-            y: vec![0.0; batch],
-            twins: [Twin::new(&d), Twin::new(&d)],
-            d_mean: vec![0.0; batch * act_dim],
+            pi: ActorPass::new(&s.d),
+            next: ActorPass::new(&s.d),
             d_ls: vec![0.0; batch * act_dim],
-            g0: vec![0.0; batch * wmax],
-            g1: vec![0.0; batch * wmax],
-            d,
+            s,
         }
     }
 
@@ -179,8 +143,8 @@ impl Fused {
         (ls_min, ls_max): (f32, f32),
         g_critic: &mut [f32],
     ) -> CriticHalf {
-        let d = &self.d;
-        let (b, o, a) = (d.b, d.o, d.a);
+        let d = &self.s.d;
+        let (b, a) = (d.b, d.a);
         // The actor on s (kept for the actor half) and on s' (for the target).
         let (pi, next) = (&mut self.pi, &mut self.next);
         par(
@@ -190,24 +154,16 @@ impl Fused {
         let logp_mean = self.pi.logp.iter().sum::<f32>() / b as f32;
 
         // Target (no gradient).
-        concat(&mut self.x_next, next_obs, &self.next.act, o, a);
-        let x_next = &self.x_next;
-        both(&mut self.twins, |t, tw| tw.forward(d, target, t, x_next));
+        let s = &mut self.s;
+        s.min_q_next(target, next_obs, &self.next.act);
         for r in 0..b {
-            let qn = self.twins[0].q[r].min(self.twins[1].q[r]);
-            self.y[r] = rewards[r] + disc[r] * (qn - alpha * self.next.logp[r]);
+            s.y[r] = rewards[r] + disc[r] * (s.y[r] - alpha * self.next.logp[r]);
         }
 
         // Critic loss: mean over both critics and the batch; dQ = (Q − y)/b.
-        let (sq, qs) = critic_regression(
-            &mut self.twins,
-            d,
-            critic,
-            obs_act,
-            &self.y,
-            (1.0, b as f32),
-        );
-        scatter_twin_grads(&self.twins, d, critic, g_critic);
+        let scale = (1.0, b as f32);
+        let (sq, qs) =
+            critic_regression(&mut s.twins, &s.d, critic, obs_act, &s.y, scale, g_critic);
         CriticHalf {
             logp_mean,
             loss: sq / (2 * b) as f32,
@@ -234,32 +190,31 @@ impl Fused {
         (ls_min, ls_max): (f32, f32),
         g_actor: &mut [f32],
     ) -> f32 {
-        let d = &self.d;
+        let s = &mut self.s;
+        let d = &s.d;
         let (b, o, a) = (d.b, d.o, d.a);
-        concat(&mut self.x_pi, obs, &self.pi.act, o, a);
-        let x_pi = &self.x_pi;
-        both(&mut self.twins, |t, tw| tw.forward(d, critic, t, x_pi));
+        concat(&mut s.x_pi, obs, &self.pi.act, o, a);
+        let x_pi = &s.x_pi;
+        both(&mut s.twins, |t, tw| tw.forward(d, critic, t, x_pi));
         // The min picks one critic per row; ∂L/∂Q = −1/b there (ties: the first).
         let mut loss = 0.0f32;
         for r in 0..b {
-            let (q0, q1) = (self.twins[0].q[r], self.twins[1].q[r]);
+            let (q0, q1) = (s.twins[0].q[r], s.twins[1].q[r]);
             let first = q0 <= q1;
             loss += alpha * self.pi.logp[r] - q0.min(q1);
             let g = -1.0 / b as f32;
-            self.twins[0].g0[r] = if first { g } else { 0.0 };
-            self.twins[1].g0[r] = if first { 0.0 } else { g };
+            s.twins[0].g0[r] = if first { g } else { 0.0 };
+            s.twins[1].g0[r] = if first { 0.0 } else { g };
         }
-        both(&mut self.twins, |t, tw| {
-            tw.backward(d, critic, t, x_pi, false)
-        });
+        both(&mut s.twins, |t, tw| tw.backward(d, critic, t, x_pi, false));
 
         let dlogp = alpha / b as f32;
         let eps = &noise[..b * a];
         for j in 0..b * a {
             let at = self.pi.act[j];
-            let da = self.twins[0].d_act[j] + self.twins[1].d_act[j];
+            let da = s.twins[0].d_act[j] + s.twins[1].d_act[j];
             let du = da * (1.0 - at * at) + dlogp * 2.0 * at;
-            self.d_mean[j] = du;
+            s.d_mean[j] = du;
             let inside = self.pi.ls_raw[j] >= ls_min && self.pi.ls_raw[j] <= ls_max;
             self.d_ls[j] = if inside {
                 du * self.pi.std[j] * eps[j] - dlogp
@@ -268,35 +223,11 @@ impl Fused {
             };
         }
 
-        // Heads, then the trunk; at each layer `∂/∂W` and `∂/∂x` are
-        // independent products, run through [`par`].
-        let nh = d.hidden.len();
-        let k = d.hidden[nh - 1];
-        let hk = &self.pi.h[nh - 1];
-        let mut g = std::mem::take(&mut self.g0);
-        let mut gn = std::mem::take(&mut self.g1);
-        {
-            let (d_mean, d_ls) = (&self.d_mean, &self.d_ls);
-            let (rw, rb) = (actor.range(2 * nh), actor.range(2 * nh + 3));
-            let heads = &mut g_actor[rw.start..rb.end];
-            let g = &mut g;
-            par(
-                || {
-                    let (mean, ls) = heads.split_at_mut(k * a + a);
-                    for (head, dy) in [(mean, d_mean), (ls, d_ls)] {
-                        let (gw, gb) = head.split_at_mut(k * a);
-                        back_weights(hk, dy, gw, gb, b, k, a);
-                    }
-                },
-                || {
-                    back_input(d_mean, actor.tensor(2 * nh), g, b, k, a, false);
-                    back_input(d_ls, actor.tensor(2 * nh + 2), g, b, k, a, true);
-                    relu_mask(&mut g[..b * k], hk);
-                },
-            );
-        }
-        trunk_backward(d, actor, obs, &self.pi.h, &mut g, &mut gn, g_actor);
-        (self.g0, self.g1) = (g, gn);
+        // Heads, then the trunk.
+        let dys: [&[f32]; 2] = [&s.d_mean, &self.d_ls];
+        actor_backward(
+            d, actor, obs, &self.pi.h, &dys, &mut s.g0, &mut s.g1, g_actor,
+        );
         loss / b as f32
     }
 }
@@ -358,6 +289,7 @@ impl GradEngine for Fused {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testutil::{check_central_differences, vals};
 
     fn net(sizes: &[usize], twin: bool, seed: u64) -> ParamSet {
         let mut rng = rpsa_core::derive_rng(seed, &[7]);
@@ -400,10 +332,6 @@ mod tests {
             }
         }
         p
-    }
-
-    fn vals(n: usize, f: f32) -> Vec<f32> {
-        (0..n).map(|i| ((i as f32 + 1.0) * f).sin()).collect()
     }
 
     struct Case {
@@ -472,43 +400,13 @@ mod tests {
         (l, g)
     }
 
-    /// Central differences of an f32 loss at steps from 1e-2 down to 5e-4
-    /// (rounding error ≈ 1e-7·|loss|/h, under the tolerance). A coordinate
-    /// passes when one of them agrees with the gradient. When none does but
-    /// they disagree among themselves, a ReLU kink or clamp edge lies within
-    /// the steps: such coordinates are counted, at most one in ten. Estimates
-    /// that agree with each other and not with the gradient fail.
+    /// [`check_central_differences`] of a loss of the whole [`ParamSet`].
     fn check(p: &ParamSet, grad: &[f32], loss: impl Fn(&ParamSet) -> f32) {
-        let fd = |i: usize, h: f32| {
+        check_central_differences(p, grad, |x| {
             let mut q = p.clone();
-            q.data[i] += h;
-            let up = loss(&q) as f64;
-            q.data[i] -= 2.0 * h;
-            (up - loss(&q) as f64) / (2.0 * h as f64)
-        };
-        let max_g = grad.iter().fold(0.0f64, |m, g| m.max(g.abs() as f64));
-        assert!(max_g > 1e-2, "gradient is all but zero: {max_g}");
-        let tol = 2e-3 * max_g.max(1.0);
-        let mut kinks = 0;
-        for (i, &g) in grad.iter().enumerate() {
-            let est: Vec<f64> = [1e-2, 5e-3, 2e-3, 1e-3, 5e-4].map(|h| fd(i, h)).to_vec();
-            if est.iter().any(|f| (f - g as f64).abs() < tol) {
-                continue;
-            }
-            let spread = est.iter().fold(f64::NEG_INFINITY, |m, &f| m.max(f))
-                - est.iter().fold(f64::INFINITY, |m, &f| m.min(f));
-            assert!(
-                spread > tol / 2.0,
-                "{} [{i}]: central differences {est:?} against {g}",
-                p.names[p.offsets.partition_point(|&o| o <= i) - 1]
-            );
-            kinks += 1;
-        }
-        assert!(
-            kinks * 10 <= grad.len(),
-            "{kinks} of {} coordinates at a kink",
-            grad.len()
-        );
+            q.data.copy_from_slice(x);
+            loss(&q)
+        });
     }
 
     #[test]

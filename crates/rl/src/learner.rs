@@ -15,6 +15,7 @@
 
 use rpsa_core::{Metrics, Rng};
 
+use crate::checks::to_f32;
 use crate::policy::{ActorLayout, FlatPolicy};
 use crate::{ReplayBuffer, RlError, Sac, SacConfig, Td3, Td3Config};
 
@@ -154,55 +155,64 @@ pub fn load(kind: &str, bytes: &[u8]) -> Result<Box<dyn OffPolicyLearner>, RlErr
     }
 }
 
+/// The [`OffPolicyLearner`] methods a learner type implements by its
+/// inherent methods of the same names, and the collection rules and buffer
+/// size of its config.
+macro_rules! by_inherent_methods {
+    ($t:ty) => {
+        fn actor_layout(&self) -> &ActorLayout {
+            <$t>::actor_layout(self)
+        }
+        fn actor_flat_f64(&self) -> Vec<f64> {
+            <$t>::actor_flat_f64(self)
+        }
+        fn set_actor_flat_f64(&mut self, flat: &[f64]) -> Result<(), RlError> {
+            <$t>::set_actor_flat_f64(self, flat)
+        }
+        fn reset_actor_optimizer(&mut self) {
+            <$t>::reset_actor_optimizer(self)
+        }
+        fn flat_policy(&self) -> Result<FlatPolicy, RlError> {
+            <$t>::flat_policy(self)
+        }
+        fn act(&mut self, obs: &[f64], rng: &mut Rng) -> Result<Vec<f64>, RlError> {
+            <$t>::act(self, obs, rng)
+        }
+        fn act_deterministic(&self, obs: &[f64]) -> Result<Vec<f64>, RlError> {
+            <$t>::act_deterministic(self, obs)
+        }
+        fn update(&mut self, buffer: &ReplayBuffer, rng: &mut Rng) -> Result<Metrics, RlError> {
+            <$t>::update(self, buffer, rng)
+        }
+        fn updates(&self) -> u64 {
+            <$t>::updates(self)
+        }
+        fn collection(&self) -> Collection {
+            let c = self.config();
+            Collection {
+                learning_starts: c.learning_starts,
+                train_freq: c.train_freq,
+                gradient_steps: c.gradient_steps,
+            }
+        }
+        fn buffer_size(&self) -> usize {
+            self.config().buffer_size
+        }
+        fn save_state(&self) -> Result<Vec<u8>, RlError> {
+            <$t>::save_state(self)
+        }
+    };
+}
+
 impl OffPolicyLearner for Sac {
     fn kind(&self) -> &'static str {
         "sac"
     }
-    fn actor_layout(&self) -> &ActorLayout {
-        Sac::actor_layout(self)
-    }
-    fn actor_flat_f64(&self) -> Vec<f64> {
-        Sac::actor_flat_f64(self)
-    }
-    fn set_actor_flat_f64(&mut self, flat: &[f64]) -> Result<(), RlError> {
-        Sac::set_actor_flat_f64(self, flat)
-    }
-    fn reset_actor_optimizer(&mut self) {
-        Sac::reset_actor_optimizer(self)
-    }
-    fn flat_policy(&self) -> Result<FlatPolicy, RlError> {
-        Sac::flat_policy(self)
-    }
-    fn act(&mut self, obs: &[f64], rng: &mut Rng) -> Result<Vec<f64>, RlError> {
-        Sac::act(self, obs, rng)
-    }
-    fn act_deterministic(&self, obs: &[f64]) -> Result<Vec<f64>, RlError> {
-        Sac::act_deterministic(self, obs)
-    }
-    fn update(&mut self, buffer: &ReplayBuffer, rng: &mut Rng) -> Result<Metrics, RlError> {
-        Sac::update(self, buffer, rng)
-    }
-    fn updates(&self) -> u64 {
-        Sac::updates(self)
-    }
+    by_inherent_methods!(Sac);
     fn episode_metrics(&self) -> Metrics {
         let mut m = Metrics::new();
         m.set("charts/alpha", self.alpha());
         m
-    }
-    fn collection(&self) -> Collection {
-        let c = self.config();
-        Collection {
-            learning_starts: c.learning_starts,
-            train_freq: c.train_freq,
-            gradient_steps: c.gradient_steps,
-        }
-    }
-    fn buffer_size(&self) -> usize {
-        self.config().buffer_size
-    }
-    fn save_state(&self) -> Result<Vec<u8>, RlError> {
-        Sac::save_state(self)
     }
 }
 
@@ -210,60 +220,9 @@ impl OffPolicyLearner for Td3 {
     fn kind(&self) -> &'static str {
         "td3"
     }
-    fn actor_layout(&self) -> &ActorLayout {
-        Td3::actor_layout(self)
-    }
-    fn actor_flat_f64(&self) -> Vec<f64> {
-        self.actor_params().iter().map(|&x| x as f64).collect()
-    }
-    fn set_actor_flat_f64(&mut self, flat: &[f64]) -> Result<(), RlError> {
-        if let Some(i) = flat
-            .iter()
-            .position(|x| !x.is_finite() || x.abs() > f32::MAX as f64)
-        {
-            return Err(RlError::NonFiniteInput {
-                what: "actor flat vector",
-                index: i,
-                value: flat[i],
-            });
-        }
-        let v: Vec<f32> = flat.iter().map(|&x| x as f32).collect();
-        self.set_actor_flat(&v)
-    }
-    fn reset_actor_optimizer(&mut self) {
-        Td3::reset_actor_optimizer(self)
-    }
-    fn flat_policy(&self) -> Result<FlatPolicy, RlError> {
-        Td3::flat_policy(self)
-    }
-    fn act(&mut self, obs: &[f64], rng: &mut Rng) -> Result<Vec<f64>, RlError> {
-        Td3::act(self, obs, rng)
-    }
-    fn act_deterministic(&self, obs: &[f64]) -> Result<Vec<f64>, RlError> {
-        Td3::act_deterministic(self, obs)
-    }
-    fn update(&mut self, buffer: &ReplayBuffer, rng: &mut Rng) -> Result<Metrics, RlError> {
-        Td3::update(self, buffer, rng)
-    }
-    fn updates(&self) -> u64 {
-        Td3::updates(self)
-    }
+    by_inherent_methods!(Td3);
     fn episode_metrics(&self) -> Metrics {
         Metrics::new()
-    }
-    fn collection(&self) -> Collection {
-        let c = self.config();
-        Collection {
-            learning_starts: c.learning_starts,
-            train_freq: c.train_freq,
-            gradient_steps: c.gradient_steps,
-        }
-    }
-    fn buffer_size(&self) -> usize {
-        self.config().buffer_size
-    }
-    fn save_state(&self) -> Result<Vec<u8>, RlError> {
-        Td3::save_state(self)
     }
     fn train_member(
         &mut self,
@@ -273,17 +232,7 @@ impl OffPolicyLearner for Td3 {
         buffer: &ReplayBuffer,
         rng: &mut Rng,
     ) -> Result<(Vec<f64>, Metrics), RlError> {
-        if let Some(i) = x
-            .iter()
-            .position(|v| !v.is_finite() || v.abs() > f32::MAX as f64)
-        {
-            return Err(RlError::NonFiniteInput {
-                what: "population member",
-                index: i,
-                value: x[i],
-            });
-        }
-        let x: Vec<f32> = x.iter().map(|&v| v as f32).collect();
+        let x = to_f32("population member", x)?;
         let (out, m) = Td3::train_member(self, &x, critic_steps, actor_steps, buffer, rng)?;
         Ok((out.iter().map(|&v| v as f64).collect(), m))
     }

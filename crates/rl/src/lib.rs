@@ -1,6 +1,8 @@
 //! Off-policy reinforcement learning behind one interface
 //! ([`OffPolicyLearner`], with a registry in [`learner`]): SAC and TD3 on
-//! shared network kernels (`nn.rs`), a replay buffer, Soft Actor-Critic (its
+//! shared network kernels (`nn.rs`) and a shared actor-critic core
+//! (`actor_critic.rs`: networks, optimisers, checks, checkpoint header), a
+//! replay buffer, Soft Actor-Critic (its
 //! gradient engines behind one trait, `engine.rs`: a fused CPU engine on the
 //! `gemm` crate, and, with the cargo feature `burn`, burn's Flex backend with
 //! autodiff), the actor's flat-vector view and a hand-written deterministic
@@ -18,10 +20,12 @@
 //! trainer's, in `rpsa-erl` (`Trainer::sac_episode`): one loop for `rpsa
 //! train --algo sac`, the hybrids' SAC episode and the learning tests.
 
+mod actor_critic;
 pub mod bench;
 pub mod buffer;
 #[cfg(feature = "burn")]
 mod burn_engine;
+mod checks;
 mod codec;
 pub mod config;
 mod engine;
@@ -33,6 +37,8 @@ mod params;
 pub mod policy;
 pub mod sac;
 pub mod td3;
+#[cfg(test)]
+mod testutil;
 
 pub use buffer::{Batch, ReplayBuffer};
 pub use config::{SacConfig, SacEngine};

@@ -1,7 +1,8 @@
 //! The network kernels every learner shares: dense forward and backward
 //! passes over preallocated buffers (every matrix product one
 //! single-threaded call of the `gemm` crate), the twin critics' buffers and
-//! passes, and the side-by-side runner of independent halves. Adam and the
+//! passes, an actor's output heads and backward pass, the buffers of a
+//! gradient step, and the side-by-side runner of independent halves. Adam and the
 //! Polyak average are in `params.rs`; the ISA dispatch of the batch-1 policy
 //! is in `policy.rs`.
 //!
@@ -191,6 +192,12 @@ impl Dims {
             actor_in,
         }
     }
+
+    /// Zeroed `[b, h_l]` buffers, one per hidden layer: the activations of
+    /// an actor's trunk or of a critic.
+    pub(crate) fn hidden_buffers(&self) -> Vec<Vec<f32>> {
+        self.hidden.iter().map(|&w| vec![0.0; self.b * w]).collect()
+    }
 }
 
 /// The buffers of one critic of the pair.
@@ -220,7 +227,7 @@ impl Twin {
         let wmax = *sizes.iter().max().unwrap_or(&1);
         let n: usize = sizes.windows(2).map(|w| w[0] * w[1] + w[1]).sum();
         Self {
-            h: d.hidden.iter().map(|&w| vec![0.0; d.b * w]).collect(),
+            h: d.hidden_buffers(),
             q: vec![0.0; d.b],
             g0: vec![0.0; d.b * wmax],
             g1: vec![0.0; d.b * wmax],
@@ -308,7 +315,8 @@ pub(crate) fn concat(x: &mut [f32], obs: &[f32], act: &[f32], o: usize, a: usize
 /// Forward and backward of both critics on `obs_act` against the targets
 /// `y`, with `∂L/∂Q_k = mul · (Q_k − y) / div` per row (SAC's ½-weighted
 /// mean: 1 and b; TD3's sum of means: 2 and b); each critic's gradient into
-/// its `grad`. Returns `(Σ_k Σ_b (Q_k − y)², Σ_k Σ_b Q_k)`.
+/// its `grad`, then all of them into `g_critic` ([`scatter_twin_grads`]).
+/// Returns `(Σ_k Σ_b (Q_k − y)², Σ_k Σ_b Q_k)`.
 pub(crate) fn critic_regression(
     twins: &mut [Twin; 2],
     d: &Dims,
@@ -316,6 +324,7 @@ pub(crate) fn critic_regression(
     obs_act: &[f32],
     y: &[f32],
     (mul, div): (f32, f32),
+    g_critic: &mut [f32],
 ) -> (f32, f32) {
     let b = d.b;
     both(twins, |t, tw| {
@@ -333,17 +342,13 @@ pub(crate) fn critic_regression(
             qs += tw.q[r];
         }
     }
+    scatter_twin_grads(twins, d, critic, g_critic);
     (sq, qs)
 }
 
 /// Each critic's own gradient scattered into the twin layout of `critic`
 /// (`[2, ..]` per tensor), written to `g_critic`.
-pub(crate) fn scatter_twin_grads(
-    twins: &[Twin; 2],
-    d: &Dims,
-    critic: &ParamSet,
-    g_critic: &mut [f32],
-) {
+fn scatter_twin_grads(twins: &[Twin; 2], d: &Dims, critic: &ParamSet, g_critic: &mut [f32]) {
     let s = &d.critic[..];
     let mut own = 0;
     for l in 0..s.len() - 1 {
@@ -414,4 +419,104 @@ pub(crate) fn trunk_backward(
         );
         std::mem::swap(g, gn);
     }
+}
+
+/// The buffers of an actor-critic gradient step besides the actor's own
+/// passes, shared by SAC's fused engine and TD3's.
+#[derive(Debug, Clone)]
+pub(crate) struct StepBuffers {
+    pub d: Dims,
+    /// The critics' input `[s', ã']`, `[b, o + a]`.
+    pub x_next: Vec<f32>,
+    /// The critics' input `[s, ã]` of the actor step, `[b, o + a]`.
+    pub x_pi: Vec<f32>,
+    /// The critics' regression targets, `[b]`.
+    pub y: Vec<f32>,
+    pub twins: [Twin; 2],
+    /// `∂L/∂` the actor's mean head output, `[b, a]`.
+    pub d_mean: Vec<f32>,
+    /// Gradient ping-pong buffers of the actor's backward pass, `[b, max width]`.
+    pub g0: Vec<f32>,
+    pub g1: Vec<f32>,
+}
+
+impl StepBuffers {
+    pub(crate) fn new(batch: usize, obs_dim: usize, act_dim: usize, hidden: &[usize]) -> Self {
+        let d = Dims::new(batch, obs_dim, act_dim, hidden);
+        let wmax = *hidden.iter().max().unwrap_or(&1);
+        Self {
+            x_next: vec![0.0; batch * (obs_dim + act_dim)],
+            x_pi: vec![0.0; batch * (obs_dim + act_dim)],
+            y: vec![0.0; batch],
+            twins: [Twin::new(&d), Twin::new(&d)],
+            d_mean: vec![0.0; batch * act_dim],
+            g0: vec![0.0; batch * wmax],
+            g1: vec![0.0; batch * wmax],
+            d,
+        }
+    }
+
+    /// `y[r] = min_k Q_k([s', ã'])[r]` by the twin critics `p` (forward
+    /// only), their input `[next_obs, next_act]` written to `x_next`.
+    pub(crate) fn min_q_next(&mut self, p: &ParamSet, next_obs: &[f32], next_act: &[f32]) {
+        let d = &self.d;
+        concat(&mut self.x_next, next_obs, next_act, d.o, d.a);
+        let x_next = &self.x_next;
+        both(&mut self.twins, |t, tw| tw.forward(d, p, t, x_next));
+        for r in 0..d.b {
+            self.y[r] = self.twins[0].q[r].min(self.twins[1].q[r]);
+        }
+    }
+}
+
+/// `out = h_k · W + b` of the actor's output head `i` (its `(W, b)` the
+/// tensors `2 nh + 2i` and `2 nh + 2i + 1` after the `nh` trunk layers), on
+/// the trunk's activations `h`.
+pub(crate) fn actor_head(d: &Dims, p: &ParamSet, h: &[Vec<f32>], i: usize, out: &mut [f32]) {
+    let nh = d.hidden.len();
+    let (w, bias) = (p.tensor(2 * nh + 2 * i), p.tensor(2 * nh + 2 * i + 1));
+    linear(&h[nh - 1], w, bias, out, d.b, d.hidden[nh - 1], d.a, false);
+}
+
+/// Backward through an actor from its output heads: `dys[i]` is `∂L/∂`
+/// head `i`'s output (`[b, a]`), the head's `(W, b)` the tensors
+/// `2 nh + 2i` and `2 nh + 2i + 1` after the `nh` trunk layers. The heads'
+/// weight gradients and `∂L/∂hk` are independent products, run through
+/// [`par`]; then the trunk ([`trunk_backward`], with the ping-pong buffers
+/// `g`, `gn`). `h` holds the trunk's activations on `obs`; every gradient
+/// goes into `g_actor` (the flat vector's layout).
+pub(crate) fn actor_backward(
+    d: &Dims,
+    actor: &ParamSet,
+    obs: &[f32],
+    h: &[Vec<f32>],
+    dys: &[&[f32]],
+    g: &mut Vec<f32>,
+    gn: &mut Vec<f32>,
+    g_actor: &mut [f32],
+) {
+    let (b, a) = (d.b, d.a);
+    let nh = d.hidden.len();
+    let k = d.hidden[nh - 1];
+    let hk = &h[nh - 1];
+    {
+        let (first, last) = (actor.range(2 * nh), actor.range(2 * nh + 2 * dys.len() - 1));
+        let heads = &mut g_actor[first.start..last.end];
+        let g = &mut *g;
+        par(
+            || {
+                for (head, dy) in heads.chunks_mut(k * a + a).zip(dys) {
+                    let (gw, gb) = head.split_at_mut(k * a);
+                    back_weights(hk, dy, gw, gb, b, k, a);
+                }
+            },
+            || {
+                for (i, dy) in dys.iter().enumerate() {
+                    back_input(dy, actor.tensor(2 * nh + 2 * i), g, b, k, a, i > 0);
+                }
+                relu_mask(&mut g[..b * k], hk);
+            },
+        );
+    }
+    trunk_backward(d, actor, obs, h, g, gn, g_actor);
 }

@@ -8,7 +8,10 @@
 
 mod common;
 
-use common::{HIGH, LOW, Reference, compare, critic_flat, data, floats, ours, tensor};
+use common::{
+    HIGH, LOW, Reference, assert_agrees, compare, compare_scalars, critic_flat, data, floats, ours,
+    tensor,
+};
 use rpsa_agents::{Batch, Td3, Td3Config};
 use serde_json::Value;
 
@@ -50,26 +53,7 @@ fn learner(r: &Reference) -> Td3 {
 }
 
 fn batch(r: &Reference) -> (Batch, Vec<f32>) {
-    let j = &r.json;
-    let a = r.usize("act_dim");
-    // Stored actions are at environment scale; the networks see [-1, 1].
-    let actions = floats(&j["actions"])
-        .iter()
-        .enumerate()
-        .map(|(i, &x)| {
-            let (lo, hi) = (LOW[i % a], HIGH[i % a]);
-            (lo + 0.5 * (x as f64 + 1.0) * (hi - lo)) as f32
-        })
-        .collect();
-    let b = Batch {
-        size: r.usize("batch"),
-        obs: floats(&j["obs"]),
-        actions,
-        rewards: floats(&j["rewards"]),
-        next_obs: floats(&j["next_obs"]),
-        terminated: floats(&j["dones"]),
-    };
-    (b, floats(&j["noise"]))
+    (common::batch(r), floats(&r.json["noise"]))
 }
 
 #[test]
@@ -80,26 +64,17 @@ fn td3_matches_pytorch_sb3_losses_and_gradients() {
     let p = t.probe(&b, &noise).unwrap();
     let j = &r.json;
     let mut bad = Vec::new();
-    let mut worst = 0.0f64;
-    for (what, got, key) in [
+    let scalars = [
         ("critic loss", p.critic_loss, "critic_loss"),
         ("actor loss", p.actor_loss, "actor_loss"),
         ("mean Q", p.q_mean, "q_mean"),
-    ] {
-        let want = j[key].as_f64().unwrap() as f32;
-        worst = worst.max(compare(what, &[got], &[want], &mut bad));
-    }
+    ];
+    let mut worst = compare_scalars(j, &scalars, &mut bad);
     let want = critic_flat(&r, "critic", &j["critic_grad"], false);
     worst = worst.max(compare("critic gradient", &p.critic_grad, &want, &mut bad));
     let want = actor_flat(&r, "actor", &j["actor_grad"], false);
     worst = worst.max(compare("actor gradient", &p.actor_grad, &want, &mut bad));
-    assert!(
-        bad.is_empty(),
-        "TD3 against PyTorch: {} disagreements:\n{}",
-        bad.len(),
-        bad.join("\n")
-    );
-    eprintln!("TD3 vs SB3: largest error {worst:.3} of the tolerance");
+    assert_agrees("TD3 against PyTorch", &bad, worst);
 }
 
 /// The reference is not trivially met: the gradients are not near zero, and

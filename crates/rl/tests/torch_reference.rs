@@ -13,7 +13,10 @@
 
 mod common;
 
-use common::{HIGH, LOW, Reference, compare, critic_flat, data, floats, ours, tensor};
+use common::{
+    HIGH, LOW, Reference, assert_agrees, compare, compare_scalars, critic_flat, data, floats, ours,
+    tensor,
+};
 use rpsa_agents::{Batch, Sac, SacConfig, SacEngine};
 use serde_json::Value;
 
@@ -71,29 +74,9 @@ fn learner(r: &Reference, engine: SacEngine) -> Sac {
 }
 
 fn batch(r: &Reference) -> (Batch, Vec<f32>) {
-    let json = &r.json;
-    let a = r.usize("act_dim");
-    let unit = floats(&json["actions"]);
-    // Stored actions are at environment scale.
-    let actions = unit
-        .iter()
-        .enumerate()
-        .map(|(i, &x)| {
-            let (lo, hi) = (LOW[i % a], HIGH[i % a]);
-            (lo + 0.5 * (x as f64 + 1.0) * (hi - lo)) as f32
-        })
-        .collect();
-    let b = Batch {
-        size: r.usize("batch"),
-        obs: floats(&json["obs"]),
-        actions,
-        rewards: floats(&json["rewards"]),
-        next_obs: floats(&json["next_obs"]),
-        terminated: floats(&json["dones"]),
-    };
-    let mut noise = floats(&json["eps_pi"]);
-    noise.extend(floats(&json["eps_next"]));
-    (b, noise)
+    let mut noise = floats(&r.json["eps_pi"]);
+    noise.extend(floats(&r.json["eps_next"]));
+    (common::batch(r), noise)
 }
 
 fn check_case(r: &Reference, engine: SacEngine, case: &str) -> f64 {
@@ -103,8 +86,7 @@ fn check_case(r: &Reference, engine: SacEngine, case: &str) -> f64 {
     let (b, noise) = batch(r);
     let p = sac.probe(&b, &noise).unwrap();
     let mut bad = Vec::new();
-    let mut worst = 0.0f64;
-    for (what, got, key) in [
+    let scalars = [
         ("critic loss", p.critic_loss, "critic_loss"),
         ("actor loss", p.actor_loss, "actor_loss"),
         ("alpha loss", p.alpha_loss, "alpha_loss"),
@@ -115,21 +97,13 @@ fn check_case(r: &Reference, engine: SacEngine, case: &str) -> f64 {
             p.log_alpha_grad,
             "log_alpha_grad",
         ),
-    ] {
-        let want = c[key].as_f64().unwrap() as f32;
-        worst = worst.max(compare(what, &[got], &[want], &mut bad));
-    }
+    ];
+    let mut worst = compare_scalars(c, &scalars, &mut bad);
     let want = critic_flat(r, "critic", &c["critic_grad"], false);
     worst = worst.max(compare("critic gradient", &p.critic_grad, &want, &mut bad));
     let want = actor_flat(r, &c["actor_grad"], false);
     worst = worst.max(compare("actor gradient", &p.actor_grad, &want, &mut bad));
-    assert!(
-        bad.is_empty(),
-        "{engine:?} against PyTorch ({case}): {} disagreements:\n{}",
-        bad.len(),
-        bad.join("\n")
-    );
-    eprintln!("{engine:?} vs {case}: largest error {worst:.3} of the tolerance");
+    assert_agrees(&format!("{engine:?} against PyTorch ({case})"), &bad, worst);
     worst
 }
 

@@ -31,48 +31,24 @@ The actor loss is taken against the unstepped critic (`SAC.train` steps the
 critic with Adam first; the check is of one batch's gradients of one set of
 weights, which the loss lines define).
 
-Run from the repository root:
-    python3 -m venv /work/.venvs/torch_sac
-    /work/.venvs/torch_sac/bin/pip install -r scripts/reference/torch_sac/requirements.txt
-    /work/.venvs/torch_sac/bin/python scripts/reference/torch_sac/gen_reference.py
-It writes crates/rl/tests/data/sac_torch_reference.json (weights in PyTorch's
-layout: a Linear's weight is [out, in]).
+It writes crates/rl/tests/data/sac_torch_reference.json; how to run it:
+scripts/reference/torch_common.py.
 """
 
-import argparse
 import copy
-import json
-import math
 import os
 import sys
 
-import gymnasium as gym
-import numpy as np
-import stable_baselines3
 import torch as th
 import torch.nn.functional as F
 from stable_baselines3.sac.policies import LOG_STD_MAX, LOG_STD_MIN, SACPolicy
 
-OBS_DIM, ACT_DIM, HIDDEN, BATCH = 3, 2, [16, 16], 8
-GAMMA = 0.99
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from torch_common import ACT_DIM, BATCH, GAMMA, HIDDEN, batch_json, f32, flat, grads, header  # noqa: E402
+from torch_common import out_arg, random_batch, round_to_json, setup, tensors, write_json  # noqa: E402
+
 LOG_ALPHA = -0.7
 SEED = 20260514
-
-
-def f32(x: float) -> float:
-    """The shortest decimal that reads back as the same float32 (checked)."""
-    s = str(np.float32(x))
-    v = float(s)
-    assert np.float32(v) == np.float32(x), (x, s)
-    return v
-
-
-def flat(t: th.Tensor) -> list:
-    return [f32(x) for x in t.detach().to(th.float32).reshape(-1).tolist()]
-
-
-def tensors(named) -> dict:
-    return {n: {"shape": list(p.shape), "data": flat(p)} for n, p in named}
 
 
 class Noise:
@@ -133,26 +109,10 @@ def sac_losses(policy, target, batch, eps_pi, eps_next, log_ent_coef, target_ent
     return critic_loss, actor_loss, ent_coef_loss, log_prob.mean(), q_mean
 
 
-def grads(loss, named):
-    names = [n for n, _ in named]
-    ps = [p for _, p in named]
-    gs = th.autograd.grad(loss, ps, retain_graph=True, allow_unused=True)
-    out = {}
-    for n, p, g in zip(names, ps, gs):
-        out[n] = flat(th.zeros_like(p) if g is None else g)
-    return out
-
-
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-    ap.add_argument("--out", default=os.path.join(root, "crates/rl/tests/data/sac_torch_reference.json"))
-    args = ap.parse_args()
+    out_path = out_arg(__doc__.split("\n")[0], "sac_torch_reference.json")
 
-    th.manual_seed(SEED)
-    th.set_num_threads(1)
-    obs_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
-    act_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
+    obs_space, act_space = setup(SEED)
     policy = SACPolicy(obs_space, act_space, lr_schedule=lambda _: 3e-4, net_arch=list(HIDDEN))
     # The target critic: SB3's copy, moved off the critic.
     target = copy.deepcopy(policy.critic_target)
@@ -160,12 +120,8 @@ def main():
         for p in target.parameters():
             p.add_(0.05 * th.randn_like(p))
 
-    gen = th.Generator().manual_seed(SEED + 1)
-    obs = th.randn(BATCH, OBS_DIM, generator=gen)
-    next_obs = th.randn(BATCH, OBS_DIM, generator=gen)
-    actions = th.rand(BATCH, ACT_DIM, generator=gen) * 1.8 - 0.9
-    rewards = th.randn(BATCH, 1, generator=gen)
-    dones = th.tensor([[0.0], [0.0], [1.0], [0.0], [0.0], [0.0], [1.0], [0.0]])
+    gen, batch = random_batch(SEED + 1)
+    obs, actions, rewards, next_obs, _ = batch
     eps_pi = th.randn(BATCH, ACT_DIM, generator=gen)
     eps_next = th.randn(BATCH, ACT_DIM, generator=gen)
     # The upper log-std clamp active on about half of the rows of action 1:
@@ -184,11 +140,9 @@ def main():
     eps_pi[:, 1] *= 0.15
     eps_next[:, 1] *= 0.15
     # Round the inputs to what the JSON holds.
-    for t in (obs, next_obs, actions, rewards, eps_pi, eps_next):
-        t.copy_(th.tensor([f32(x) for x in t.reshape(-1).tolist()]).reshape(t.shape))
+    round_to_json(obs, next_obs, actions, rewards, eps_pi, eps_next)
     log_ent_coef = th.tensor([LOG_ALPHA], dtype=th.float32, requires_grad=True)
     target_entropy = float(-ACT_DIM)
-    batch = (obs, actions, rewards, next_obs, dones)
 
     actor_named = list(policy.actor.named_parameters())
     critic_named = list(policy.critic.named_parameters())
@@ -228,19 +182,10 @@ def main():
               f"alpha {ent_coef_loss.item():.6f} logp {logp_mean.item():.6f}")
 
     out = {
-        "about": "Losses and gradients of one SAC step by Stable-Baselines3's modules and SAC.train loss lines "
-        "(scripts/reference/torch_sac/gen_reference.py). Linear weights are [out, in] (PyTorch).",
-        "versions": {
-            "python": sys.version.split()[0],
-            "torch": th.__version__,
-            "stable_baselines3": stable_baselines3.__version__,
-            "numpy": np.__version__,
-        },
-        "obs_dim": OBS_DIM,
-        "act_dim": ACT_DIM,
-        "hidden": HIDDEN,
-        "batch": BATCH,
-        "gamma": GAMMA,
+        **header(
+            "Losses and gradients of one SAC step by Stable-Baselines3's modules and SAC.train loss lines "
+            "(scripts/reference/torch_sac/gen_reference.py). Linear weights are [out, in] (PyTorch)."
+        ),
         "log_alpha": f32(LOG_ALPHA),
         "target_entropy": target_entropy,
         "log_std_min": LOG_STD_MIN,
@@ -248,21 +193,12 @@ def main():
         "actor": tensors(actor_named),
         "critic": tensors(critic_named),
         "critic_target": tensors(list(target.named_parameters())),
-        "obs": flat(obs),
-        "actions": flat(actions),
-        "rewards": flat(rewards),
-        "next_obs": flat(next_obs),
-        "dones": flat(dones),
+        **batch_json(batch),
         "eps_pi": flat(eps_pi),
         "eps_next": flat(eps_next),
         "cases": cases,
     }
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(out, f, separators=(",", ":"))
-        f.write("\n")
-    os.replace(tmp, args.out)
-    print(f"wrote {args.out} ({os.path.getsize(args.out)} bytes)")
+    write_json(out, out_path)
 
 
 if __name__ == "__main__":

@@ -21,47 +21,24 @@ check; some next actions leave [-1, 1] before their clamp too (asserted).
 The actor loss is taken against the unstepped critic (`TD3.train` steps the
 critic first; the check is of one batch's gradients of one set of weights).
 
-Run from the repository root (the venv of scripts/reference/torch_sac):
-    python3 -m venv /work/.venvs/torch_sac
-    /work/.venvs/torch_sac/bin/pip install -r scripts/reference/torch_sac/requirements.txt
-    /work/.venvs/torch_sac/bin/python scripts/reference/torch_td3/gen_reference.py
-It writes crates/rl/tests/data/td3_torch_reference.json (weights in PyTorch's
-layout: a Linear's weight is [out, in]).
+It writes crates/rl/tests/data/td3_torch_reference.json; how to run it:
+scripts/reference/torch_common.py.
 """
 
-import argparse
-import json
 import os
 import sys
 
-import gymnasium as gym
-import numpy as np
-import stable_baselines3
 import torch as th
 import torch.nn.functional as F
 from stable_baselines3.td3.policies import TD3Policy
 
-OBS_DIM, ACT_DIM, HIDDEN, BATCH = 3, 2, [16, 16], 8
-GAMMA = 0.99
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from torch_common import ACT_DIM, BATCH, GAMMA, HIDDEN, batch_json, f32, flat, grads, header  # noqa: E402
+from torch_common import out_arg, random_batch, round_to_json, setup, tensors, write_json  # noqa: E402
+
 TARGET_POLICY_NOISE = 0.2
 TARGET_NOISE_CLIP = 0.5
 SEED = 20261221
-
-
-def f32(x: float) -> float:
-    """The shortest decimal that reads back as the same float32 (checked)."""
-    s = str(np.float32(x))
-    v = float(s)
-    assert np.float32(v) == np.float32(x), (x, s)
-    return v
-
-
-def flat(t: th.Tensor) -> list:
-    return [f32(x) for x in t.detach().to(th.float32).reshape(-1).tolist()]
-
-
-def tensors(named) -> dict:
-    return {n: {"shape": list(p.shape), "data": flat(p)} for n, p in named}
 
 
 def td3_losses(policy, batch, noise):
@@ -95,23 +72,10 @@ def td3_losses(policy, batch, noise):
     return critic_loss, actor_loss, q_mean
 
 
-def grads(loss, named):
-    names = [n for n, _ in named]
-    ps = [p for _, p in named]
-    gs = th.autograd.grad(loss, ps, retain_graph=True, allow_unused=True)
-    return {n: flat(th.zeros_like(p) if g is None else g) for n, p, g in zip(names, ps, gs)}
-
-
 def main():
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
-    ap.add_argument("--out", default=os.path.join(root, "crates/rl/tests/data/td3_torch_reference.json"))
-    args = ap.parse_args()
+    out_path = out_arg(__doc__.split("\n")[0], "td3_torch_reference.json")
 
-    th.manual_seed(SEED)
-    th.set_num_threads(1)
-    obs_space = gym.spaces.Box(-np.inf, np.inf, (OBS_DIM,), np.float32)
-    act_space = gym.spaces.Box(-1.0, 1.0, (ACT_DIM,), np.float32)
+    obs_space, act_space = setup(SEED)
     policy = TD3Policy(obs_space, act_space, lr_schedule=lambda _: 1e-3, net_arch=list(HIDDEN))
     with th.no_grad():
         for net in (policy.actor_target, policy.critic_target):
@@ -125,55 +89,36 @@ def main():
         # of the smoothed next action to [-1, 1] is in the check.
         policy.actor_target.mu[-2].bias[0] += 2.0
 
-    gen = th.Generator().manual_seed(SEED + 1)
-    obs = th.randn(BATCH, OBS_DIM, generator=gen)
-    next_obs = 2.0 * th.randn(BATCH, OBS_DIM, generator=gen)
-    actions = th.rand(BATCH, ACT_DIM, generator=gen) * 1.8 - 0.9
-    rewards = th.randn(BATCH, 1, generator=gen)
-    dones = th.tensor([[0.0], [0.0], [1.0], [0.0], [0.0], [0.0], [1.0], [0.0]])
+    gen, batch = random_batch(SEED + 1, next_obs_scale=2.0)
+    obs, actions, rewards, next_obs, _ = batch
     draws = th.randn(BATCH, ACT_DIM, generator=gen)
     draws[0, 0], draws[3, 1], draws[5, 0] = 3.5, -4.0, 2.9
     # SB3: noise = actions.clone().normal_(0, target_policy_noise).clamp(-clip, clip)
     noise = (draws * TARGET_POLICY_NOISE).clamp(-TARGET_NOISE_CLIP, TARGET_NOISE_CLIP)
-    for t in (obs, next_obs, actions, rewards, noise):
-        t.copy_(th.tensor([f32(x) for x in t.reshape(-1).tolist()]).reshape(t.shape))
+    round_to_json(obs, next_obs, actions, rewards, noise)
     clipped = int(((draws * TARGET_POLICY_NOISE).abs() > TARGET_NOISE_CLIP).sum())
     with th.no_grad():
         pre = policy.actor_target(next_obs) + noise
     outside = int((pre.abs() > 1).sum())
     print(f"noise clipped at {clipped} of {noise.numel()}; next actions outside [-1, 1] before the clamp: {outside}")
     assert clipped >= 2 and outside >= 1, (clipped, outside)
-    batch = (obs, actions, rewards, next_obs, dones)
 
     actor_named = list(policy.actor.named_parameters())
     critic_named = list(policy.critic.named_parameters())
     critic_loss, actor_loss, q_mean = td3_losses(policy, batch, noise)
     print(f"critic {critic_loss.item():.6f} actor {actor_loss.item():.6f} q_mean {q_mean.item():.6f}")
     out = {
-        "about": "Losses and gradients of one TD3 step by Stable-Baselines3's modules and TD3.train loss lines "
-        "(scripts/reference/torch_td3/gen_reference.py). Linear weights are [out, in] (PyTorch).",
-        "versions": {
-            "python": sys.version.split()[0],
-            "torch": th.__version__,
-            "stable_baselines3": stable_baselines3.__version__,
-            "numpy": np.__version__,
-        },
-        "obs_dim": OBS_DIM,
-        "act_dim": ACT_DIM,
-        "hidden": HIDDEN,
-        "batch": BATCH,
-        "gamma": GAMMA,
+        **header(
+            "Losses and gradients of one TD3 step by Stable-Baselines3's modules and TD3.train loss lines "
+            "(scripts/reference/torch_td3/gen_reference.py). Linear weights are [out, in] (PyTorch)."
+        ),
         "target_policy_noise": TARGET_POLICY_NOISE,
         "target_noise_clip": TARGET_NOISE_CLIP,
         "actor": tensors(actor_named),
         "actor_target": tensors(list(policy.actor_target.named_parameters())),
         "critic": tensors(critic_named),
         "critic_target": tensors(list(policy.critic_target.named_parameters())),
-        "obs": flat(obs),
-        "actions": flat(actions),
-        "rewards": flat(rewards),
-        "next_obs": flat(next_obs),
-        "dones": flat(dones),
+        **batch_json(batch),
         "noise": flat(noise),
         "critic_loss": f32(critic_loss.item()),
         "actor_loss": f32(actor_loss.item()),
@@ -181,12 +126,7 @@ def main():
         "critic_grad": grads(critic_loss, critic_named),
         "actor_grad": grads(actor_loss, actor_named),
     }
-    tmp = args.out + ".tmp"
-    with open(tmp, "w") as f:
-        json.dump(out, f, separators=(",", ":"))
-        f.write("\n")
-    os.replace(tmp, args.out)
-    print(f"wrote {args.out} ({os.path.getsize(args.out)} bytes)")
+    write_json(out, out_path)
 
 
 if __name__ == "__main__":

@@ -3,6 +3,7 @@
 
 #![allow(dead_code)]
 
+use rpsa_agents::Batch;
 use serde_json::Value;
 
 /// An f32 tolerance: `|x − ref| ≤ RTOL·|ref| + ATOL·scale`, `scale` the
@@ -131,4 +132,51 @@ pub fn compare(what: &str, got: &[f32], want: &[f32], out: &mut Vec<String>) -> 
         }
     }
     worst
+}
+
+/// The reference's batch (`obs`, `actions`, `rewards`, `next_obs`, `dones`),
+/// its actions (in `[-1, 1]` there) mapped to the environment scale of
+/// `LOW`..`HIGH`, as a replay buffer stores them.
+pub fn batch(r: &Reference) -> Batch {
+    let j = &r.json;
+    let a = r.usize("act_dim");
+    let actions = floats(&j["actions"])
+        .iter()
+        .enumerate()
+        .map(|(i, &x)| {
+            let (lo, hi) = (LOW[i % a], HIGH[i % a]);
+            (lo + 0.5 * (x as f64 + 1.0) * (hi - lo)) as f32
+        })
+        .collect();
+    Batch {
+        size: r.usize("batch"),
+        obs: floats(&j["obs"]),
+        actions,
+        rewards: floats(&j["rewards"]),
+        next_obs: floats(&j["next_obs"]),
+        terminated: floats(&j["dones"]),
+    }
+}
+
+/// [`compare`] of each scalar `(what, got, key)` against `src[key]`; the
+/// largest error relative to the tolerance.
+pub fn compare_scalars(src: &Value, scalars: &[(&str, f32, &str)], out: &mut Vec<String>) -> f64 {
+    let mut worst = 0.0f64;
+    for &(what, got, key) in scalars {
+        let want = src[key].as_f64().unwrap_or_else(|| panic!("`{key}`")) as f32;
+        worst = worst.max(compare(what, &[got], &[want], out));
+    }
+    worst
+}
+
+/// Fails listing the disagreements of `what` when there are any; otherwise
+/// prints the largest error relative to the tolerance.
+pub fn assert_agrees(what: &str, bad: &[String], worst: f64) {
+    assert!(
+        bad.is_empty(),
+        "{what}: {} disagreements:\n{}",
+        bad.len(),
+        bad.join("\n")
+    );
+    eprintln!("{what}: largest error {worst:.3} of the tolerance");
 }
