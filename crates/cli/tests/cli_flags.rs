@@ -386,28 +386,26 @@ fn eval_refuses_zero_episodes() {
     assert!(err.contains("--episodes") && err.contains("0"), "{err}");
 }
 
+/// `rpsa train --algo r1es` on Pendulum-v1 for `steps` with one `--set`,
+/// expected to fail with exit status 1; its stderr.
+fn r1es_train_fails(steps: &str, set: &str) -> String {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = Command::new(BIN)
+        .args(["train", "--algo", "r1es", "--env", "Pendulum-v1"])
+        .args(["--steps", steps, "--set", set, "--quiet", "--out"])
+        .arg(tmp.path().join("run"))
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 /// Sizes beyond the machine's memory are refused before they are allocated,
 /// naming the setting and the memory it would take (they aborted the
 /// process on a failed allocation, exit 134).
 #[test]
 fn sizes_beyond_memory_are_named_not_aborted() {
-    let tmp = tempfile::tempdir().unwrap();
-    let out = Command::new(BIN)
-        .args([
-            "train",
-            "--algo",
-            "r1es",
-            "--env",
-            "Pendulum-v1",
-            "--steps",
-            "100",
-        ])
-        .args(["--set", "es.r1es.lambda=1000000000", "--quiet", "--out"])
-        .arg(tmp.path().join("run"))
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(1), "{out:?}");
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = r1es_train_fails("100", "es.r1es.lambda=1000000000");
     assert!(
         err.contains("es.r1es.lambda = 1000000000") && err.contains("of memory"),
         "{err}"
@@ -426,23 +424,7 @@ fn sizes_beyond_memory_are_named_not_aborted() {
 /// (it claimed an intact one).
 #[test]
 fn a_runaway_es_is_blamed_on_the_es_and_no_checkpoint_is_claimed() {
-    let tmp = tempfile::tempdir().unwrap();
-    let out = Command::new(BIN)
-        .args([
-            "train",
-            "--algo",
-            "r1es",
-            "--env",
-            "Pendulum-v1",
-            "--steps",
-            "1000",
-        ])
-        .args(["--set", "es.sigma0=1e150", "--quiet", "--out"])
-        .arg(tmp.path().join("run"))
-        .output()
-        .unwrap();
-    assert_eq!(out.status.code(), Some(1), "{out:?}");
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = r1es_train_fails("1000", "es.sigma0=1e150");
     assert!(
         err.contains("ES: candidate 0 of generation 0") && !err.contains("SAC"),
         "{err}"

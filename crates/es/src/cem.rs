@@ -30,6 +30,7 @@ use rpsa_core::rng::streams;
 use serde::{Deserialize, Serialize};
 
 use crate::EsError;
+use crate::error::bad;
 use crate::error::check_finite;
 use crate::lambda::Resizable;
 use crate::ranking::argsort;
@@ -97,14 +98,6 @@ pub struct Cem {
     idx: Vec<usize>,
 }
 
-fn bad(field: &'static str, value: String, allowed: &'static str) -> EsError {
-    EsError::InvalidConfig {
-        field,
-        value,
-        allowed,
-    }
-}
-
 /// CEM-RL's weights `w_i ∝ ln((p + 1)/i)`, i = 1..=p, normalised to sum 1.
 fn weights(parents: usize) -> Vec<f64> {
     let p = parents as f64;
@@ -116,18 +109,7 @@ fn weights(parents: usize) -> Vec<f64> {
 impl Cem {
     /// Starts at `m0` with every variance `sigma0²`.
     pub fn new(cfg: CemConfig, m0: Vec<f64>, sigma0: f64) -> Result<Self, EsError> {
-        let dim = m0.len();
-        if dim == 0 {
-            return Err(bad("m0", "[]".into(), "allowed: at least one coordinate"));
-        }
-        check_finite("m0", &m0)?;
-        if !(sigma0 > 0.0 && sigma0.is_finite()) {
-            return Err(bad(
-                "sigma0",
-                sigma0.to_string(),
-                "allowed: finite sigma0 > 0",
-            ));
-        }
+        let dim = crate::strategy::check_start(&m0, sigma0)?;
         Self::check(&cfg, cfg.lambda)?;
         let state = CemState {
             generation: 0,

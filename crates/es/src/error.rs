@@ -79,3 +79,12 @@ pub(crate) fn check_finite(what: &'static str, v: &[f64]) -> Result<(), EsError>
         None => Ok(()),
     }
 }
+
+/// An [`EsError::InvalidConfig`] for `field` = `value`.
+pub(crate) fn bad(field: &'static str, value: String, allowed: &'static str) -> EsError {
+    EsError::InvalidConfig {
+        field,
+        value,
+        allowed,
+    }
+}

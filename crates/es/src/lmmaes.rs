@@ -35,6 +35,7 @@ use rpsa_core::rng::streams;
 use serde::{Deserialize, Serialize};
 
 use crate::EsError;
+use crate::error::bad;
 use crate::error::check_finite;
 use crate::lambda::Resizable;
 use crate::r1es::default_lambda;
@@ -113,14 +114,6 @@ pub struct Lmmaes {
     idx: Vec<usize>,
 }
 
-fn bad(field: &'static str, value: String, allowed: &'static str) -> EsError {
-    EsError::InvalidConfig {
-        field,
-        value,
-        allowed,
-    }
-}
-
 /// PyPop7's guard: `1 − c` when it is ≥ 0, else 0.5; `√(μ_eff c (2 − c))`
 /// when the radicand is ≥ 0, else 0.5.
 fn decay_and_gain(c: f64, mu_eff: f64) -> (f64, f64) {
@@ -131,18 +124,7 @@ fn decay_and_gain(c: f64, mu_eff: f64) -> (f64, f64) {
 
 impl Lmmaes {
     pub fn new(cfg: LmmaesConfig, m0: Vec<f64>, sigma0: f64) -> Result<Self, EsError> {
-        let dim = m0.len();
-        if dim == 0 {
-            return Err(bad("m0", "[]".into(), "allowed: at least one coordinate"));
-        }
-        check_finite("m0", &m0)?;
-        if !(sigma0 > 0.0 && sigma0.is_finite()) {
-            return Err(bad(
-                "sigma0",
-                sigma0.to_string(),
-                "allowed: finite sigma0 > 0",
-            ));
-        }
+        let dim = crate::strategy::check_start(&m0, sigma0)?;
         let lambda = cfg.lambda.unwrap_or_else(|| default_lambda(dim));
         if lambda < 4 {
             return Err(bad("lambda", lambda.to_string(), "allowed: lambda >= 4"));

@@ -36,6 +36,7 @@ use rpsa_core::rng::streams;
 use serde::{Deserialize, Serialize};
 
 use crate::EsError;
+use crate::error::bad;
 use crate::error::check_finite;
 use crate::lambda::Resizable;
 use crate::r1es::default_lambda;
@@ -124,28 +125,9 @@ pub struct SepCmaes {
     idx: Vec<usize>,
 }
 
-fn bad(field: &'static str, value: String, allowed: &'static str) -> EsError {
-    EsError::InvalidConfig {
-        field,
-        value,
-        allowed,
-    }
-}
-
 impl SepCmaes {
     pub fn new(cfg: SepCmaesConfig, m0: Vec<f64>, sigma0: f64) -> Result<Self, EsError> {
-        let dim = m0.len();
-        if dim == 0 {
-            return Err(bad("m0", "[]".into(), "allowed: at least one coordinate"));
-        }
-        check_finite("m0", &m0)?;
-        if !(sigma0 > 0.0 && sigma0.is_finite()) {
-            return Err(bad(
-                "sigma0",
-                sigma0.to_string(),
-                "allowed: finite sigma0 > 0",
-            ));
-        }
+        let dim = crate::strategy::check_start(&m0, sigma0)?;
         let lambda = cfg.lambda.unwrap_or_else(|| default_lambda(dim));
         if lambda < 4 {
             return Err(bad("lambda", lambda.to_string(), "allowed: lambda >= 4"));

@@ -346,6 +346,27 @@ macro_rules! state_accessors {
 }
 pub(crate) use state_accessors;
 
+/// The checks of a strategy's starting point: a non-empty, finite `m0` and
+/// a finite σ0 > 0. Returns the dimension n.
+pub(crate) fn check_start(m0: &[f64], sigma0: f64) -> Result<usize, EsError> {
+    if m0.is_empty() {
+        return Err(EsError::InvalidConfig {
+            field: "m0",
+            value: "[]".into(),
+            allowed: "allowed: at least one coordinate",
+        });
+    }
+    check_finite("m0", m0)?;
+    if !(sigma0 > 0.0 && sigma0.is_finite()) {
+        return Err(EsError::InvalidConfig {
+            field: "sigma0",
+            value: sigma0.to_string(),
+            allowed: "allowed: finite sigma0 > 0",
+        });
+    }
+    Ok(m0.len())
+}
+
 /// The checks every strategy's `inject` makes before it touches the
 /// population: a population asked, an index inside it, a finite `x` of
 /// dimension `dim`.

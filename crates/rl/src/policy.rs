@@ -285,8 +285,7 @@ fn det_generic(
     b: &mut [f32],
     m: &mut [f32],
 ) {
-    let (h, off) = trunk(layout, params, obs, a, b);
-    head(h, params, off, layout.act_dim, m);
+    mean_generic(layout, params, obs, a, b, m);
     scale(layout, m, out);
 }
 
@@ -395,7 +394,9 @@ pub(crate) fn actor_mean(
 ) {
     scratch.fit(layout);
     let Scratch { a, b, .. } = scratch;
-    mean_isa(Isa::detect(), layout, params, obs, a, b, mean)
+    // Once per exploration step, beside a gradient step: the portable
+    // path (the same bits as the dispatched ones, see [`dense`]).
+    mean_generic(layout, params, obs, a, b, mean)
 }
 
 /// Evaluates the deterministic action (environment scale) into `out`.
@@ -425,18 +426,6 @@ rpsa_core::isa_dispatch! {
         mean: &mut [f32],
         log_std: &mut [f32],
     ) => heads_generic;
-}
-
-rpsa_core::isa_dispatch! {
-    /// [`mean_generic`] compiled for `isa`.
-    fn mean_isa(
-        layout: &ActorLayout,
-        params: &[f32],
-        obs: &[f64],
-        a: &mut [f32],
-        b: &mut [f32],
-        mean: &mut [f32],
-    ) => mean_generic;
 }
 
 rpsa_core::isa_dispatch! {
