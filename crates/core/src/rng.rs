@@ -20,6 +20,14 @@ pub fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// The seed a component of a run takes from the run's `seed` and its
+/// `stream` (the ES's, the networks' initialisation): a 64-bit seed of its
+/// own, independent of the others'.
+#[inline]
+pub fn sub_seed(seed: u64, stream: u64) -> u64 {
+    mix64(seed ^ mix64(stream))
+}
+
 /// Derives a 256-bit ChaCha key from a seed and a path of stream ids.
 pub fn derive_seed(seed: u64, path: &[u64]) -> [u8; 32] {
     let mut h = mix64(seed ^ 0x5250_5341_2D52_4C00); // "RPSA-RL"

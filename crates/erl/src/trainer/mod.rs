@@ -56,7 +56,7 @@ use std::time::Instant;
 use rand::RngCore;
 use rpsa_agents::learner::{self, OffPolicyLearner};
 use rpsa_agents::{ActorLayout, FlatPolicy, ReplayBuffer};
-use rpsa_core::rng::{derive_rng, mix64, streams};
+use rpsa_core::rng::{derive_rng, streams, sub_seed};
 use rpsa_core::{Checkpoint, LogOffsets, Machine, Metrics, Rng, RunDir, RunLogs};
 use rpsa_envs::rollout::EpisodeBreakdown;
 use rpsa_envs::{Env, Kwargs, TimeLimit, make};
@@ -297,9 +297,6 @@ fn record_isa_change(dir: &RunDir, change: &IsaChange) -> Result<(), ErlError> {
     Ok(())
 }
 
-pub(crate) fn sub_seed(seed: u64, stream: u64) -> u64 {
-    mix64(seed ^ mix64(stream))
-}
 
 fn episode_seed(seed: u64, path: &[u64]) -> u64 {
     derive_rng(seed, path).next_u64()
