@@ -297,7 +297,6 @@ fn record_isa_change(dir: &RunDir, change: &IsaChange) -> Result<(), ErlError> {
     Ok(())
 }
 
-
 fn episode_seed(seed: u64, path: &[u64]) -> u64 {
     derive_rng(seed, path).next_u64()
 }
