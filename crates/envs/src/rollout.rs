@@ -8,7 +8,7 @@
 //! identical for any number of threads.
 
 use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
 use crate::EnvError;
 use crate::env::Env;
@@ -19,6 +19,107 @@ pub fn default_threads() -> usize {
     std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1)
+}
+
+/// The ordered parallel map's bookkeeping, written once for every worker
+/// path (this crate's [`parallel_map`], the trainer's episode workers, the
+/// MPI coordinator): workers take job indices from one counter and put each
+/// result in its job's slot, so the results come out in job order whoever
+/// played them.
+pub struct OrderedJobs<R> {
+    next: AtomicUsize,
+    stopped: AtomicBool,
+    slots: Vec<Mutex<Option<R>>>,
+}
+
+impl<R: Send> OrderedJobs<R> {
+    /// `n` jobs, none taken.
+    pub fn new(n: usize) -> Self {
+        Self {
+            next: AtomicUsize::new(0),
+            stopped: AtomicBool::new(false),
+            slots: (0..n).map(|_| Mutex::new(None)).collect(),
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.slots.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.slots.is_empty()
+    }
+
+    /// The next job to play, or `None` once every job is taken (or after
+    /// [`stop`](Self::stop)).
+    pub fn take(&self) -> Option<usize> {
+        if self.stopped.load(Ordering::Relaxed) {
+            return None;
+        }
+        let i = self.next.fetch_add(1, Ordering::Relaxed);
+        (i < self.slots.len()).then_some(i)
+    }
+
+    /// The result of job `i`.
+    pub fn put(&self, i: usize, r: R) {
+        *self.slots[i].lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
+    }
+
+    /// Hands out no more jobs (a worker failed).
+    pub fn stop(&self) {
+        self.stopped.store(true, Ordering::Relaxed);
+    }
+
+    /// The loop of a worker: takes jobs and plays them with `run` until none
+    /// is left, or until a result `stops` says to.
+    pub fn work<W>(
+        &self,
+        w: &mut W,
+        run: &(impl Fn(&mut W, usize) -> R + Sync),
+        stops: &(impl Fn(&R) -> bool + Sync),
+    ) {
+        while let Some(i) = self.take() {
+            let r = run(w, i);
+            if stops(&r) {
+                self.stop();
+            }
+            self.put(i, r);
+        }
+    }
+
+    /// Plays the jobs on `workers`, one thread each: `workers[0]` on the
+    /// calling thread through `first` (a plain worker's loop, [`work`](Self::work),
+    /// or a coordinator's), the others in scoped threads running `work`.
+    /// Returns what `first` returned.
+    pub fn run_on<W: Send, T>(
+        &self,
+        workers: &mut [W],
+        first: impl FnOnce(&mut W) -> T,
+        run: impl Fn(&mut W, usize) -> R + Sync,
+        stops: impl Fn(&R) -> bool + Sync,
+    ) -> T {
+        let Some((w0, rest)) = workers.split_first_mut() else {
+            panic!("run_on: no workers");
+        };
+        if rest.is_empty() {
+            return first(w0);
+        }
+        std::thread::scope(|s| {
+            for w in rest.iter_mut() {
+                let (run, stops) = (&run, &stops);
+                s.spawn(move || self.work(w, run, stops));
+            }
+            first(w0)
+        })
+    }
+
+    /// Each job's result, in job order (`None`: never played).
+    pub fn into_slots(self) -> Vec<Option<R>> {
+        self.slots
+            .into_iter()
+            .map(|m| m.into_inner().unwrap_or_else(|p| p.into_inner()))
+            .collect()
+    }
 }
 
 /// Maps `run(env, index, job)` over `jobs` on `threads` workers (0: all
@@ -33,7 +134,7 @@ pub fn parallel_map<J, R, E, M, F>(
 where
     J: Sync,
     R: Send,
-    E: Env,
+    E: Env + Send,
     M: Fn() -> Result<E, EnvError> + Sync,
     F: Fn(&mut E, usize, &J) -> Result<R, EnvError> + Sync,
 {
@@ -44,61 +145,16 @@ where
     }
     .min(jobs.len())
     .max(1);
-    if threads == 1 {
-        let mut env = make_env()?;
-        return jobs
-            .iter()
-            .enumerate()
-            .map(|(i, j)| run(&mut env, i, j))
-            .collect();
-    }
-    let next = AtomicUsize::new(0);
-    let slots: Vec<Mutex<Option<Result<R, EnvError>>>> =
-        jobs.iter().map(|_| Mutex::new(None)).collect();
-    let failed = std::sync::atomic::AtomicBool::new(false);
-    let make_errors: Mutex<Vec<EnvError>> = Mutex::new(Vec::new());
-    std::thread::scope(|s| {
-        for _ in 0..threads {
-            s.spawn(|| {
-                let mut env = match make_env() {
-                    Ok(e) => e,
-                    Err(e) => {
-                        failed.store(true, Ordering::Relaxed);
-                        make_errors
-                            .lock()
-                            .unwrap_or_else(|p| p.into_inner())
-                            .push(e);
-                        return;
-                    }
-                };
-                loop {
-                    if failed.load(Ordering::Relaxed) {
-                        return;
-                    }
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= jobs.len() {
-                        return;
-                    }
-                    let r = run(&mut env, i, &jobs[i]);
-                    if r.is_err() {
-                        failed.store(true, Ordering::Relaxed);
-                    }
-                    *slots[i].lock().unwrap_or_else(|p| p.into_inner()) = Some(r);
-                }
-            });
-        }
-    });
-    if let Some(e) = make_errors
-        .into_inner()
-        .unwrap_or_else(|p| p.into_inner())
-        .into_iter()
-        .next()
-    {
-        return Err(e);
-    }
+    let mut envs = (0..threads)
+        .map(|_| make_env())
+        .collect::<Result<Vec<E>, _>>()?;
+    let queue = OrderedJobs::new(jobs.len());
+    let run = |env: &mut E, i: usize| run(env, i, &jobs[i]);
+    let stops = |r: &Result<R, EnvError>| r.is_err();
+    queue.run_on(&mut envs, |e| queue.work(e, &run, &stops), run, stops);
     let mut out = Vec::with_capacity(jobs.len());
-    for slot in slots {
-        match slot.into_inner().unwrap_or_else(|p| p.into_inner()) {
+    for slot in queue.into_slots() {
+        match slot {
             Some(r) => out.push(r?),
             // Only reachable after another job failed (workers stop early).
             None => continue,

@@ -35,19 +35,18 @@
 //! [`local_ranks`] over channels, for tests.
 
 use std::collections::VecDeque;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Mutex, mpsc};
 use std::time::Duration;
 
 use rpsa_agents::{ActorLayout, FlatPolicy, Scratch};
 use rpsa_envs::Env;
-use rpsa_envs::rollout::Episode;
+use rpsa_envs::rollout::{Episode, OrderedJobs};
 use rpsa_es::{DynStrategy, Injection};
 use serde::{Deserialize, Serialize};
 
 use crate::ErlError;
 use crate::config::TrainConfig;
-use crate::rollout::{Job, run_episode};
+use crate::rollout::{Job, in_job_order, play_job, run_episode};
 
 /// Point-to-point messages of bytes between the ranks of a job.
 pub trait Transport: Send {
@@ -282,44 +281,19 @@ impl Coordinator {
             jobs: wire,
             record,
         }))?;
-        let next = AtomicUsize::new(0);
-        let results: Vec<Mutex<Option<Result<Episode, ErlError>>>> =
-            (0..jobs.len()).map(|_| Mutex::new(None)).collect();
+        // This rank's threads take jobs from the queue the serving ranks are
+        // assigned from; the main thread also answers the ranks (dispatch).
+        let queue = OrderedJobs::new(jobs.len());
         let workers = envs.len().min(jobs.len());
-        let (mine, others) = envs[..workers].split_at_mut(1);
-        let dispatched = std::thread::scope(|s| {
-            for env in others.iter_mut() {
-                let (next, results) = (&next, &results);
-                s.spawn(move || {
-                    let mut scratch = Scratch::new(jobs[0].policy.layout());
-                    loop {
-                        let i = next.fetch_add(1, Ordering::Relaxed);
-                        if i >= jobs.len() {
-                            break;
-                        }
-                        let r = play(
-                            env.as_mut(),
-                            jobs[i].policy,
-                            jobs[i].seed,
-                            record,
-                            &mut scratch,
-                        );
-                        *results[i].lock().expect("no poisoned slot") = Some(r);
-                    }
-                });
-            }
-            self.dispatch(id, jobs, record, mine[0].as_mut(), &next, &results)
-        });
+        let run = |env: &mut Box<dyn Env>, i: usize| play_job(env.as_mut(), &jobs[i], record);
+        let dispatched = queue.run_on(
+            &mut envs[..workers],
+            |env| self.dispatch(id, jobs, record, env.as_mut(), &queue),
+            run,
+            |_| false,
+        );
         dispatched?;
-        results
-            .into_iter()
-            .enumerate()
-            .map(|(i, m)| {
-                m.into_inner()
-                    .expect("no poisoned slot")
-                    .unwrap_or_else(|| Err(ErlError::Dist(format!("job {i} was never played"))))
-            })
-            .collect()
+        in_job_order(queue.into_slots())
     }
 
     /// Rank 0's main thread during a batch: plays episodes on `env` like
@@ -332,14 +306,12 @@ impl Coordinator {
         jobs: &[Job<'_>],
         record: bool,
         env: &mut dyn Env,
-        next: &AtomicUsize,
-        results: &[Mutex<Option<Result<Episode, ErlError>>>],
+        queue: &OrderedJobs<Result<Episode, ErlError>>,
     ) -> Result<(), ErlError> {
         let n = jobs.len();
         let size = self.t.size();
         let mut outstanding = vec![0usize; size];
         let mut open = size - 1;
-        let mut scratch = Scratch::new(jobs[0].policy.layout());
         let mut wait = Duration::from_micros(2);
         loop {
             // Answer everything that has arrived.
@@ -356,8 +328,10 @@ impl Coordinator {
                     } if batch == id && (job as usize) < n => {
                         outstanding[from] = outstanding[from].saturating_sub(1);
                         self.remote_episodes += 1;
-                        *results[job as usize].lock().expect("no poisoned slot") =
-                            Some(episode.map_err(|e| ErlError::Dist(format!("rank {from}: {e}"))));
+                        queue.put(
+                            job as usize,
+                            episode.map_err(|e| ErlError::Dist(format!("rank {from}: {e}"))),
+                        );
                         1
                     }
                     other => {
@@ -368,8 +342,7 @@ impl Coordinator {
                     }
                 };
                 for _ in 0..slots {
-                    let j = next.fetch_add(1, Ordering::Relaxed);
-                    if j < n {
+                    if let Some(j) = queue.take() {
                         self.send(
                             from,
                             &Msg::Assign {
@@ -388,10 +361,8 @@ impl Coordinator {
                 }
             }
             // Then play one episode, if any is left.
-            let i = next.fetch_add(1, Ordering::Relaxed);
-            if i < n {
-                let r = play(env, jobs[i].policy, jobs[i].seed, record, &mut scratch);
-                *results[i].lock().expect("no poisoned slot") = Some(r);
+            if let Some(i) = queue.take() {
+                queue.put(i, play_job(env, &jobs[i], record));
                 wait = Duration::from_micros(2);
                 continue;
             }
@@ -516,11 +487,11 @@ pub fn serve(t: &mut dyn Transport) -> Result<(), ErlError> {
 impl Server {
     fn new(config: &str, es_state: Option<&str>) -> Result<Self, ErlError> {
         let cfg = TrainConfig::from_toml(config)?;
-        let (envs, layout) = crate::trainer::rollout_envs_and_layout(&cfg)?;
+        let (envs, layout) = crate::factory::rollout_envs_and_layout(&cfg)?;
         let es = match es_state {
             Some(s) => {
                 // m0 only sets the dimension: the state replaces it.
-                let mut es = crate::trainer::build_es(&cfg, vec![0.0; layout.deterministic_dim()])?;
+                let mut es = crate::factory::build_es(&cfg, vec![0.0; layout.deterministic_dim()])?;
                 es.set_state_bytes(s.as_bytes())
                     .map_err(|e| ErlError::Dist(format!("ES state from rank 0: {e}")))?;
                 es.ask(); // ahead of the first batch
@@ -624,7 +595,7 @@ impl Server {
                             }
                         };
                         let Some(job) = job else { return };
-                        let r = play_job(env.as_mut(), lookup, job, record, &mut scratch);
+                        let r = play_assigned(env.as_mut(), lookup, job, record, &mut scratch);
                         if done_tx.send((job, r)).is_err() {
                             return;
                         }
@@ -634,7 +605,7 @@ impl Server {
             drop(done_tx);
             let mut scratch = None;
             let mut play_here =
-                |job: u32| play_job(mine[0].as_mut(), &lookup, job, record, &mut scratch);
+                |job: u32| play_assigned(mine[0].as_mut(), &lookup, job, record, &mut scratch);
             let out = answer(t, b.id, &queue, &wake, &done_rx, &mut play_here);
             // Whatever happened, let the threads finish.
             queue.lock().expect("no poisoned queue").1 = true;
@@ -645,7 +616,7 @@ impl Server {
 }
 
 /// Plays job `job` of a batch on `env`, its policy and seed from `lookup`.
-fn play_job<'a>(
+fn play_assigned<'a>(
     env: &mut dyn Env,
     lookup: &(dyn Fn(u32) -> Result<(&'a FlatPolicy, u64), String> + Sync),
     job: u32,

@@ -8,8 +8,10 @@
 pub mod config;
 pub mod dist;
 pub mod error;
+mod factory;
 pub mod rollout;
 pub mod trainer;
+pub mod workers;
 
 pub use config::{Algo, InjectionMode, Scheme, TrainConfig};
 pub use error::ErlError;

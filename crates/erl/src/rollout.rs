@@ -5,11 +5,9 @@
 //! only on its policy and its reset seed, and results come back in job order,
 //! so the outcome is the same for any number of threads.
 
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
-
 use rpsa_agents::{FlatPolicy, Scratch};
 use rpsa_envs::Env;
+use rpsa_envs::rollout::OrderedJobs;
 
 use crate::ErlError;
 
@@ -111,8 +109,41 @@ pub struct Job<'a> {
     pub candidate: Option<usize>,
 }
 
-/// Runs `jobs` on the environments in `envs` (one worker thread each),
-/// returning the episodes in job order.
+/// Plays job `i` of `jobs` on `env` (the episode of its policy from its seed).
+pub(crate) fn play_job(
+    env: &mut dyn Env,
+    job: &Job<'_>,
+    record: bool,
+) -> Result<Episode, ErlError> {
+    let mut scratch = Scratch::new(job.policy.layout());
+    let mut act = |obs: &[f64], out: &mut [f64]| -> Result<(), ErlError> {
+        job.policy.act_with(obs, out, &mut scratch)?;
+        Ok(())
+    };
+    run_episode(env, job.seed, record, &mut act)
+}
+
+/// The episodes of `slots` in job order; a job never played is an error
+/// (a worker stopped early on another job's error, which comes first).
+pub(crate) fn in_job_order(
+    slots: Vec<Option<Result<Episode, ErlError>>>,
+) -> Result<Vec<Episode>, ErlError> {
+    let mut out = Vec::with_capacity(slots.len());
+    let mut missing = None;
+    for (i, s) in slots.into_iter().enumerate() {
+        match s {
+            Some(r) => out.push(r?),
+            None => missing = missing.or(Some(i)),
+        }
+    }
+    match missing {
+        Some(i) => Err(ErlError::Data(format!("job {i} was never played"))),
+        None => Ok(out),
+    }
+}
+
+/// Runs `jobs` on the environments in `envs` (one worker thread each, through
+/// [`OrderedJobs`]), returning the episodes in job order.
 pub fn run_parallel(
     envs: &mut [Box<dyn Env>],
     jobs: &[Job<'_>],
@@ -121,50 +152,20 @@ pub fn run_parallel(
     if envs.is_empty() {
         return Err(ErlError::Data("run_parallel: no environments".into()));
     }
-    let results: Vec<Mutex<Option<Result<Episode, ErlError>>>> =
-        (0..jobs.len()).map(|_| Mutex::new(None)).collect();
-    let next = AtomicUsize::new(0);
-    let work = |env: &mut Box<dyn Env>| {
-        let mut scratch = Scratch::new(
-            jobs.first()
-                .map(|j| j.policy.layout())
-                .expect("non-empty jobs"),
-        );
-        loop {
-            let i = next.fetch_add(1, Ordering::Relaxed);
-            if i >= jobs.len() {
-                break;
-            }
-            let job = &jobs[i];
-            let mut act = |obs: &[f64], out: &mut [f64]| -> Result<(), ErlError> {
-                job.policy.act_with(obs, out, &mut scratch)?;
-                Ok(())
-            };
-            let r = run_episode(env.as_mut(), job.seed, record, &mut act);
-            *results[i].lock().expect("no poisoned result slot") = Some(r);
-        }
-    };
     if jobs.is_empty() {
         return Ok(Vec::new());
     }
     let workers = envs.len().min(jobs.len());
-    if workers == 1 {
-        work(&mut envs[0]);
-    } else {
-        std::thread::scope(|s| {
-            for env in envs[..workers].iter_mut() {
-                s.spawn(|| work(env));
-            }
-        });
-    }
-    results
-        .into_iter()
-        .map(|m| {
-            m.into_inner()
-                .expect("no poisoned result slot")
-                .expect("every job ran")
-        })
-        .collect()
+    let queue = OrderedJobs::new(jobs.len());
+    let run = |env: &mut Box<dyn Env>, i: usize| play_job(env.as_mut(), &jobs[i], record);
+    let stops = |r: &Result<Episode, ErlError>| r.is_err();
+    queue.run_on(
+        &mut envs[..workers],
+        |e| queue.work(e, &run, &stops),
+        run,
+        stops,
+    );
+    in_job_order(queue.into_slots())
 }
 
 #[cfg(test)]

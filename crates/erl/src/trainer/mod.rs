@@ -66,7 +66,9 @@ use serde::{Deserialize, Serialize};
 use crate::ErlError;
 use crate::config::TrainConfig;
 use crate::dist::{Coordinator, Transport};
+use crate::factory::{build_es, rollout_envs, rollout_threads};
 use crate::rollout::{Job, run_parallel};
+use crate::workers::{LocalThreads, Workers};
 
 /// Kind tag of the trainer's checkpoints.
 pub const CHECKPOINT_KIND: &str = "rpsa-train-v2";
@@ -234,7 +236,7 @@ pub struct Trainer {
     /// bit-exactly.
     pub stop_flag: Option<Arc<AtomicBool>>,
     /// The other ranks of a run across processes ([`Trainer::distribute`]).
-    dist: Option<Coordinator>,
+    workers: Box<dyn Workers>,
     /// Test hook: adds a large constant to the reward of every environment
     /// step after this one, so that a test can check that no evaluation at
     /// or before it used a later step.
@@ -306,58 +308,6 @@ fn mean_std(xs: &[f64]) -> (f64, f64) {
     let m = xs.iter().sum::<f64>() / n;
     let v = xs.iter().map(|x| (x - m).powi(2)).sum::<f64>() / n;
     (m, v.sqrt())
-}
-
-/// Builds the ES of a run through the strategy registry: the kind and λ rule
-/// of `[es]`, its seed from the run's, maximising. The trainer and the MPI
-/// replicas build it here, so that both hold the same strategy.
-pub(crate) fn build_es(cfg: &TrainConfig, m0: Vec<f64>) -> Result<Box<dyn DynStrategy>, ErlError> {
-    let es_cfg = cfg.es.es_config(sub_seed(cfg.seed, streams::ES), m0)?;
-    Ok(rpsa_es::registry::build(&es_cfg)?)
-}
-
-/// Rollout worker threads of a run (`threads = 0`: all cores).
-fn rollout_threads(cfg: &TrainConfig) -> usize {
-    if cfg.threads == 0 {
-        std::thread::available_parallelism()
-            .map(|n| n.get())
-            .unwrap_or(1)
-    } else {
-        cfg.threads
-    }
-}
-
-/// One environment per rollout thread.
-fn rollout_envs(cfg: &TrainConfig, threads: usize) -> Result<Vec<Box<dyn Env>>, ErlError> {
-    let kwargs = Kwargs(cfg.env_kwargs.clone());
-    let limit = (cfg.max_episode_steps > 0).then_some(cfg.max_episode_steps);
-    Ok((0..threads)
-        .map(|_| make(&cfg.env, &kwargs, limit))
-        .collect::<Result<Vec<_>, _>>()?)
-}
-
-/// What a rank that only plays episodes needs of a run: its rollout
-/// environments and the actor's layout (as [`Trainer`] builds them).
-pub(crate) fn rollout_envs_and_layout(
-    cfg: &TrainConfig,
-) -> Result<(Vec<Box<dyn Env>>, ActorLayout), ErlError> {
-    cfg.validate()?;
-    if cfg.foreign_env {
-        return Err(ErlError::Config(format!(
-            "foreign_env = true: the run steps a Python environment ({:?}), which only rank 0's \
-             process has; run it in one process",
-            cfg.env
-        )));
-    }
-    let envs = rollout_envs(cfg, rollout_threads(cfg))?;
-    let space = envs[0].action_space().clone();
-    let layout = ActorLayout::new(
-        envs[0].observation_space().dim(),
-        cfg.actor_config().hidden().to_vec(),
-        space.low.clone(),
-        space.high.clone(),
-    )?;
-    Ok((envs, layout))
 }
 
 /// The error of a learner's phase in a run without one (a bug, not a panic).
@@ -628,7 +578,7 @@ impl Trainer {
             pool: std::sync::Arc::new(pool),
             stop_after_checkpoint_at: None,
             stop_flag: None,
-            dist: None,
+            workers: Box::new(LocalThreads),
             tamper_after: None,
             isa_change: None,
         })
@@ -891,7 +841,7 @@ impl Trainer {
             ),
             None => None,
         };
-        self.dist = Some(Coordinator::start(
+        self.workers = Box::new(Coordinator::start(
             transport,
             self.cfg.to_toml()?,
             es_state,
@@ -901,7 +851,7 @@ impl Trainer {
 
     /// Traffic and remote episodes of a distributed run so far.
     pub fn dist_stats(&self) -> Option<crate::dist::DistStats> {
-        self.dist.as_ref().map(Coordinator::stats)
+        self.workers.stats()
     }
 
     /// Plays `jobs` (in parallel, on this process's threads and, when
@@ -912,10 +862,7 @@ impl Trainer {
         record: bool,
         generation: Option<u64>,
     ) -> Result<Vec<rpsa_envs::rollout::Episode>, ErlError> {
-        match self.dist.as_mut() {
-            Some(d) => d.run(&mut self.envs, jobs, record, generation),
-            None => run_parallel(&mut self.envs, jobs, record),
-        }
+        self.workers.play(&mut self.envs, jobs, record, generation)
     }
 
     /// Sets the run's budget to `steps` total environment steps and rewrites

@@ -211,12 +211,10 @@ impl Trainer {
             None => es.tell(&returns)?,
         };
         g.es_s += t1.elapsed().as_secs_f64();
-        if let Some(d) = self.dist.as_mut() {
-            d.es_told(crate::dist::EsTell {
-                returns: returns.clone(),
-                injection: r.injected.clone().map(|x| (x, r.episodes[r.lambda].ret)),
-            })?;
-        }
+        self.workers.es_told(crate::dist::EsTell {
+            returns: returns.clone(),
+            injection: r.injected.clone().map(|x| (x, r.episodes[r.lambda].ret)),
+        })?;
         let (mean_ret, _) = mean_std(&returns);
         let best = returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         g.metrics
