@@ -8,7 +8,7 @@ use indicatif::{ProgressBar, ProgressStyle};
 use rpsa_core::lock::{self, RunLock};
 use rpsa_erl::dist::Transport;
 use rpsa_erl::trainer::EVAL_FILE;
-use rpsa_erl::{Algo, GenerationReport, RunEnd, TrainConfig, Trainer};
+use rpsa_erl::{Algo, GenerationReport, RunArgs, RunEnd, TrainConfig, Trainer};
 
 use crate::ranks::Ranks;
 use crate::signals;
@@ -23,12 +23,6 @@ that of the algorithm finally chosen: --algo rpsa-rl over a fixed-λ file brings
 RPSA's [es.lambda] kind = \"rpsa\", --algo r1es-rl over an rpsa-rl file sets
 kind = \"fixed\". Any other pairing is a --set, e.g. --set es.lambda.kind=rpsa
 with --algo r1es (R1-ES alone with RPSA).";
-
-/// Defaults of the flags when neither a flag nor the config file gives them.
-pub const DEFAULT_ALGO: &str = "rpsa-rl";
-pub const DEFAULT_ENV: &str = "Pendulum-v1";
-pub const DEFAULT_STEPS: u64 = 30_000;
-pub const DEFAULT_SEED: u64 = 0;
 
 #[derive(Args)]
 #[command(after_help = PRECEDENCE)]
@@ -253,45 +247,26 @@ fn last_evaluation(dir: &Path) -> Result<Option<(u64, f64)>> {
 /// The config of `rpsa train`: preset < `--config` file < `--set`s < flags
 /// (the flags go to [`TrainConfig::resolve`] as `--set`s after the user's).
 pub fn resolve_config(args: &TrainArgs) -> Result<TrainConfig> {
-    // The base preset; its algorithm, env, steps and seed are the defaults,
-    // which the file, the `--set`s and the flags override in that order.
-    let base = TrainConfig::preset(
-        Algo::parse(DEFAULT_ALGO)?,
-        DEFAULT_ENV,
-        DEFAULT_STEPS,
-        DEFAULT_SEED,
-    );
     let file = match &args.config {
         Some(p) => {
             Some(std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?)
         }
         None => None,
     };
-    let mut sets = args.sets.clone();
-    if let Some(a) = &args.algo {
+    let run = RunArgs {
         // Checked here so that a bad name is reported as the flag's.
-        let algo = Algo::parse(a).context("--algo")?;
-        sets.push(format!("algo={}", toml_string(algo.name())));
-    }
-    if let Some(e) = &args.env {
-        sets.push(format!("env={}", toml_string(e)));
-    }
-    if let Some(s) = args.steps {
-        sets.push(format!("steps={s}"));
-    }
-    if let Some(s) = args.seed {
-        sets.push(format!("seed={s}"));
-    }
-    if let Some(t) = args.threads {
-        sets.push(format!("threads={t}"));
-    }
-    let cfg = TrainConfig::resolve(base, file.as_deref(), &sets)?;
-    Ok(cfg)
-}
-
-/// A TOML basic string (JSON's escapes are TOML's).
-fn toml_string(s: &str) -> String {
-    serde_json::Value::String(s.to_string()).to_string()
+        algo: args
+            .algo
+            .as_deref()
+            .map(Algo::parse)
+            .transpose()
+            .context("--algo")?,
+        env: args.env.clone(),
+        steps: args.steps,
+        seed: args.seed,
+        threads: args.threads,
+    };
+    Ok(TrainConfig::from_layers(file.as_deref(), &args.sets, &run)?)
 }
 
 pub fn train(args: &TrainArgs, ranks: &Ranks) -> Result<()> {

@@ -175,6 +175,44 @@ fn one() -> usize {
     1
 }
 
+/// What `rpsa train`'s flags (`--algo`, `--env`, `--steps`, `--seed`,
+/// `--threads`) and `rpsa.train()`'s keyword arguments of the same names
+/// set: the top layer of [`TrainConfig::from_layers`]. `None` leaves the
+/// layer below in place.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct RunArgs {
+    pub algo: Option<Algo>,
+    pub env: Option<String>,
+    pub steps: Option<u64>,
+    pub seed: Option<u64>,
+    pub threads: Option<usize>,
+}
+
+impl RunArgs {
+    /// The `key=value` overrides these arguments stand for, in the order
+    /// [`TrainConfig::resolve`] applies them (after the user's `--set`s).
+    pub fn overrides(&self) -> Vec<String> {
+        let toml_str = |s: &str| serde_json::Value::String(s.to_string()).to_string();
+        let mut sets = Vec::new();
+        if let Some(a) = self.algo {
+            sets.push(format!("algo={}", toml_str(a.name())));
+        }
+        if let Some(e) = &self.env {
+            sets.push(format!("env={}", toml_str(e)));
+        }
+        if let Some(s) = self.steps {
+            sets.push(format!("steps={s}"));
+        }
+        if let Some(s) = self.seed {
+            sets.push(format!("seed={s}"));
+        }
+        if let Some(t) = self.threads {
+            sets.push(format!("threads={t}"));
+        }
+        sets
+    }
+}
+
 /// Everything a training run depends on. Written to the run directory as
 /// `config.toml`, from which `rpsa resume` rebuilds the run.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -288,6 +326,33 @@ impl TrainConfig {
                 select_episodes: 5,
             },
         }
+    }
+
+    /// The algorithm, environment, budget and seed of a run that names none
+    /// (the CLI's and Python's defaults, written once).
+    pub const DEFAULT_ALGO: Algo = Algo::RpsaRl;
+    pub const DEFAULT_ENV: &'static str = "Pendulum-v1";
+    pub const DEFAULT_STEPS: u64 = 30_000;
+    pub const DEFAULT_SEED: u64 = 0;
+
+    /// The config of a run from its layers, each over the one before: the
+    /// preset of the defaults ([`Self::DEFAULT_ALGO`] ...), `file` (TOML
+    /// text), the `sets` (`key=value`), then `args` (the flags or keyword
+    /// arguments). The one function the CLI and Python resolve through.
+    pub fn from_layers(
+        file: Option<&str>,
+        sets: &[String],
+        args: &RunArgs,
+    ) -> Result<Self, ErlError> {
+        let base = Self::preset(
+            Self::DEFAULT_ALGO,
+            Self::DEFAULT_ENV,
+            Self::DEFAULT_STEPS,
+            Self::DEFAULT_SEED,
+        );
+        let mut all = sets.to_vec();
+        all.extend(args.overrides());
+        Self::resolve(base, file, &all)
     }
 
     /// Builds a config in layers, each overriding the one before: the preset
@@ -835,6 +900,32 @@ mod tests {
         let c = TrainConfig::resolve(base(), Some("algo = \"r1es-rl\"\n"), &[]).unwrap();
         assert_eq!(c.algo, Algo::R1esRl);
         assert_eq!(c.es.lambda, LambdaControl::Fixed);
+    }
+
+    #[test]
+    fn the_flags_layer_goes_over_sets_file_and_defaults() {
+        let d = TrainConfig::from_layers(None, &[], &RunArgs::default()).unwrap();
+        assert_eq!(
+            (d.algo, d.env.as_str(), d.steps, d.seed),
+            (Algo::RpsaRl, "Pendulum-v1", 30_000, 0)
+        );
+        let file = "steps = 500\nseed = 9\nenv = \"Hopper-v5\"\n";
+        let sets = ["seed=4".to_string(), "steps=700".to_string()];
+        let args = RunArgs {
+            algo: Some(Algo::Td3),
+            steps: Some(900),
+            ..RunArgs::default()
+        };
+        let c = TrainConfig::from_layers(Some(file), &sets, &args).unwrap();
+        assert_eq!(
+            (c.algo, c.env.as_str(), c.steps, c.seed),
+            (Algo::Td3, "Hopper-v5", 900, 4)
+        );
+        assert!(c.td3.is_some(), "the flag's algorithm brings its preset");
+        let e = TrainConfig::from_layers(None, &["steps=0".into()], &RunArgs::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("steps"), "{e}");
     }
 
     #[test]

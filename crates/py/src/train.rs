@@ -14,7 +14,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rpsa_core::lock::RunLock;
-use rpsa_erl::{Algo, EnvFactory, ErlError, GenerationReport, RunEnd, TrainConfig, Trainer};
+use rpsa_erl::{
+    Algo, EnvFactory, ErlError, GenerationReport, RunArgs, RunEnd, TrainConfig, Trainer,
+};
 
 use crate::convert::to_toml;
 use crate::errors::{erl_err, value_err};
@@ -54,7 +56,6 @@ fn resolve_config(
     threads: Option<usize>,
     config: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<String> {
-    let base = TrainConfig::preset(Algo::RpsaRl, "Pendulum-v1", 30_000, 0);
     let file = match config {
         None => None,
         Some(d) => {
@@ -65,25 +66,17 @@ fn resolve_config(
             Some(toml::to_string(&table).map_err(|e| value_err(format!("config: {e}")))?)
         }
     };
-    let toml_str = |s: &str| serde_json::Value::String(s.to_string()).to_string();
-    let mut sets = Vec::new();
-    if let Some(a) = algo {
-        let a = Algo::parse(a).map_err(|e| value_err(format!("algo: {e}")))?;
-        sets.push(format!("algo={}", toml_str(a.name())));
-    }
-    if let Some(e) = env {
-        sets.push(format!("env={}", toml_str(e)));
-    }
-    if let Some(s) = steps {
-        sets.push(format!("steps={s}"));
-    }
-    if let Some(s) = seed {
-        sets.push(format!("seed={s}"));
-    }
-    if let Some(t) = threads {
-        sets.push(format!("threads={t}"));
-    }
-    let cfg = TrainConfig::resolve(base, file.as_deref(), &sets).map_err(erl_err)?;
+    let run = RunArgs {
+        algo: algo
+            .map(Algo::parse)
+            .transpose()
+            .map_err(|e| value_err(format!("algo: {e}")))?,
+        env: env.map(str::to_string),
+        steps,
+        seed,
+        threads,
+    };
+    let cfg = TrainConfig::from_layers(file.as_deref(), &[], &run).map_err(erl_err)?;
     cfg.to_toml().map_err(erl_err)
 }
 
