@@ -47,6 +47,7 @@ use serde::{Deserialize, Serialize};
 use crate::ErlError;
 use crate::config::TrainConfig;
 use crate::rollout::{Job, in_job_order, play_job, run_episode};
+use crate::workers::Workers;
 
 /// Point-to-point messages of bytes between the ranks of a job.
 pub trait Transport: Send {
@@ -233,69 +234,6 @@ impl Coordinator {
         self.send_all(&Msg::Tell(tell))
     }
 
-    /// Plays `jobs` on this rank's `envs` and on the serving ranks; returns
-    /// the episodes in job order. Jobs with a `candidate` index belong to ES
-    /// generation `generation`.
-    pub fn run(
-        &mut self,
-        envs: &mut [Box<dyn Env>],
-        jobs: &[Job<'_>],
-        record: bool,
-        generation: Option<u64>,
-    ) -> Result<Vec<Episode>, ErlError> {
-        if jobs.is_empty() {
-            return Ok(Vec::new());
-        }
-        if envs.is_empty() {
-            return Err(ErlError::Data("no environments on rank 0".into()));
-        }
-        let id = self.next_batch;
-        self.next_batch += 1;
-        let mut policies: Vec<Vec<f32>> = Vec::new();
-        let mut seen: Vec<*const FlatPolicy> = Vec::new();
-        let wire: Vec<WireJob> = jobs
-            .iter()
-            .map(|j| match j.candidate {
-                Some(i) => WireJob::Candidate {
-                    index: i as u32,
-                    seed: j.seed,
-                },
-                None => {
-                    let p = j.policy as *const FlatPolicy;
-                    let index = seen.iter().position(|&q| q == p).unwrap_or_else(|| {
-                        seen.push(p);
-                        policies.push(j.policy.params().to_vec());
-                        seen.len() - 1
-                    });
-                    WireJob::Policy {
-                        index: index as u32,
-                        seed: j.seed,
-                    }
-                }
-            })
-            .collect();
-        self.send_all(&Msg::Batch(Batch {
-            id,
-            generation,
-            policies,
-            jobs: wire,
-            record,
-        }))?;
-        // This rank's threads take jobs from the queue the serving ranks are
-        // assigned from; the main thread also answers the ranks (dispatch).
-        let queue = OrderedJobs::new(jobs.len());
-        let workers = envs.len().min(jobs.len());
-        let run = |env: &mut Box<dyn Env>, i: usize| play_job(env.as_mut(), &jobs[i], record);
-        let dispatched = queue.run_on(
-            &mut envs[..workers],
-            |env| self.dispatch(id, jobs, record, env.as_mut(), &queue),
-            run,
-            |_| false,
-        );
-        dispatched?;
-        in_job_order(queue.into_slots())
-    }
-
     /// Rank 0's main thread during a batch: plays episodes on `env` like
     /// the other threads, and between two of them answers the serving ranks
     /// (no thread of its own polls while there is work), until each has been
@@ -435,6 +373,81 @@ fn play(
         Ok(())
     };
     run_episode(env, seed, record, &mut act)
+}
+
+/// Rank 0's side as the trainer's workers: this rank's threads and the
+/// serving ranks take the jobs of one [`OrderedJobs`].
+impl Workers for Coordinator {
+    /// Plays `jobs` on this rank's `envs` and on the serving ranks; returns
+    /// the episodes in job order. Jobs with a `candidate` index belong to ES
+    /// generation `generation`.
+    fn play(
+        &mut self,
+        envs: &mut [Box<dyn Env>],
+        jobs: &[Job<'_>],
+        record: bool,
+        generation: Option<u64>,
+    ) -> Result<Vec<Episode>, ErlError> {
+        if jobs.is_empty() {
+            return Ok(Vec::new());
+        }
+        if envs.is_empty() {
+            return Err(ErlError::Data("no environments on rank 0".into()));
+        }
+        let id = self.next_batch;
+        self.next_batch += 1;
+        let mut policies: Vec<Vec<f32>> = Vec::new();
+        let mut seen: Vec<*const FlatPolicy> = Vec::new();
+        let wire: Vec<WireJob> = jobs
+            .iter()
+            .map(|j| match j.candidate {
+                Some(i) => WireJob::Candidate {
+                    index: i as u32,
+                    seed: j.seed,
+                },
+                None => {
+                    let p = j.policy as *const FlatPolicy;
+                    let index = seen.iter().position(|&q| q == p).unwrap_or_else(|| {
+                        seen.push(p);
+                        policies.push(j.policy.params().to_vec());
+                        seen.len() - 1
+                    });
+                    WireJob::Policy {
+                        index: index as u32,
+                        seed: j.seed,
+                    }
+                }
+            })
+            .collect();
+        self.send_all(&Msg::Batch(Batch {
+            id,
+            generation,
+            policies,
+            jobs: wire,
+            record,
+        }))?;
+        // This rank's threads take jobs from the queue the serving ranks are
+        // assigned from; the main thread also answers the ranks (dispatch).
+        let queue = OrderedJobs::new(jobs.len());
+        let workers = envs.len().min(jobs.len());
+        let run = |env: &mut Box<dyn Env>, i: usize| play_job(env.as_mut(), &jobs[i], record);
+        let dispatched = queue.run_on(
+            &mut envs[..workers],
+            |env| self.dispatch(id, jobs, record, env.as_mut(), &queue),
+            run,
+            |_| false,
+        );
+        dispatched?;
+        in_job_order(queue.into_slots())
+    }
+
+    fn es_told(&mut self, tell: EsTell) -> Result<(), ErlError> {
+        Coordinator::es_told(self, tell)
+    }
+
+    fn stats(&self) -> Option<DistStats> {
+        Some(Coordinator::stats(self))
+    }
 }
 
 /// Tells serving ranks that no run is coming (rank 0 failed before it could

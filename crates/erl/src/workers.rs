@@ -2,8 +2,9 @@
 //! for MPI ranks, so that the trainer does not branch on the layout.
 //!
 //! - [`LocalThreads`]: the rollout environments' threads ([`run_parallel`]).
-//! - [`crate::dist::Coordinator`]: this process's threads and the serving
-//!   ranks, which rebuild ES candidates from their replicas.
+//! - [`crate::dist::Coordinator`] (its impl is in `dist.rs`): this
+//!   process's threads and the serving ranks, which rebuild ES candidates
+//!   from their replicas.
 //!
 //! Both take jobs from one [`rpsa_envs::rollout::OrderedJobs`] and return the
 //! episodes in job order, so the files of a run do not depend on which.
@@ -12,7 +13,7 @@ use rpsa_envs::Env;
 use rpsa_envs::rollout::Episode;
 
 use crate::ErlError;
-use crate::dist::{Coordinator, DistStats, EsTell};
+use crate::dist::{DistStats, EsTell};
 use crate::rollout::{Job, run_parallel};
 
 /// Plays batches of episodes for the trainer.
@@ -52,25 +53,5 @@ impl Workers for LocalThreads {
         _generation: Option<u64>,
     ) -> Result<Vec<Episode>, ErlError> {
         run_parallel(envs, jobs, record)
-    }
-}
-
-impl Workers for Coordinator {
-    fn play(
-        &mut self,
-        envs: &mut [Box<dyn Env>],
-        jobs: &[Job<'_>],
-        record: bool,
-        generation: Option<u64>,
-    ) -> Result<Vec<Episode>, ErlError> {
-        self.run(envs, jobs, record, generation)
-    }
-
-    fn es_told(&mut self, tell: EsTell) -> Result<(), ErlError> {
-        Coordinator::es_told(self, tell)
-    }
-
-    fn stats(&self) -> Option<DistStats> {
-        Some(Coordinator::stats(self))
     }
 }
