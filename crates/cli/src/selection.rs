@@ -95,13 +95,38 @@ impl RunSelection {
                 && (self.algos.is_empty() || self.algos.contains(&d.algo))
         });
         for d in &dropped {
-            eprintln!(
-                "skipping unfinished run {} (use --include-partial to {verb})",
-                d.dir.display()
-            );
+            // Say why: --include-partial brings back an unfinished run, not
+            // one with no evaluation to show.
+            if d.evals.is_empty() {
+                let upto = self
+                    .steps
+                    .map(|s| format!(" at or before step {s}"))
+                    .unwrap_or_default();
+                eprintln!(
+                    "skipping run {}: it has no evaluation{upto} in its eval.jsonl",
+                    d.dir.display()
+                );
+            } else {
+                eprintln!(
+                    "skipping unfinished run {} (use --include-partial to {verb})",
+                    d.dir.display()
+                );
+            }
         }
         keep_algos(&mut runs, &self.algos)?;
         keep_envs(&mut runs, &self.envs)?;
+        if runs.is_empty() {
+            // No table or figure is written empty.
+            anyhow::bail!(
+                "no run to {verb} under {} ({} skipped, see above)",
+                self.dirs
+                    .iter()
+                    .map(|d| d.display().to_string())
+                    .collect::<Vec<_>>()
+                    .join(", "),
+                dropped.len()
+            );
+        }
         Ok(Selected {
             runs,
             policy,

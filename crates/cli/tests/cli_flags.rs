@@ -434,3 +434,33 @@ fn a_runaway_es_is_blamed_on_the_es_and_no_checkpoint_is_claimed() {
         "{err}"
     );
 }
+
+/// `rpsa report --include-partial` over a run whose eval.jsonl holds no
+/// evaluation says so (it advised --include-partial although it was given)
+/// and writes no empty table (it wrote a malformed one and exited 0).
+#[test]
+fn report_names_a_run_without_evaluations_and_writes_no_empty_table() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("runs/Pendulum-v1/r1es/seed0");
+    let out = train(&run, &["--algo", "r1es", "--steps", "400"]);
+    ok(out);
+    std::fs::write(run.join("eval.jsonl"), b"").unwrap();
+    let dest = tmp.path().join("report");
+    let out = rpsa(&[
+        "report",
+        tmp.path().join("runs").to_str().unwrap(),
+        "--include-partial",
+        "--out",
+        dest.to_str().unwrap(),
+    ]);
+    let err = fails(out);
+    assert!(
+        err.contains("has no evaluation") && !err.contains("use --include-partial"),
+        "{err}"
+    );
+    assert!(err.contains("no run to"), "{err}");
+    assert!(
+        !dest.join("report.md").exists(),
+        "an empty table was written"
+    );
+}
