@@ -280,6 +280,9 @@ pub fn train(args: &TrainArgs, ranks: &Ranks) -> Result<()> {
         });
         // Held until the run stops; a grid runner parent hands its lock over.
         let _lock = RunLock::acquire_handed(&out, lock::handed_by_env())?;
+        if let Some(note) = _lock.took_over() {
+            eprintln!("rpsa: {note}");
+        }
         let mut trainer = Trainer::create(cfg, &out)?;
         if let Some(t) = transport.take() {
             trainer.distribute(t)?;
@@ -291,6 +294,9 @@ pub fn train(args: &TrainArgs, ranks: &Ranks) -> Result<()> {
 pub fn resume(args: &ResumeArgs, ranks: &Ranks) -> Result<()> {
     with_ranks(ranks, |transport| {
         let _lock = RunLock::acquire_handed(&args.dir, lock::handed_by_env())?;
+        if let Some(note) = _lock.took_over() {
+            eprintln!("rpsa: {note}");
+        }
         let mut trainer = Trainer::resume(&args.dir)
             .with_context(|| format!("resuming {}", args.dir.display()))?;
         if let Some(ch) = trainer.isa_change()

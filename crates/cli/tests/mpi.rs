@@ -306,12 +306,17 @@ fn lmmaes_under_rpsa_on_hopper_is_the_same_bytes_without_mpi_and_at_np_2() {
 }
 
 /// Whether a live process holds the run directory's lock (the lock file holds
-/// its pid; a zombie counts as dead, as the lock's own check has it).
+/// its pid, then its start time; a zombie counts as dead, as the lock's own
+/// check has it).
 fn lock_held(dir: &Path) -> bool {
     let Ok(text) = std::fs::read_to_string(dir.join("run.lock")) else {
         return false;
     };
-    let Ok(pid) = text.trim().parse::<u32>() else {
+    let Some(pid) = text
+        .split_whitespace()
+        .next()
+        .and_then(|w| w.parse::<u32>().ok())
+    else {
         return true; // being written
     };
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {

@@ -62,8 +62,10 @@ fn a_second_resume_of_a_run_in_progress_fails_naming_the_holder() {
     let mut first = resume(&dir, &[]).spawn().unwrap();
     let pid = first.id().to_string();
     let start = Instant::now();
-    let lock_names_first =
-        || std::fs::read_to_string(dir.join(LOCK)).is_ok_and(|t| t.trim() == pid);
+    let lock_names_first = || {
+        std::fs::read_to_string(dir.join(LOCK))
+            .is_ok_and(|t| t.split_whitespace().next() == Some(pid.as_str()))
+    };
     while !lock_names_first() && start.elapsed() < Duration::from_secs(60) {
         std::thread::sleep(Duration::from_millis(5));
     }

@@ -78,13 +78,69 @@ pub fn pid_alive(pid: u32) -> bool {
 
 /// The pid a lock file names, if it exists and names one.
 fn read_pid(lock: &Path) -> Option<u32> {
-    let text = std::fs::read_to_string(lock).ok()?;
-    text.split_whitespace().next()?.parse().ok()
+    read_lock(lock).0
+}
+
+/// The pid and the start time a lock file names (either may be missing:
+/// garbage, or a lock written before the start time was recorded).
+fn read_lock(lock: &Path) -> (Option<u32>, Option<u64>) {
+    let Ok(text) = std::fs::read_to_string(lock) else {
+        return (None, None);
+    };
+    let mut w = text.split_whitespace();
+    let pid = w.next().and_then(|t| t.parse().ok());
+    (pid, pid.and(w.next().and_then(|t| t.parse().ok())))
+}
+
+/// When process `pid` started (field 22 of `/proc/<pid>/stat`, clock ticks
+/// since boot): with the pid, what tells a holder from a later process
+/// that got its pid.
+fn start_time(pid: u32) -> Option<u64> {
+    let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+    stat.rsplit(')')
+        .next()?
+        .split_whitespace()
+        .nth(19)?
+        .parse()
+        .ok()
+}
+
+/// Whether process `pid` runs this program (the `rpsa` binary, or a Python
+/// with the `rpsa` extension loaded): its memory maps name an `rpsa` file.
+/// Where the maps cannot be read, it is assumed to.
+fn runs_rpsa(pid: u32) -> bool {
+    pid == std::process::id()
+        || std::fs::read_to_string(format!("/proc/{pid}/maps")).map_or(true, |m| m.contains("rpsa"))
+}
+
+/// Whether the lock's `pid` (started at `start`, when recorded) still holds
+/// it: the process is alive and is the one that wrote it (the same start
+/// time, or, for a lock without one, a process of this program).
+fn holds(pid: u32, start: Option<u64>) -> bool {
+    if !pid_alive(pid) {
+        return false;
+    }
+    match (start, start_time(pid)) {
+        (Some(a), Some(b)) => a == b,
+        _ => runs_rpsa(pid),
+    }
+}
+
+/// What this process writes into a lock: its pid and start time.
+fn lock_text() -> String {
+    let me = std::process::id();
+    match start_time(me) {
+        Some(t) => format!("{me} {t}\n"),
+        None => format!("{me}\n"),
+    }
 }
 
 /// The live process holding `dir`'s lock, if any.
 pub fn holder(dir: &Path) -> Option<u32> {
-    read_pid(&dir.join(LOCK_FILE)).filter(|&pid| pid_alive(pid))
+    match read_lock(&dir.join(LOCK_FILE)) {
+        (Some(pid), start) if holds(pid, start) => Some(pid),
+        _ => None,
+    }
 }
 
 /// The pid in [`HANDOFF_ENV`], if set.
@@ -98,6 +154,8 @@ pub struct RunLock {
     path: PathBuf,
     /// Remove the file on drop (false once handed off).
     owned: bool,
+    /// What a stale lock this one replaced held, for the caller to say.
+    took_over: Option<String>,
 }
 
 impl RunLock {
@@ -119,6 +177,7 @@ impl RunLock {
         std::fs::create_dir_all(dir).map_err(io(dir))?;
         let lock = dir.join(LOCK_FILE);
         let me = std::process::id();
+        let mut took_over = None;
         for _ in 0..3 {
             match std::fs::OpenOptions::new()
                 .write(true)
@@ -126,34 +185,47 @@ impl RunLock {
                 .open(&lock)
             {
                 Ok(mut f) => {
-                    writeln!(f, "{me}").map_err(io(&lock))?;
+                    write!(f, "{}", lock_text()).map_err(io(&lock))?;
                     return Ok(Self {
                         path: lock,
                         owned: true,
+                        took_over,
                     });
                 }
                 Err(e) if e.kind() == std::io::ErrorKind::AlreadyExists => {}
                 Err(e) => return Err(io(&lock)(e)),
             }
-            match read_pid(&lock) {
-                Some(pid) if Some(pid) == handed_by && pid != me => {
+            match read_lock(&lock) {
+                (Some(pid), _) if Some(pid) == handed_by && pid != me => {
                     // Handed to us by a live holder that no longer writes it;
                     // nobody else touches a live process's lock.
-                    atomic_write(&lock, format!("{me}\n").as_bytes())?;
+                    atomic_write(&lock, lock_text().as_bytes())?;
                     return Ok(Self {
                         path: lock,
                         owned: true,
+                        took_over: None,
                     });
                 }
-                Some(pid) if pid_alive(pid) => {
+                (Some(pid), start) if holds(pid, start) => {
                     return Err(LockError::Held {
                         dir: dir.to_path_buf(),
                         pid,
                         lock,
                     });
                 }
-                Some(pid) => remove_stale(&lock, |p| p == Some(pid))?,
-                None => {
+                (Some(pid), _) => {
+                    let why = if pid_alive(pid) {
+                        "alive but not the rpsa process that wrote it"
+                    } else {
+                        "not running"
+                    };
+                    took_over = Some(format!(
+                        "took over {}: it named process {pid}, which is {why}",
+                        lock.display()
+                    ));
+                    remove_stale(&lock, |p| p == Some(pid))?
+                }
+                (None, _) => {
                     let young = std::fs::metadata(&lock)
                         .and_then(|m| m.modified())
                         .ok()
@@ -165,6 +237,10 @@ impl RunLock {
                             lock,
                         });
                     }
+                    took_over = Some(format!(
+                        "took over {}: it named no process (an old, unreadable lock)",
+                        lock.display()
+                    ));
                     remove_stale(&lock, |p| p.is_none())?;
                 }
             }
@@ -186,6 +262,12 @@ impl RunLock {
     /// The lock file.
     pub fn path(&self) -> &Path {
         &self.path
+    }
+
+    /// When this lock replaced a stale one (its holder gone, its pid now
+    /// another program's, or garbage): what it held, to tell the user.
+    pub fn took_over(&self) -> Option<&str> {
+        self.took_over.as_deref()
     }
 
     /// Keeps the lock file for a child started with [`HANDOFF_ENV`] set to
@@ -276,19 +358,51 @@ mod tests {
         let tmp = tempfile::tempdir().unwrap();
         let dir = tmp.path().join("run");
         let first = RunLock::acquire(&dir).unwrap();
-        assert_eq!(holder(&dir), Some(std::process::id()));
-        // Another live process holds it: pid 1 (init) is always alive.
-        std::fs::write(first.path(), "1\n").unwrap();
+        let me = std::process::id();
+        assert_eq!(holder(&dir), Some(me));
+        assert!(first.took_over().is_none());
         let e = RunLock::acquire(&dir).unwrap_err();
-        assert!(matches!(e, LockError::Held { pid: 1, .. }), "{e:?}");
+        assert!(
+            matches!(e, LockError::Held { pid, .. } if pid == me),
+            "{e:?}"
+        );
         let msg = e.to_string();
         assert!(
-            msg.contains("process 1") && msg.contains(&dir.display().to_string()),
+            msg.contains(&format!("process {me}")) && msg.contains(&dir.display().to_string()),
             "{msg}"
         );
-        // Dropping a lock someone else holds now leaves their file alone.
+        // Another process took it over meanwhile: dropping ours leaves its file alone.
+        std::fs::write(first.path(), format!("{}\n", DEAD)).unwrap();
         drop(first);
-        assert_eq!(read_pid(&dir.join(LOCK_FILE)), Some(1));
+        assert_eq!(read_pid(&dir.join(LOCK_FILE)), Some(DEAD));
+    }
+
+    /// A lock naming a live process that is not the one that wrote it (a pid
+    /// reused by another program: a `sleep` here, or this process with
+    /// another start time) is taken over, and says so.
+    #[test]
+    fn a_live_unrelated_process_lock_is_taken_over_and_says_so() {
+        let tmp = tempfile::tempdir().unwrap();
+        let lock = tmp.path().join(LOCK_FILE);
+        let me = std::process::id();
+        let mut other = std::process::Command::new("sleep")
+            .arg("30")
+            .spawn()
+            .unwrap();
+        let texts = [format!("{}\n", other.id()), format!("{me} 1\n")];
+        for text in texts {
+            std::fs::write(&lock, &text).unwrap();
+            assert_eq!(holder(tmp.path()), None, "{text}");
+            let l = RunLock::acquire(tmp.path()).unwrap();
+            let note = l.took_over().unwrap_or_default().to_string();
+            assert!(
+                note.contains("took over") && note.contains("alive but not"),
+                "{note}"
+            );
+            assert_eq!(read_pid(l.path()), Some(me));
+        }
+        let _ = other.kill();
+        let _ = other.wait();
     }
 
     #[test]

@@ -146,8 +146,9 @@ fn a_run_taken_meanwhile_by_another_process_is_not_touched() {
     assert_eq!(
         std::fs::read_to_string(other.join(LOCK_FILE))
             .unwrap()
-            .trim(),
-        std::process::id().to_string()
+            .split_whitespace()
+            .next(),
+        Some(std::process::id().to_string().as_str())
     );
 }
 
