@@ -441,6 +441,10 @@ impl Workers for Coordinator {
         in_job_order(queue.into_slots())
     }
 
+    fn keeps_es_replicas(&self) -> bool {
+        true
+    }
+
     fn es_told(&mut self, tell: EsTell) -> Result<(), ErlError> {
         Coordinator::es_told(self, tell)
     }

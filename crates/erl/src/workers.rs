@@ -29,6 +29,12 @@ pub trait Workers: Send {
         generation: Option<u64>,
     ) -> Result<Vec<Episode>, ErlError>;
 
+    /// Whether the workers keep ES replicas that must hear every tell
+    /// ([`es_told`](Self::es_told)); the trainer builds the message only then.
+    fn keeps_es_replicas(&self) -> bool {
+        false
+    }
+
     /// The ES was told a generation (workers that keep ES replicas follow).
     fn es_told(&mut self, _tell: EsTell) -> Result<(), ErlError> {
         Ok(())

@@ -211,10 +211,14 @@ impl Trainer {
             None => es.tell(&returns)?,
         };
         g.es_s += t1.elapsed().as_secs_f64();
-        self.workers.es_told(crate::dist::EsTell {
-            returns: returns.clone(),
-            injection: r.injected.clone().map(|x| (x, r.episodes[r.lambda].ret)),
-        })?;
+        // The tell travels (copies of the returns and the injected actor)
+        // only to workers that keep ES replicas.
+        if self.workers.keeps_es_replicas() {
+            self.workers.es_told(crate::dist::EsTell {
+                returns: returns.clone(),
+                injection: r.injected.clone().map(|x| (x, r.episodes[r.lambda].ret)),
+            })?;
+        }
         let (mean_ret, _) = mean_std(&returns);
         let best = returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
         g.metrics
