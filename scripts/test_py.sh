@@ -4,7 +4,9 @@
 # dev profile, so that the Rust test build is reused; RPSA_PY_PROFILE=release
 # for an optimised one), builds the `rpsa` CLI the tests compare against, and
 # runs pytest on crates/py/tests. The slow learning test is left out; run it
-# with `scripts/test_py.sh -m slow` (extra arguments go to pytest).
+# with `scripts/test_py.sh -m slow` (extra arguments go to pytest). So are the
+# tests that need PyTorch (not in the test venv: a 5 GB install); run them with
+# `RPSA_PY_VENV=<a venv with torch, e.g. scripts/reference/torch_sac's> scripts/test_py.sh -m torch`.
 set -euo pipefail
 root=$(cd "$(dirname "$0")/.." && pwd)
 cd "$root"
@@ -20,6 +22,6 @@ PATH="$venv/bin:$PATH" MATURIN_PEP517_ARGS="--profile $profile" \
 # Run from the tests' folder, so that `import rpsa` is the installed package.
 cd crates/py/tests
 if [ "$#" -eq 0 ]; then
-  set -- -m "not slow"
+  set -- -m "not slow and not torch"
 fi
 exec "$venv/bin/python" -m pytest -q -p no:cacheprovider "$@"

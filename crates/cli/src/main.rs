@@ -10,6 +10,7 @@ mod demo;
 mod env_cmd;
 mod es;
 mod experiment;
+mod export_cmd;
 mod plot;
 mod ranks;
 mod report;
@@ -44,6 +45,8 @@ enum Command {
     Resume(train_cmd::ResumeArgs),
     /// Evaluate a run's saved policy: mean ± std return of deterministic episodes.
     Eval(train_cmd::EvalArgs),
+    /// Write a run's policy to a file: safetensors (PyTorch's tensor layout) or ONNX.
+    Export(export_cmd::ExportArgs),
     /// Run a grid of training runs (algorithms × environments × seeds) resumably; --status shows progress.
     Experiment(experiment::ExperimentArgs),
     /// Draw Figure 2: evaluation return against environment steps, mean and band over seeds (PNG and SVG).
@@ -110,6 +113,7 @@ fn run(cli: Cli, ranks: &ranks::Ranks) -> Result<()> {
         Command::Train(args) => train_cmd::train(&args, ranks),
         Command::Resume(args) => train_cmd::resume(&args, ranks),
         Command::Eval(args) => train_cmd::eval(&args),
+        Command::Export(args) => export_cmd::run(&args),
         Command::Experiment(args) => experiment::run(&args, ranks),
         Command::Plot(args) => plot::run(&args),
         Command::Report(args) => report::run(&args),

@@ -95,6 +95,11 @@ pub struct EvalArgs {
     /// x velocity and the last x position
     #[arg(long)]
     pub breakdown: bool,
+    /// Also write each episode's observations and actions to FILE (JSON:
+    /// policy, seed, and per episode `obs`, `actions`, `return`), e.g. to
+    /// check an exported policy against them
+    #[arg(long, value_name = "FILE")]
+    pub record: Option<PathBuf>,
 }
 
 fn progress(quiet: bool, target: u64, done: u64) -> ProgressBar {
@@ -354,9 +359,25 @@ pub fn serve(ranks: &Ranks) -> Result<()> {
 pub fn eval(args: &EvalArgs) -> Result<()> {
     let mut trainer =
         Trainer::resume(&args.dir).with_context(|| format!("loading {}", args.dir.display()))?;
-    let (name, returns, breakdown) = if args.breakdown || args.policy.is_some() {
-        let (name, eps) =
-            trainer.evaluate_breakdown(args.policy.as_deref(), args.episodes, args.seed)?;
+    let mut record = args.record.as_ref().map(|_| Vec::new());
+    let (name, returns, breakdown) = if args.breakdown || args.policy.is_some() || record.is_some()
+    {
+        let (name, eps) = trainer.evaluate_recorded(
+            args.policy.as_deref(),
+            args.episodes,
+            args.seed,
+            record.as_mut(),
+        )?;
+        if let (Some(path), Some(trajs)) = (&args.record, &record) {
+            let episodes: Vec<_> = trajs
+                .iter()
+                .zip(&eps)
+                .map(|(t, e)| serde_json::json!({"obs": t.obs, "actions": t.actions, "return": e.ret}))
+                .collect();
+            let json = serde_json::json!({"policy": name, "seed": args.seed, "episodes": episodes});
+            rpsa_core::fsio::atomic_write(path, json.to_string().as_bytes())
+                .with_context(|| format!("writing {}", path.display()))?;
+        }
         let returns: Vec<f64> = eps.iter().map(|e| e.ret).collect();
         (name, returns, Some(eps))
     } else {

@@ -6,6 +6,8 @@
 //! - [`train`]: the trainer (`rpsa.train`, `rpsa.resume`), with the GIL
 //!   released, on a built-in task or on a Python `gymnasium.Env`
 //!   ([`foreign`]).
+//! - [`policy`]: a trained policy from a run or a file (`rpsa.Policy`):
+//!   actions from NumPy, its tensors, safetensors and ONNX export.
 //!
 //! The Python layer (`python/rpsa/`) checks the installed `mujoco` and
 //! `gymnasium` before importing this module, and holds the docstrings users
@@ -16,6 +18,7 @@ mod env;
 mod errors;
 mod es;
 mod foreign;
+mod policy;
 mod train;
 
 use pyo3::prelude::*;
@@ -49,5 +52,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     es::register(m)?;
     env::register(m)?;
     train::register(m)?;
+    policy::register(m)?;
     Ok(())
 }

@@ -89,7 +89,7 @@ fn config_to_json(text: &str) -> PyResult<String> {
 
 /// Makes the trainer's environments with the Python callable `make_spec`
 /// (which returns `rpsa._foreign.inspect_env`'s tuple).
-fn factory(make_spec: Py<PyAny>, errors: ErrorSlot) -> EnvFactory {
+pub(crate) fn factory(make_spec: Py<PyAny>, errors: ErrorSlot) -> EnvFactory {
     Arc::new(move || {
         Python::with_gil(|py| {
             let made = make_spec

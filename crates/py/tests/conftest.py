@@ -36,3 +36,8 @@ def pytest_configure(config):
         "markers",
         "slow: minutes of training (run with `scripts/test_py.sh -m slow`; CI leaves them out)",
     )
+    config.addinivalue_line(
+        "markers",
+        "torch: needs PyTorch, which the test venv leaves out (a 5 GB install); run with "
+        "`RPSA_PY_VENV=<a venv with torch> scripts/test_py.sh -m torch`",
+    )

@@ -80,6 +80,9 @@ pub enum RlError {
         learner: &'static str,
         what: &'static str,
     },
+    /// A policy file (safetensors or ONNX export) that cannot be written or read.
+    #[error("policy file: {0}")]
+    PolicyFile(String),
     /// An error reported by an environment.
     #[error("environment: {0}")]
     Env(String),

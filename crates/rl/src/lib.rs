@@ -15,6 +15,7 @@
 //!   `save_state`/`load_state`.
 //! - [`Td3`], [`Td3Config`]: TD3 with SB3's defaults and the RL Zoo's exploration noise.
 //! - [`FlatPolicy`], [`ActorLayout`]: the flat-vector layout (see [`policy`]).
+//! - [`export`]: a policy out as safetensors or ONNX, in PyTorch's tensor layout.
 //!
 //! The SAC collection loop (warm-up, when updates start, evaluations) is the
 //! trainer's, in `rpsa-erl` (`Trainer::sac_episode`): one loop for `rpsa
@@ -30,6 +31,7 @@ mod codec;
 pub mod config;
 mod engine;
 pub mod error;
+pub mod export;
 mod fused;
 pub mod learner;
 mod nn;

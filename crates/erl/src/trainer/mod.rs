@@ -201,6 +201,14 @@ pub enum RunEnd {
     Stopped,
 }
 
+/// One evaluation episode as the policy saw it: each step's observation and
+/// the action it gave (environment scale).
+#[derive(Debug, Clone, Default, PartialEq, serde::Serialize)]
+pub struct Trajectory {
+    pub obs: Vec<Vec<f64>>,
+    pub actions: Vec<Vec<f64>>,
+}
+
 /// The trainer of one run directory.
 pub struct Trainer {
     cfg: TrainConfig,
@@ -742,6 +750,19 @@ impl Trainer {
         episodes: usize,
         seed: u64,
     ) -> Result<(String, Vec<EpisodeBreakdown>), ErlError> {
+        self.evaluate_recorded(name, episodes, seed, None)
+    }
+
+    /// [`Self::evaluate_breakdown`], also keeping each episode's
+    /// observations and the actions the policy gave for them in `record`
+    /// (one [`Trajectory`] an episode) where it is given.
+    pub fn evaluate_recorded(
+        &mut self,
+        name: Option<&str>,
+        episodes: usize,
+        seed: u64,
+        mut record: Option<&mut Vec<Trajectory>>,
+    ) -> Result<(String, Vec<EpisodeBreakdown>), ErlError> {
         let (name, policy) = self.policy(name)?;
         let mut scratch = rpsa_agents::Scratch::new(policy.layout());
         let env = self
@@ -750,8 +771,13 @@ impl Trainer {
             .ok_or_else(|| ErlError::Data("no environment".into()))?;
         let mut out = Vec::with_capacity(episodes);
         for e in 0..episodes as u64 {
+            let mut traj = record.as_ref().map(|_| Trajectory::default());
             let mut act = |obs: &[f64], a: &mut [f64]| -> Result<(), ErlError> {
                 policy.act_with(obs, a, &mut scratch)?;
+                if let Some(t) = traj.as_mut() {
+                    t.obs.push(obs.to_vec());
+                    t.actions.push(a.to_vec());
+                }
                 Ok(())
             };
             let seed = episode_seed(seed, &[streams::EVAL, u64::MAX, e]);
@@ -760,6 +786,9 @@ impl Trainer {
                 seed,
                 &mut act,
             )?);
+            if let (Some(r), Some(t)) = (record.as_deref_mut(), traj) {
+                r.push(t);
+            }
         }
         Ok((name, out))
     }

@@ -5,6 +5,9 @@ RPSA-RL trainer, in Rust, from Python.
 - ``make``: a built-in task as a ``gymnasium.Env`` (``rpsa.envs``).
 - ``train``, ``resume``, ``load_run``: the trainer of ``rpsa train``, on a
   built-in task or on any ``gymnasium.Env`` (``rpsa.train``).
+- ``load_run(dir).policy(name)``, ``load_policy(path)``: a trained policy,
+  with SB3's ``predict``, ``state_dict``, ``to_torch`` and safetensors/ONNX
+  files (``rpsa.policy``).
 
 Importing rpsa checks that ``mujoco==3.17.0`` and ``gymnasium==1.4.0`` are
 installed (their ``libmujoco.so`` and MJCF models are the ones rpsa uses).
@@ -20,6 +23,7 @@ _install.check(_core)
 
 from .envs import RustEnv, env_ids, make  # noqa: E402
 from .es import R1ES, fmin, test_function  # noqa: E402
+from .policy import Policy, load_policy  # noqa: E402
 from .train import load_run, resume, train  # noqa: E402
 
 __version__ = _core.__version__
@@ -34,4 +38,6 @@ __all__ = [
     "train",
     "resume",
     "load_run",
+    "Policy",
+    "load_policy",
 ]

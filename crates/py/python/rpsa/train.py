@@ -13,6 +13,7 @@ import numpy as np
 
 from . import _core
 from ._foreign import EnvFactory
+from .policy import Policy, run_policy
 
 
 class TrainResult(NamedTuple):
@@ -36,6 +37,21 @@ class Run(NamedTuple):
     """The resolved config (``config.toml``)."""
     meta: dict
     """``meta.json``."""
+    dir: str = ""
+    """The run directory."""
+
+    def policy(self, name: str = "reported", env: Callable | None = None) -> Policy:
+        """The run's policy ``name``: ``reported`` (the one its last
+        evaluation chose), ``es_mean`` (the ES mean) or the learner's actor
+        (``sac``, ``td3``), from its checkpoint, as ``rpsa eval`` and ``rpsa
+        export`` take it. A run on your own environment needs its env
+        callable again (``env=``)."""
+        if env is None and self.config.get("foreign_env"):
+            raise ValueError(
+                f"{self.dir} was trained on an environment of yours "
+                f"({self.config.get('env')!r}); pass it again: run.policy({name!r}, env=...)"
+            )
+        return run_policy(self.dir, name, env)
 
 
 def _last_eval(dir: str) -> float | None:
@@ -233,4 +249,4 @@ def load_run(dir: str | os.PathLike, as_frame: bool | None = None) -> Run:
         import pandas as pd
 
         metrics, evals = pd.DataFrame(metrics), pd.DataFrame(evals)
-    return Run(metrics, evals, config, meta)
+    return Run(metrics, evals, config, meta, dir)
