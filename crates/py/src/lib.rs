@@ -44,11 +44,20 @@ fn check_install() -> PyResult<()> {
     Ok(())
 }
 
+/// Runs the `rpsa` command line with `argv` (the program name first) and
+/// returns its exit status; the `rpsa` console script of the wheel
+/// (`rpsa/_cli.py`) calls it, so that `pip install` gives the CLI too.
+#[pyfunction]
+fn cli_main(py: Python<'_>, argv: Vec<String>) -> u8 {
+    py.allow_threads(|| rpsa_rl::main_with_args(argv))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     m.add_function(wrap_pyfunction!(mujoco_version, m)?)?;
     m.add_function(wrap_pyfunction!(check_install, m)?)?;
+    m.add_function(wrap_pyfunction!(cli_main, m)?)?;
     es::register(m)?;
     env::register(m)?;
     train::register(m)?;
