@@ -17,7 +17,9 @@ use crate::cem::{Cem, CemConfig};
 use crate::dynamic::DynStrategy;
 use crate::lambda::{LambdaControl, Resizable, Rpsa};
 use crate::lmmaes::{Lmmaes, LmmaesConfig};
+use crate::openai_es::{OpenAiEs, OpenAiEsConfig};
 use crate::r1es::{R1es, R1esConfig};
+use crate::rmes::{Rmes, RmesConfig};
 use crate::sepcmaes::{SepCmaes, SepCmaesConfig};
 use crate::strategy::Maximize;
 
@@ -52,6 +54,8 @@ fn builtin() -> BTreeMap<String, Builder> {
     m.insert("sepcmaes".into(), build_sepcmaes);
     m.insert("lmmaes".into(), build_lmmaes);
     m.insert("cem".into(), build_cem);
+    m.insert("rmes".into(), build_rmes);
+    m.insert("openai-es".into(), build_openai_es);
     m
 }
 
@@ -153,4 +157,33 @@ fn build_cem(cfg: &EsConfig) -> Result<Box<dyn DynStrategy>, EsError> {
     let mut o: CemConfig = options(cfg)?;
     o.seed = cfg.seed;
     finish(Cem::new(o, cfg.m0.clone(), cfg.sigma0)?, cfg)
+}
+
+fn build_rmes(cfg: &EsConfig) -> Result<Box<dyn DynStrategy>, EsError> {
+    let mut o: RmesConfig = options(cfg)?;
+    o.seed = cfg.seed;
+    finish(Rmes::new(o, cfg.m0.clone(), cfg.sigma0)?, cfg)
+}
+
+/// σ0 is OpenAI-ES's fixed noise standard deviation. Under RPSA, λ must stay
+/// even (mirrored pairs): the resolved bounds λ_min, λ_max must be even, and
+/// an odd λ from eq. (20) is rounded up ([`OpenAiEs`]'s `set_lambda`), which
+/// keeps it inside them.
+fn build_openai_es(cfg: &EsConfig) -> Result<Box<dyn DynStrategy>, EsError> {
+    let mut o: OpenAiEsConfig = options(cfg)?;
+    o.seed = cfg.seed;
+    let es = OpenAiEs::new(o, cfg.m0.clone(), cfg.sigma0)?;
+    if let LambdaControl::Rpsa(r) = &cfg.lambda {
+        let b = r.validate(crate::Strategy::lambda(&es))?;
+        if let Some((field, v)) = [("lambda_min", b.min), ("lambda_max", b.max)]
+            .into_iter()
+            .find(|(_, v)| v % 2 == 1)
+        {
+            return Err(EsError::Registry(format!(
+                "es.lambda.{field} = {v}: openai-es samples mirrored pairs, so RPSA's \
+                 bounds must be even"
+            )));
+        }
+    }
+    finish(es, cfg)
 }

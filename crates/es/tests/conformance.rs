@@ -1,5 +1,6 @@
 //! Conformance of the large-scale strategies with their PyPop7 0.0.82
-//! classes (sep-CMA-ES with `SEPCMAES`, LM-MA-ES with `LMMAES`), in the setup
+//! classes (sep-CMA-ES with `SEPCMAES`, LM-MA-ES with `LMMAES`, Rm-ES with
+//! `RMES`), in the setup
 //! of `rpsa es --es KIND --fn F --dim N --sigma0 20/3 --x0 uniform:-10:10
 //! --target 1e-8 --max-evals B`: median evaluations to f <= 1e-8 within ±20%
 //! of PyPop7's on sphere-100, cigar-100 and sphere-1000, and within ±35% on
@@ -148,4 +149,24 @@ fn lmmaes_sphere_1000() {
 #[test]
 fn lmmaes_rosenbrock_100() {
     check("lmmaes", TestFunction::Rosenbrock, 100, 0.35);
+}
+
+#[test]
+fn rmes_sphere_100() {
+    check("rmes", TestFunction::Sphere, 100, 0.20);
+}
+
+#[test]
+fn rmes_cigar_100() {
+    check("rmes", TestFunction::Cigar, 100, 0.20);
+}
+
+#[test]
+fn rmes_sphere_1000() {
+    check("rmes", TestFunction::Sphere, 1000, 0.20);
+}
+
+#[test]
+fn rmes_rosenbrock_100() {
+    check("rmes", TestFunction::Rosenbrock, 100, 0.35);
 }

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """PyPop7 0.0.82 reference data for rpsa-es's large-scale strategies.
 
-Runs PyPop7's class for --class sepcmaes (`es.sepcmaes.SEPCMAES`) or lmmaes
-(`es.lmmaes.LMMAES`) on `pypop7.benchmarks.base_functions`
+Runs PyPop7's class for --class sepcmaes (`es.sepcmaes.SEPCMAES`), lmmaes
+(`es.lmmaes.LMMAES`) or rmes (`es.rmes.RMES`) on `pypop7.benchmarks.base_functions`
 (sphere and cigar at n = 100, sphere at n = 1000, rosenbrock at n = 100), bounds
 [-10, 10]^n (the initial mean is drawn uniformly inside them by PyPop7),
 sigma = 20/3, fitness_threshold = 1e-8, seeds 0..SEEDS-1, every other option
@@ -23,15 +23,18 @@ import numpy as np
 from importlib.metadata import version
 from pypop7.benchmarks import base_functions
 from pypop7.optimizers.es.lmmaes import LMMAES
+from pypop7.optimizers.es.rmes import RMES
 from pypop7.optimizers.es.sepcmaes import SEPCMAES
 
-CLASSES = {"sepcmaes": SEPCMAES, "lmmaes": LMMAES}
+CLASSES = {"sepcmaes": SEPCMAES, "lmmaes": LMMAES, "rmes": RMES}
 # (function, n, evaluation budget) per class.
 CASES = {
     "sepcmaes": [("sphere", 100, 200_000), ("cigar", 100, 400_000), ("sphere", 1000, 1_000_000),
                  ("rosenbrock", 100, 2_000_000)],
     "lmmaes": [("sphere", 100, 200_000), ("cigar", 100, 1_000_000), ("sphere", 1000, 1_000_000),
                ("rosenbrock", 100, 1_000_000)],
+    "rmes": [("sphere", 100, 200_000), ("cigar", 100, 400_000), ("sphere", 1000, 1_000_000),
+             ("rosenbrock", 100, 2_000_000)],
 }
 
 
