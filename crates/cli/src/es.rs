@@ -36,7 +36,7 @@ pub enum WeightsArg {
 
 #[derive(Args, Debug)]
 pub struct EsArgs {
-    /// The strategy: a registered kind (r1es)
+    /// The strategy: a registered kind (r1es, sepcmaes, lmmaes, cem, rmes, openai-es)
     #[arg(long = "es", default_value = "r1es")]
     pub kind: String,
     /// A setting of the strategy's own section, KEY=VALUE (VALUE as JSON, or

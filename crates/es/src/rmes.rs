@@ -1,5 +1,5 @@
 //! Rm-ES (Li & Zhang, "A simple yet efficient evolution strategy for
-//! large-scale black-box optimization", IEEE TEVC 22(5), 2018, section IV,
+//! large-scale black-box optimization", IEEE TEVC 22(5), 2018,
 //! Algorithms 2 and 3): R1-ES with the one evolution path of its covariance
 //! replaced by m paths p̂_1..p̂_m recorded at generations spaced about T
 //! apart, so that sampling and memory are O(m n), never an n × n matrix.
