@@ -322,16 +322,17 @@ impl Strategy for OpenAiEs {
         let a = c.lr * (1.0 - c.beta2.powf(s)).sqrt() / (1.0 - c.beta1.powf(s));
         let (mut g_sq, mut step_sq, mut theta_sq) = (0.0, 0.0, 0.0);
         let st = &mut self.state;
-        for j in 0..n {
-            g[j] /= lambda as f64;
-            g_sq += g[j] * g[j];
-            let grad = -g[j] + c.l2coeff * st.mean[j];
-            st.adam_m[j] = c.beta1 * st.adam_m[j] + (1.0 - c.beta1) * grad;
-            st.adam_v[j] = c.beta2 * st.adam_v[j] + (1.0 - c.beta2) * (grad * grad);
-            let step = -a * st.adam_m[j] / (st.adam_v[j].sqrt() + c.epsilon);
-            theta_sq += st.mean[j] * st.mean[j];
+        let moments = st.adam_m.iter_mut().zip(st.adam_v.iter_mut());
+        for ((gj, theta), (m, v)) in g.iter_mut().zip(st.mean.iter_mut()).zip(moments) {
+            *gj /= lambda as f64;
+            g_sq += *gj * *gj;
+            let grad = -*gj + c.l2coeff * *theta;
+            *m = c.beta1 * *m + (1.0 - c.beta1) * grad;
+            *v = c.beta2 * *v + (1.0 - c.beta2) * (grad * grad);
+            let step = -a * *m / (v.sqrt() + c.epsilon);
+            theta_sq += *theta * *theta;
             step_sq += step * step;
-            st.mean[j] += step;
+            *theta += step;
         }
         st.ranked.clear();
         st.ranked.extend(self.idx.iter().map(|&i| fitness[i]));

@@ -28,7 +28,7 @@
 //! gap to it exceeds T, as in PyPop7).
 //!
 //! Departures from PyPop7, each for the ask/tell setting of this crate:
-//! - no restarts (PyPop7 restarts on stagnation and doubles d_σ; see
+//! - no restarts (PyPop7 restarts on stagnation, doubling λ and d_σ; see
 //!   [`crate::sepcmaes`] on restarts here);
 //! - m = 1 is allowed (PyPop7's `np.min` of an empty gap list fails): the one
 //!   path is p itself, one generation late, and the sampling is R1-ES's;
