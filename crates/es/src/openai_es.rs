@@ -1,8 +1,8 @@
 //! OpenAI-ES (Salimans, Ho, Chen, Sidor & Sutskever, "Evolution Strategies
-//! as a Scalable Alternative to Reinforcement Learning", 2017, Algorithm 1
-//! with the mirrored sampling, fitness shaping and weight decay of its
-//! section 2.2 and appendix, as in its public code `es_distributed/es.py`
-//! and `optimizers.py`): a fixed isotropic Gaussian around θ whose mean
+//! as a Scalable Alternative to Reinforcement Learning", 2017: Algorithm 1
+//! with the mirrored sampling, rank-based fitness shaping and weight decay
+//! the paper describes, as its public code `es_distributed/es.py` and
+//! `optimizers.py` applies them): a fixed isotropic Gaussian around θ whose mean
 //! follows an Adam step on a search-gradient estimate.
 //!
 //! Generation t draws `ε_k ~ N(0, I)` for k < λ/2 and asks the mirrored
