@@ -20,6 +20,7 @@ pub mod functions;
 pub mod init;
 pub mod lambda;
 pub mod lmmaes;
+pub mod nonfinite;
 pub mod r1es;
 pub mod ranking;
 pub mod registry;

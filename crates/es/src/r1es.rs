@@ -103,17 +103,24 @@ pub struct R1esState {
     /// Index t of the next generation to sample.
     pub generation: u64,
     /// Mean m_t.
+    #[serde(with = "crate::nonfinite::vec")]
     pub mean: Vec<f64>,
     /// Step size σ_t.
+    #[serde(with = "crate::nonfinite")]
     pub sigma: f64,
     /// Evolution path (principal search direction) p_t.
+    #[serde(with = "crate::nonfinite::vec")]
     pub path: Vec<f64>,
     /// Cumulative rank rate s_t (eq. 14).
+    #[serde(with = "crate::nonfinite")]
     pub s: f64,
     /// Population size λ_t of the next generation.
     pub lambda: usize,
     /// Fitness of the previous generation, sorted ascending (F_t); empty before
     /// the first generation unless [`Strategy::tell_initial_fitness`] was used.
+    /// Non-finite values (a fitness of `inf`) are written as strings
+    /// ([`crate::nonfinite`]); finite ones as plain numbers.
+    #[serde(with = "crate::nonfinite::vec")]
     pub prev_fitness: Vec<f64>,
     /// The `rpsa` entry of states written when RPSA lived inside R1-ES: read
     /// and dropped (RPSA's state is now [`crate::Rpsa`]'s, which takes it
@@ -599,9 +606,12 @@ impl Strategy for R1es {
         }
         check_finite("state.mean", &state.mean)?;
         check_finite("state.path", &state.path)?;
-        if !(state.sigma > 0.0 && state.sigma.is_finite()) {
+        // σ may have overflowed to inf or underflowed to 0 in a run (the
+        // `sigma_not_finite` stop of the driver and rpsa.R1ES): such a state
+        // is restored as it was written.
+        if state.sigma.is_nan() || state.sigma < 0.0 {
             return Err(EsError::IncompatibleState(format!(
-                "sigma = {} must be finite and > 0",
+                "sigma = {} must be >= 0",
                 state.sigma
             )));
         }

@@ -18,6 +18,7 @@ use crate::errors::{es_err, value_err};
 #[serde(deny_unknown_fields)]
 struct StopOptions {
     /// Stop once a fitness at or below this was told (pycma `ftarget`).
+    #[serde(default, with = "rpsa_es::nonfinite::option")]
     ftarget: Option<f64>,
     /// Stop after this many evaluations (pycma `maxfevals`).
     maxfevals: Option<u64>,
@@ -25,6 +26,7 @@ struct StopOptions {
     maxiter: Option<u64>,
     /// Stop when σ falls below this (PyPop7's `sigma_threshold`, `rpsa es
     /// --min-sigma`). Default 1e-12.
+    #[serde(default, with = "rpsa_es::nonfinite::option")]
     tolsigma: Option<f64>,
 }
 
@@ -32,9 +34,12 @@ struct StopOptions {
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct Options {
+    // Infinite floats arrive as the strings "inf" / "-inf" (`to_json`).
+    #[serde(default, with = "rpsa_es::nonfinite::option")]
     ftarget: Option<f64>,
     maxfevals: Option<u64>,
     maxiter: Option<u64>,
+    #[serde(default, with = "rpsa_es::nonfinite::option")]
     tolsigma: Option<f64>,
     c_cov: Option<f64>,
     c: Option<f64>,
@@ -157,6 +162,9 @@ struct Saved {
     stop: StopOptions,
     threads: Option<usize>,
     evaluations: u64,
+    /// `inf` before the first evaluation; non-finite values are strings
+    /// ([`rpsa_es::nonfinite`]).
+    #[serde(with = "rpsa_es::nonfinite")]
     best_f: f64,
     best_x: Vec<f64>,
     asked: bool,
@@ -498,6 +506,13 @@ impl PyR1es {
     #[getter]
     fn dim(&self) -> usize {
         self.es.dim()
+    }
+
+    /// The seed of every random draw (the one given, or the one drawn for
+    /// `seed=None`).
+    #[getter]
+    fn seed(&self) -> u64 {
+        self.es.config().seed
     }
 
     /// Generations told (pycma's `countiter`).
