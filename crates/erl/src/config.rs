@@ -483,8 +483,15 @@ impl TrainConfig {
             migrate_lambda(t);
         }
         let text = toml::to_string(&value).map_err(|e| ErlError::Config(e.to_string()))?;
-        let cfg: TrainConfig =
-            toml::from_str(&text).map_err(|e| ErlError::Config(e.to_string()))?;
+        let cfg: TrainConfig = toml::from_str(&text).map_err(|e| {
+            // The text is generated here, so its line numbers mean nothing to
+            // whoever wrote the config: the error names the dotted key instead.
+            let key = e.span().and_then(|s| key_at(&text, s.start));
+            ErlError::Config(match key {
+                Some(key) => format!("{key}: {}", e.message().trim_end()),
+                None => e.message().trim_end().to_string(),
+            })
+        })?;
         cfg.validate()?;
         Ok(cfg)
     }
@@ -688,6 +695,55 @@ fn migrate_lambda(root: &mut toml::Table) {
     }
 }
 
+/// The dotted key at byte `offset` of `text`, TOML as `toml::to_string`
+/// writes it (`[table.header]` lines, then `key = value` lines): the key of
+/// that line under the header above it, or the header itself.
+fn key_at(text: &str, offset: usize) -> Option<String> {
+    fn unquote(part: &str) -> String {
+        let p = part.trim();
+        match p.strip_prefix('"').and_then(|q| q.strip_suffix('"')) {
+            Some(q) => q.to_string(),
+            None => p.to_string(),
+        }
+    }
+    fn split_path(path: &str) -> Vec<String> {
+        // Splits at dots outside quotes.
+        let (mut parts, mut cur, mut quoted) = (Vec::new(), String::new(), false);
+        for ch in path.chars() {
+            match ch {
+                '"' => {
+                    quoted = !quoted;
+                    cur.push(ch);
+                }
+                '.' if !quoted => parts.push(unquote(&std::mem::take(&mut cur))),
+                _ => cur.push(ch),
+            }
+        }
+        parts.push(unquote(&cur));
+        parts
+    }
+    let mut table: Vec<String> = Vec::new();
+    let mut pos = 0;
+    for line in text.split_inclusive('\n') {
+        let end = pos + line.len();
+        let t = line.trim();
+        if t.starts_with('[') {
+            let inner = t.trim_start_matches('[').trim_end_matches(']');
+            table = split_path(inner);
+            if offset < end {
+                return Some(table.join("."));
+            }
+        } else if offset < end {
+            let (key, _) = t.split_once('=')?;
+            let mut path = table.clone();
+            path.extend(split_path(key));
+            return Some(path.join("."));
+        }
+        pos = end;
+    }
+    None
+}
+
 fn merge(base: &mut toml::Value, overlay: toml::Value) {
     match (base, overlay) {
         (toml::Value::Table(b), toml::Value::Table(o)) => {
@@ -807,6 +863,38 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("episodez") && e.contains("episodes"), "{e}");
+    }
+
+    #[test]
+    fn type_errors_name_the_dotted_key_not_a_line() {
+        let e = TrainConfig::resolve(base(), None, &["sac.batch_size=\"big\"".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("sac.batch_size: invalid type"), "{e}");
+        assert!(!e.contains("line"), "{e}");
+        let e = TrainConfig::resolve(base(), Some("[eval]\nepisodez = 3\n"), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.starts_with("eval.episodez: unknown field"), "{e}");
+        let e = TrainConfig::resolve(base(), None, &["sac.batchsize=3".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("sac.batchsize: unknown field `batchsize`"),
+            "{e}"
+        );
+        assert!(!e.contains("line"), "{e}");
+    }
+
+    #[test]
+    fn key_at_reads_headers_and_quoted_keys() {
+        let text = "a = 1\n[x.\"y.z\"]\nb = 2\n\"c d\" = 3\n";
+        assert_eq!(key_at(text, 0).as_deref(), Some("a"));
+        let at = |s: &str| text.find(s).unwrap();
+        assert_eq!(key_at(text, at("[x")).as_deref(), Some("x.y.z"));
+        assert_eq!(key_at(text, at("2")).as_deref(), Some("x.y.z.b"));
+        assert_eq!(key_at(text, at("3")).as_deref(), Some("x.y.z.c d"));
+        assert_eq!(key_at(text, text.len()), None);
     }
 
     #[test]
