@@ -15,4 +15,4 @@ pub mod workers;
 
 pub use config::{Algo, InjectionMode, RunArgs, Scheme, TrainConfig};
 pub use error::ErlError;
-pub use trainer::{EnvFactory, GenerationReport, IsaChange, RunEnd, Trainer};
+pub use trainer::{EnvFactory, EpisodeRecord, GenerationReport, IsaChange, RunEnd, Trainer};

@@ -186,7 +186,28 @@ pub struct GenerationReport {
     pub eval: Option<Metrics>,
     /// Every evaluation made during the generation.
     pub evals: Vec<Metrics>,
+    /// The generation's training episodes (ES candidates, the injected
+    /// actor, the learner's own), in the order their steps are counted.
+    pub episodes: Vec<EpisodeRecord>,
     pub steps_per_s: f64,
+}
+
+/// One training episode of a generation ([`GenerationReport::episodes`]).
+/// Evaluation and selection episodes are not training episodes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct EpisodeRecord {
+    /// Who played it: `"es"` (a candidate of the ES), `"injected"` (the
+    /// learner's actor evaluated among them, `rl-to-es`), or the learner's
+    /// kind (`"sac"`, `"td3"`) for its own episode.
+    pub source: &'static str,
+    /// The candidate's index in the generation's population (`"es"` only).
+    pub index: Option<usize>,
+    /// The return the trainer used (with `reward_noise_std`, the noisy one).
+    pub ret: f64,
+    /// Environment steps of the episode.
+    pub len: u64,
+    /// Environment steps of the run at the episode's last step.
+    pub step: u64,
 }
 
 /// How [`Trainer::run`] ended (an error aside).
@@ -620,7 +641,7 @@ impl Trainer {
             pool.install(|| self.evaluate(0, mean.as_deref()))?;
         }
         while self.c.total_steps < self.cfg.steps {
-            let (metrics, evals) = pool.install(|| self.generation())?;
+            let (metrics, evals, episodes) = pool.install(|| self.generation())?;
             let elapsed = self.started.elapsed().as_secs_f64();
             let report = GenerationReport {
                 total_steps: self.c.total_steps,
@@ -629,6 +650,7 @@ impl Trainer {
                 metrics,
                 eval: evals.last().cloned(),
                 evals,
+                episodes,
                 steps_per_s: (self.c.total_steps - self.steps_at_start) as f64 / elapsed.max(1e-9),
             };
             observe(&report);
@@ -656,13 +678,14 @@ impl Trainer {
     }
 
     /// One generation of Algorithm 1 (see the module docs for its phases);
-    /// returns its metrics record and the evaluation records it made.
-    fn generation(&mut self) -> Result<(Metrics, Vec<Metrics>), ErlError> {
+    /// returns its metrics record, the evaluation records it made and its
+    /// training episodes.
+    fn generation(&mut self) -> Result<(Metrics, Vec<Metrics>, Vec<EpisodeRecord>), ErlError> {
         let mut g =
             phases::Generation::new(self.c.generation, self.cfg.hybrid.omega, self.c.total_steps);
         if self.cfg.algo.is_cem_rl() {
             let rec = self.cem_rl_generation(&mut g)?;
-            return Ok((rec, g.evals));
+            return Ok((rec, g.evals, g.episodes));
         }
         let rollouts = match self.es.is_some() {
             true => {
@@ -680,7 +703,7 @@ impl Trainer {
             self.learner_episode(&mut g)?;
         }
         let rec = self.log_generation(&mut g)?;
-        Ok((rec, g.evals))
+        Ok((rec, g.evals, g.episodes))
     }
 
     /// The registry name of the run's learner (`None`: R1-ES alone).

@@ -11,7 +11,7 @@ use rpsa_core::rng::streams;
 use rpsa_envs::rollout::Episode;
 use rpsa_es::{Injection, Strategy};
 
-use super::{Trainer, episode_seed, mean_std, no_learner};
+use super::{EpisodeRecord, Trainer, episode_seed, mean_std, no_learner};
 use crate::ErlError;
 use crate::config::InjectionMode;
 use crate::rollout::{Job, push_transitions};
@@ -40,6 +40,8 @@ pub(super) struct Generation {
     pub updates: u64,
     /// Evaluation records made during the generation.
     pub evals: Vec<Metrics>,
+    /// The generation's training episodes, in the order their steps count.
+    pub episodes: Vec<EpisodeRecord>,
     pub rollout_s: f64,
     /// Of `rollout_s`: sampling the population and building its policies.
     pub ask_s: f64,
@@ -190,6 +192,18 @@ impl Trainer {
         }
         g.es_steps = episodes.iter().map(|e| e.len as u64).sum();
         self.c.episodes += episodes.len() as u64;
+        let mut step = g.start_step;
+        for (i, ep) in episodes.iter().enumerate() {
+            step += ep.len as u64;
+            let es = i < lambda;
+            g.episodes.push(EpisodeRecord {
+                source: if es { "es" } else { "injected" },
+                index: es.then_some(i),
+                ret: ep.ret,
+                len: ep.len as u64,
+                step,
+            });
+        }
         Ok(())
     }
 
@@ -391,6 +405,13 @@ impl Trainer {
             obs = step.obs;
         }
         self.c.episodes += 1;
+        g.episodes.push(EpisodeRecord {
+            source: kind,
+            index: None,
+            ret,
+            len,
+            step: self.c.total_steps,
+        });
         let rl = self.rl.as_ref().ok_or_else(|| no_learner(&self.cfg))?;
         g.metrics
             .set(format!("charts/{kind}_return"), ret)
@@ -761,6 +782,37 @@ mod tests {
         let (_d, mut t) = trainer(Algo::R1esRl, &["hybrid.omega=2"]);
         let mut g = Generation::new(1, 2, 0);
         assert_eq!(t.ask_and_rollouts(&mut g).unwrap().episodes.len(), 4);
+    }
+
+    #[test]
+    fn a_generation_lists_its_training_episodes_in_step_order() {
+        let (_d, mut t) = trainer(Algo::RpsaRl, &[]);
+        for _ in 0..2 {
+            let start = t.c.total_steps;
+            let (m, _, eps) = t.generation().unwrap();
+            // λ candidates (RPSA may change λ after the first), the injected
+            // actor, the learner's episode.
+            let lambda = eps.len() - 2;
+            assert!(lambda >= 2, "{eps:?}");
+            for (i, e) in eps[..lambda].iter().enumerate() {
+                assert_eq!((e.source, e.index), ("es", Some(i)));
+            }
+            assert_eq!((eps[lambda].source, eps[lambda].index), ("injected", None));
+            assert_eq!(
+                (eps[lambda + 1].source, eps[lambda + 1].index),
+                ("sac", None)
+            );
+            let mut step = start;
+            for e in &eps {
+                step += e.len;
+                assert_eq!(e.step, step);
+            }
+            assert_eq!(step, t.c.total_steps);
+            let best = eps[..lambda].iter().map(|e| e.ret).fold(f64::MIN, f64::max);
+            assert_eq!(m.get("charts/best_return"), Some(best));
+            assert_eq!(m.get("charts/injected_return"), Some(eps[lambda].ret));
+            assert_eq!(m.get("charts/sac_return"), Some(eps[lambda + 1].ret));
+        }
     }
 
     #[test]
