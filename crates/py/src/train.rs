@@ -12,7 +12,8 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyList};
+use rpsa_core::RunDir;
 use rpsa_core::lock::RunLock;
 use rpsa_erl::{
     Algo, EnvFactory, ErlError, GenerationReport, RunArgs, RunEnd, TrainConfig, Trainer,
@@ -76,7 +77,17 @@ fn resolve_config(
         seed,
         threads,
     };
-    let cfg = TrainConfig::from_layers(file.as_deref(), &[], &run).map_err(erl_err)?;
+    let cfg = TrainConfig::from_layers(file.as_deref(), &[], &run).map_err(|e| {
+        erl_err(match e {
+            // The dict is the file layer: "config: " (the error's own prefix)
+            // names it, not "config file: ".
+            ErlError::Config(m) => ErlError::Config(match m.strip_prefix("config file: ") {
+                Some(rest) => rest.to_string(),
+                None => m,
+            }),
+            e => e,
+        })
+    })?;
     cfg.to_toml().map_err(erl_err)
 }
 
@@ -140,6 +151,18 @@ fn report_dict<'py>(py: Python<'py>, r: &GenerationReport) -> PyResult<Bound<'py
         }
         None => d.set_item("eval", py.None())?,
     }
+    let episodes = PyList::empty(py);
+    for e in &r.episodes {
+        let ed = PyDict::new(py);
+        ed.set_item("return", e.ret)?;
+        ed.set_item("length", e.len)?;
+        ed.set_item("step", e.step)?;
+        ed.set_item("generation", r.generation.saturating_sub(1))?;
+        ed.set_item("source", e.source)?;
+        ed.set_item("index", e.index)?;
+        episodes.append(ed)?;
+    }
+    d.set_item("episodes", episodes)?;
     Ok(d)
 }
 
@@ -195,12 +218,44 @@ fn lock(dir: &std::path::Path) -> PyResult<RunLock> {
     RunLock::acquire(dir).map_err(|e| pyo3::exceptions::PyOSError::new_err(e.to_string()))
 }
 
+/// A new run's directory `out` (its lock held): one that holds a run is
+/// refused, or with `overwrite` has the files of that run removed (only
+/// those: [`RunDir::FILES`]).
+fn clear_for_new_run(out: &std::path::Path, overwrite: bool) -> PyResult<()> {
+    let rd = RunDir::new(out);
+    if !rd.holds_run() {
+        return Ok(());
+    }
+    if !overwrite {
+        let dir = out.display().to_string();
+        return Err(pyo3::exceptions::PyFileExistsError::new_err(format!(
+            "{dir} already holds a run: continue it with rpsa.resume({dir:?}), replace it \
+             with rpsa.train(..., overwrite=True), or give another out="
+        )));
+    }
+    for name in RunDir::FILES {
+        let path = rd.file(name);
+        match std::fs::remove_file(&path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+            Err(e) => {
+                return Err(pyo3::exceptions::PyOSError::new_err(format!(
+                    "overwrite=True: cannot remove {}: {e}",
+                    path.display()
+                )));
+            }
+        }
+    }
+    Ok(())
+}
+
 /// Starts a run in `out` with the config `config_toml` (from
 /// `resolve_config`), on the built-in task, or on environments from
-/// `make_env_spec` (a callable; see `rpsa/_foreign.py`). Returns
-/// (total_steps, target_steps, stopped_by_flag).
+/// `make_env_spec` (a callable; see `rpsa/_foreign.py`). A directory that
+/// holds a run is an error, or with `overwrite` has that run's files
+/// removed first. Returns (total_steps, target_steps, stopped_by_flag).
 #[pyfunction]
-#[pyo3(signature = (config_toml, out, make_env_spec=None, stop=None, progress=None))]
+#[pyo3(signature = (config_toml, out, make_env_spec=None, stop=None, progress=None, overwrite=false))]
 fn train(
     py: Python<'_>,
     config_toml: &str,
@@ -208,9 +263,11 @@ fn train(
     make_env_spec: Option<Py<PyAny>>,
     stop: Option<StopFlag>,
     progress: Option<Py<PyAny>>,
+    overwrite: bool,
 ) -> PyResult<(u64, u64, bool)> {
     let cfg = TrainConfig::from_toml(config_toml).map_err(erl_err)?;
     let _lock = lock(&out)?;
+    clear_for_new_run(&out, overwrite)?;
     let errors = ErrorSlot::default();
     let trainer = match make_env_spec {
         None => py.allow_threads(|| Trainer::create(cfg, &out)),
@@ -243,6 +300,15 @@ fn resume(
     progress: Option<Py<PyAny>>,
 ) -> PyResult<(u64, u64, bool)> {
     let _lock = lock(&dir)?;
+    let rd = RunDir::new(&dir);
+    if rd.config().is_file() && !rd.checkpoint().exists() {
+        let d = dir.display().to_string();
+        return Err(value_err(format!(
+            "{d} has no checkpoint yet ({} is missing): nothing to continue; start it again \
+             with rpsa.train(..., out={d:?}, overwrite=True)",
+            RunDir::CHECKPOINT
+        )));
+    }
     let errors = ErrorSlot::default();
     let trainer = match make_env_spec {
         None => py.allow_threads(|| Trainer::resume(&dir)),

@@ -2,11 +2,89 @@
 
 from __future__ import annotations
 
-from typing import Callable, NamedTuple
+import secrets
+from typing import Any, Callable, NamedTuple
 
 import numpy as np
 
 from . import _core
+
+
+def entropy_seed() -> int:
+    """A seed drawn from the operating system's entropy (``secrets``), in
+    [0, 2**63): what ``seed=None`` stands for. It fits every seed rpsa takes,
+    a run's ``config.toml`` included."""
+    return secrets.randbits(63)
+
+
+class _Default:
+    """A keyword's default that shows as its value in ``help()``, so that an
+    explicit argument can be told from the default."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def __repr__(self) -> str:
+        return repr(self.value)
+
+
+_SEED_DEFAULT = _Default(0)
+
+# pycma's option names (``inopts``) that mean here what they mean there.
+_PYCMA_STOP = ("ftarget", "maxfevals", "maxiter")
+# R1ES's own ``options`` keys, also taken in ``inopts``.
+_OWN_OPTIONS = ("tolsigma", "c_cov", "c", "c_s", "q_star", "d_sigma", "weights", "threads")
+_INOPTS = ("popsize", "seed", *_PYCMA_STOP, "verbose", *_OWN_OPTIONS)
+
+
+def _count(name: str, v):
+    """pycma takes counts as floats too (``1e5``, ``inf``): an integral float
+    is that int, inf is no limit (None)."""
+    if isinstance(v, (float, np.floating)):
+        if v == float("inf"):
+            return None
+        if float(v).is_integer() and v >= 0:
+            return int(v)
+        raise ValueError(f"inopts {name} = {v!r}: expected a whole number >= 0 (or inf)")
+    if isinstance(v, str):
+        raise ValueError(
+            f"inopts {name} = {v!r}: pycma's expressions in strings are not evaluated; "
+            "give a number"
+        )
+    return v
+
+
+def _from_inopts(inopts: dict) -> tuple[dict, dict]:
+    """pycma's ``inopts`` as (R1ES keywords, R1ES options); unknown names are
+    a ValueError naming them."""
+    kw: dict[str, Any] = {}
+    opts: dict[str, Any] = {}
+    for key, v in inopts.items():
+        name = key.lower() if isinstance(key, str) else key
+        if name not in _INOPTS:
+            raise ValueError(
+                f"inopts: unknown option {key!r}; rpsa.R1ES takes pycma's "
+                f"{', '.join(('popsize', 'seed', *_PYCMA_STOP, 'verbose'))} and its own "
+                f"{', '.join(_OWN_OPTIONS)}"
+            )
+        if name == "popsize":
+            kw["popsize"] = _count(key, v)
+        elif name == "seed":
+            # pycma's "time" (its default) and None: a seed from OS entropy.
+            kw["seed"] = None if (v is None or v == "time") else v
+        elif name == "verbose":
+            if v is not None and v > 0:
+                raise ValueError(
+                    f"inopts verbose = {v!r}: rpsa.R1ES prints nothing; read es.result and "
+                    "es.stop() instead, or give verbose <= 0"
+                )
+        elif name in ("maxfevals", "maxiter"):
+            c = _count(key, v)
+            if c is not None:
+                opts[name] = c
+        else:
+            opts[name] = v
+    return kw, opts
 
 
 class Result(NamedTuple):
@@ -20,6 +98,8 @@ class Result(NamedTuple):
     sigma: float
     popsize: int
     stop: dict
+    seed: int
+    """The seed of the run (the one drawn, for ``seed=None``)."""
 
 
 class R1ES(_core.R1ES):
@@ -27,6 +107,7 @@ class R1ES(_core.R1ES):
     minimising, with pycma's ask/tell::
 
         es = rpsa.R1ES(x0, sigma0, popsize=None, rpsa=False, seed=0)
+        es = rpsa.R1ES(x0, sigma0, {"popsize": 12, "seed": 3})   # pycma's inopts
         while not es.stop():
             X = es.ask()                      # (popsize, n) float64, a new array
             es.tell(X, [f(x) for x in X])     # smaller is better
@@ -40,8 +121,19 @@ class R1ES(_core.R1ES):
     - ``rpsa``: ``False`` (λ fixed), ``True`` (RPSA with its defaults) or a dict of
       RPSA parameters: ``c_lambda``, ``r_star``, ``d_lambda``, ``lambda_min``,
       ``lambda_max``, ``sign`` ("noise_grows" or "literal"); see crates/es/README.md.
+    - ``inopts``: pycma's options dict, the third positional argument as in
+      ``cma.CMAEvolutionStrategy(x0, sigma0, inopts)``: pycma's ``popsize``,
+      ``seed`` (``None`` or ``"time"``: drawn from OS entropy; unlike pycma, 0
+      is the seed 0), ``ftarget``, ``maxfevals``, ``maxiter`` (floats such as
+      ``1e5`` and ``inf`` as pycma takes them) and ``verbose`` (<= 0; R1ES prints
+      nothing), and every key of ``options`` below. Names are matched ignoring
+      case; any other (``bounds``, ``tolfun``, ``CMA_diagonal``...) is a
+      ValueError naming it, and so is a setting given both here and as a
+      keyword or in ``options``.
     - ``seed``: every random draw; the same seed gives the same numbers, bit for
-      bit, as ``rpsa es --seed`` and the trainer's ES.
+      bit, as ``rpsa es --seed`` and the trainer's ES. ``None`` draws one from
+      the operating system's entropy; ``es.seed`` and ``es.result.seed`` say which
+      (and a pickle keeps it), so the run can be repeated.
     - ``f0``: the fitness of ``x0`` if known. It stands for the generation before
       the first (as in PyPop7 and ``rpsa es``, which evaluate x0 first) and counts
       as one evaluation; without it the first ``tell`` leaves σ (and λ) unchanged.
@@ -67,18 +159,61 @@ class R1ES(_core.R1ES):
       ``maxiter``, ``tolsigma`` and ``sigma_not_finite``; there are no pycma
       ``tolfun``/``tolx`` criteria.
     - ``result`` is a NamedTuple ``(xbest, fbest, evaluations, iterations,
-      xfavorite, sigma, popsize, stop)``; ``xfavorite`` is the mean. ``es.mean``,
+      xfavorite, sigma, popsize, stop, seed)``; ``xfavorite`` is the mean. ``es.mean``,
       ``es.sigma``, ``es.popsize``, ``es.countiter``, ``es.countevals``, ``es.path``
       (the rank-one direction p) are the state.
 
-    ``pickle`` round-trips the whole state (also between ask and tell): a run
-    unpickled and continued gives the same numbers as one never interrupted.
+    ``pickle`` round-trips the whole state in every state (before the first
+    ``tell``, between ask and tell, after a ``tell`` of ``inf`` fitness; inf and
+    NaN stay what they are): a run unpickled and continued gives the same
+    numbers as one never interrupted.
     """
+
+    def __new__(
+        cls,
+        x0,
+        sigma0: float,
+        inopts: dict | None = None,
+        *,
+        popsize: int | None = None,
+        rpsa=None,
+        seed: int | None = _SEED_DEFAULT,
+        f0: float | None = None,
+        options: dict | None = None,
+    ):
+        if inopts is not None:
+            if not isinstance(inopts, dict):
+                raise ValueError(
+                    f"inopts = {inopts!r}: expected a dict of options, as pycma's "
+                    "CMAEvolutionStrategy(x0, sigma0, inopts) takes (popsize, seed, ...); "
+                    "popsize=, rpsa=, seed=, f0=, options= are keyword arguments"
+                )
+            kw, opts = _from_inopts(inopts)
+            if "popsize" in kw:
+                if popsize is not None:
+                    raise ValueError("popsize is given both in inopts and as popsize=")
+                popsize = kw["popsize"]
+            if "seed" in kw:
+                if seed is not _SEED_DEFAULT:
+                    raise ValueError("seed is given both in inopts and as seed=")
+                seed = kw["seed"]
+            if opts:
+                both = sorted(set(opts) & set(options or {}))
+                if both:
+                    raise ValueError(f"{', '.join(both)}: given both in inopts and in options")
+                options = {**(options or {}), **opts}
+        if seed is _SEED_DEFAULT:
+            seed = _SEED_DEFAULT.value
+        elif seed is None:
+            seed = entropy_seed()
+        return super().__new__(
+            cls, x0, sigma0, popsize=popsize, rpsa=rpsa, seed=seed, f0=f0, options=options
+        )
 
     @property
     def result(self) -> Result:
         t = self.result_tuple
-        return Result(*t, stop=dict(self.stop()))
+        return Result(*t, stop=dict(self.stop()), seed=self.seed)
 
 
 def fmin(
@@ -87,7 +222,7 @@ def fmin(
     sigma0: float,
     popsize: int | None = None,
     rpsa=False,
-    seed: int = 0,
+    seed: int | None = 0,
     options: dict | None = None,
 ) -> Result:
     """Minimises ``f`` with R1-ES (RPSA with ``rpsa=True`` or a dict) from ``x0``.
@@ -96,6 +231,7 @@ def fmin(
     until ``es.stop()`` (``options``: ``ftarget``, ``maxfevals``, ``maxiter``,
     ``tolsigma``, see ``R1ES``). A generation is evaluated whole (``rpsa es`` stops
     at the first evaluation that reaches the target or the evaluation budget).
+    ``seed=None`` draws the seed from OS entropy (``result.seed`` says which).
     Returns ``R1ES.result``.
     """
     x0 = np.asarray(x0, dtype=np.float64)

@@ -13,6 +13,9 @@ import numpy as np
 
 from . import _core
 from ._foreign import EnvFactory
+from .es import _Default, entropy_seed
+
+_SEED_DEFAULT = _Default(None)
 
 
 class TrainResult(NamedTuple):
@@ -23,6 +26,11 @@ class TrainResult(NamedTuple):
     steps: int
     eval_return: float | None
     """``eval/return`` of the last evaluation in ``eval.jsonl`` (None: none yet)."""
+    seed: int
+    """The run's seed (``config.toml``'s; the one drawn for ``seed=None``)."""
+    stopped: bool = False
+    """The ``callback`` returned False: the run stopped after that generation,
+    short of ``steps``, with a checkpoint that ``resume`` continues."""
 
 
 class Run(NamedTuple):
@@ -48,7 +56,17 @@ def _last_eval(dir: str) -> float | None:
     return json.loads(lines[-1]).get("eval/return") if lines else None
 
 
-def _printer(verbose: bool, user: Callable | None):
+def _config_seed(dir: str) -> int:
+    with open(os.path.join(dir, "config.toml")) as f:
+        return int(json.loads(_core.config_to_json(f.read()))["seed"])
+
+
+def _printer(verbose: bool, user: Callable | None, callback: Callable | None, stop: Callable):
+    """The trainer's after-generation hook: the verbose line, ``progress``,
+    and ``callback`` once per training episode of the generation; a
+    ``callback`` that returns False calls ``stop()`` and is not called for
+    the generation's remaining episodes."""
+
     def progress(report: dict) -> None:
         if verbose and report["eval"] is not None:
             print(
@@ -59,15 +77,38 @@ def _printer(verbose: bool, user: Callable | None):
             )
         if user is not None:
             user(report)
+        if callback is not None:
+            for ep in report["episodes"]:
+                ep["total_steps"] = report["total_steps"]
+                ep["target_steps"] = report["target_steps"]
+                go_on = callback(ep)
+                if go_on is not None and not go_on:
+                    stop()
+                    break
 
-    return progress if (verbose or user is not None) else None
+    return progress if (verbose or user is not None or callback is not None) else None
 
 
-def _run_interruptibly(dir: str, call: Callable[[Any], tuple]) -> TrainResult:
-    """Runs ``call(stop_flag)`` with SIGINT setting the flag (in the main
+def _run_interruptibly(
+    dir: str,
+    call: Callable[[Any, Callable | None], tuple],
+    verbose: bool,
+    progress: Callable | None,
+    callback: Callable | None,
+    foreign: bool,
+) -> TrainResult:
+    """Runs ``call(stop_flag, hook)`` with SIGINT setting the flag (in the main
     thread): the trainer writes a checkpoint after the current generation and
-    returns, and this raises KeyboardInterrupt saying how to resume."""
+    returns, and this raises KeyboardInterrupt saying how to resume. A stop
+    that ``callback`` asked for returns ``TrainResult(stopped=True)``."""
     flag = _core.StopFlag()
+    asked = []
+
+    def stop() -> None:
+        asked.append(True)
+        flag.set()
+
+    hook = _printer(verbose, progress, callback, stop)
     if threading.current_thread() is threading.main_thread():
         old = signal.getsignal(signal.SIGINT)
 
@@ -78,29 +119,34 @@ def _run_interruptibly(dir: str, call: Callable[[Any], tuple]) -> TrainResult:
 
         signal.signal(signal.SIGINT, on_sigint)
         try:
-            done, target, stopped = call(flag)
+            done, target, stopped = call(flag, hook)
         finally:
             signal.signal(signal.SIGINT, old)
     else:
-        done, target, stopped = call(flag)
-    if stopped:
+        done, target, stopped = call(flag, hook)
+    if stopped and not asked:
+        how = f"rpsa.resume({dir!r}, env=<the same env callable>)" if foreign else (
+            f"rpsa.resume({dir!r})"
+        )
         raise KeyboardInterrupt(
             f"training stopped at step {done} of {target}; its checkpoint in {dir} is intact: "
-            f"continue with rpsa.resume({dir!r})"
+            f"continue with {how}"
         )
-    return TrainResult(dir, done, target, _last_eval(dir))
+    return TrainResult(dir, done, target, _last_eval(dir), _config_seed(dir), stopped)
 
 
 def train(
     algo: str | None = None,
     env: str | Callable | None = None,
     steps: int | None = None,
-    seed: int | None = None,
+    seed: int | None = _SEED_DEFAULT,
     out: str | os.PathLike | None = None,
     config: dict | None = None,
     threads: int | None = None,
     verbose: bool = True,
     progress: Callable[[dict], None] | None = None,
+    callback: Callable[[dict], bool | None] | None = None,
+    overwrite: bool = False,
 ) -> TrainResult:
     """Trains ``algo`` ("rpsa-rl", "r1es-rl", "r1es", "sac", "td3", "rpsa-td3",
     "cem-rl") on ``env`` for
@@ -119,12 +165,32 @@ def train(
       (``{"sac": {"batch_size": 256}}``) or dotted (``{"sac.batch_size": 256}``),
       like ``rpsa train --config``: explicit arguments override it, it overrides
       the algorithm's preset. Unknown keys and out-of-range values raise
-      ValueError naming the key (the CLI's messages).
+      ValueError naming the dotted key (``sac.batchsize: unknown field ...``).
     - ``algo``, ``env``, ``steps``, ``seed`` default to the config's, else to
       ``rpsa train``'s defaults (rpsa-rl, Pendulum-v1, 30000, 0); ``out`` to
-      ``runs/<algo>/<env>/seed<seed>``.
+      ``runs/<algo>/<env>/seed<seed>``. ``seed=None`` draws a seed from the
+      operating system's entropy; ``config.toml`` and ``TrainResult.seed`` say
+      which, so the run can be repeated.
+    - ``out`` must not hold a run already (FileExistsError); ``overwrite=True``
+      removes that run's files (config.toml, meta.json, the logs, checkpoint.bin;
+      nothing else in the directory) and starts the new one there.
     - ``verbose``: a line per evaluation; ``progress``: called with a dict after
-      every generation (``total_steps``, ``generation``, ``metrics``, ``eval``...).
+      every generation (``total_steps``, ``generation``, ``metrics``, ``eval``,
+      ``episodes``...).
+    - ``callback``: ``callback(info: dict) -> bool | None``, called once per
+      training episode (the ES candidates', the injected actor's, the
+      learner's own; not evaluation episodes), in the order their steps are
+      counted, when the generation that played them is complete. ``info``:
+      ``return`` (the return the trainer used, reward noise included),
+      ``length``, ``step`` (the run's environment steps at the episode's end),
+      ``generation`` (its index, as in metrics.jsonl), ``source`` ("es",
+      "injected", or the learner's kind, "sac"/"td3"), ``index`` (the
+      candidate's place in the population, or None), ``total_steps`` and
+      ``target_steps``. Returning False (None, or no return, goes on) stops the
+      run at this generation's end: it is not called for the generation's other
+      episodes, a checkpoint is written, and ``train`` returns with
+      ``stopped=True``; ``resume(out)`` continues bit for bit, as if it had not
+      stopped.
 
     The trainer runs with the GIL released. Ctrl-C stops it after the current
     generation with a checkpoint (then KeyboardInterrupt); ``resume(out)``
@@ -140,6 +206,10 @@ def train(
                 "config: env and env_kwargs belong to built-in tasks; with an env callable, "
                 "pass the keyword arguments to the callable's own constructor"
             )
+    if seed is _SEED_DEFAULT:
+        seed = None  # the config's, else 0
+    elif seed is None:
+        seed = entropy_seed()
     text = _core.resolve_config(algo, env_id, steps, seed, threads, config)
     cfg = json.loads(_core.config_to_json(text))
     if factory is not None and factory.max_episode_steps is None and cfg["max_episode_steps"] == 0:
@@ -150,9 +220,13 @@ def train(
     if out is None:
         out = os.path.join("runs", cfg["algo"], cfg["env"], f"seed{cfg['seed']}")
     out = os.fspath(out)
-    cb = _printer(verbose, progress)
     return _run_interruptibly(
-        out, lambda flag: _core.train(text, out, factory, flag, cb)
+        out,
+        lambda flag, hook: _core.train(text, out, factory, flag, hook, overwrite),
+        verbose,
+        progress,
+        callback,
+        factory is not None,
     )
 
 
@@ -162,17 +236,23 @@ def resume(
     env: Callable | None = None,
     verbose: bool = True,
     progress: Callable[[dict], None] | None = None,
+    callback: Callable[[dict], bool | None] | None = None,
 ) -> TrainResult:
     """Continues the run in ``dir`` from its checkpoint, as ``rpsa resume`` does
-    (``steps``: the new total budget, as ``--steps``). A run trained on an env
-    callable needs that callable again (``env=``): its checkpoint holds what the
-    trainer owns (networks, optimiser moments, ES state, RNG streams, replay
-    buffer, counters), not the Python environment."""
+    (``steps``: the new total budget). A run trained on an env callable needs
+    that callable again (``env=``): its checkpoint holds what the trainer owns
+    (networks, optimiser moments, ES state, RNG streams, replay buffer,
+    counters), not the Python environment. ``verbose``, ``progress`` and
+    ``callback`` are ``train``'s."""
     dir = os.fspath(dir)
     factory = EnvFactory(env) if env is not None else None
-    cb = _printer(verbose, progress)
     return _run_interruptibly(
-        dir, lambda flag: _core.resume(dir, steps, factory, flag, cb)
+        dir,
+        lambda flag, hook: _core.resume(dir, steps, factory, flag, hook),
+        verbose,
+        progress,
+        callback,
+        factory is not None,
     )
 
 
