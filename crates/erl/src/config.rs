@@ -870,17 +870,17 @@ mod tests {
         let e = TrainConfig::resolve(base(), None, &["sac.batch_size=\"big\"".into()])
             .unwrap_err()
             .to_string();
-        assert!(e.starts_with("sac.batch_size: invalid type"), "{e}");
+        assert!(e.starts_with("config: sac.batch_size: invalid type"), "{e}");
         assert!(!e.contains("line"), "{e}");
         let e = TrainConfig::resolve(base(), Some("[eval]\nepisodez = 3\n"), &[])
             .unwrap_err()
             .to_string();
-        assert!(e.starts_with("eval.episodez: unknown field"), "{e}");
+        assert!(e.starts_with("config: eval.episodez: unknown field"), "{e}");
         let e = TrainConfig::resolve(base(), None, &["sac.batchsize=3".into()])
             .unwrap_err()
             .to_string();
         assert!(
-            e.starts_with("sac.batchsize: unknown field `batchsize`"),
+            e.starts_with("config: sac.batchsize: unknown field `batchsize`"),
             "{e}"
         );
         assert!(!e.contains("line"), "{e}");
