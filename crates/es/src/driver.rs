@@ -86,6 +86,9 @@ pub struct Summary {
 pub struct Checkpoint<St> {
     pub strategy: St,
     pub evaluations: u64,
+    /// `inf` (`-inf` maximising) until a finite fitness is seen: written as
+    /// a string ([`crate::nonfinite`]), finite values as plain numbers.
+    #[serde(with = "crate::nonfinite")]
     pub best_f: f64,
     pub best_x: Vec<f64>,
     pub mean_evaluated: bool,

@@ -7,9 +7,8 @@
 //! `"inf"`, `"-inf"` or `"NaN"`; reading takes a number or one of those
 //! strings (`"infinity"` and any case too, as `f64::from_str` does).
 //!
-//! - the module itself: `f64`;
-//! - [`vec`]: `Vec<f64>`;
-//! - [`option`]: `Option<f64>` (`None` stays `null`).
+//! The module itself is for `f64`, [`vec`] for `Vec<f64>`, [`option`] for
+//! `Option<f64>` (`None` stays `null`).
 
 use serde::de::{self, Deserializer, Visitor};
 use serde::{Deserialize, Serialize, Serializer};

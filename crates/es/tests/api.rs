@@ -296,6 +296,34 @@ fn checkpoint_resume_equals_an_uninterrupted_run() {
 }
 
 #[test]
+fn a_checkpoint_of_infinite_fitness_loads_back() {
+    // Every fitness inf: best_f, prev_fitness stay inf; JSON has no inf.
+    let dir = tempdir();
+    let path = dir.join("inf.json");
+    let stop = |g| Stopping {
+        max_generations: Some(g),
+        ..Stopping::default()
+    };
+    let inf = |_: &[f64]| f64::INFINITY;
+    let mut first = Driver::new(es(6, 3), stop(2));
+    first.run(inf, |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!(first.best_f(), f64::INFINITY);
+    first.save(&path).unwrap();
+    let text = std::fs::read_to_string(&path).unwrap();
+    assert!(text.contains(r#""best_f":"inf""#), "{text}");
+    let mut second = Driver::new(es(6, 3), stop(5));
+    second.load(&path).unwrap();
+    assert_eq!(second.best_f(), f64::INFINITY);
+    assert_eq!(first.strategy.state(), second.strategy.state());
+    let mut straight = Driver::new(es(6, 3), stop(5));
+    let a = straight.run(inf, |_| ControlFlow::Continue(())).unwrap();
+    let b = second.run(inf, |_| ControlFlow::Continue(())).unwrap();
+    assert_eq!(straight.strategy.state(), second.strategy.state());
+    assert_eq!(a.evaluations, b.evaluations);
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn set_state_rejects_a_foreign_state() {
     use rpsa_es::DynStrategy as _;
     let a = es(4, 0);

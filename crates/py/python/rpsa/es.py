@@ -18,14 +18,15 @@ def entropy_seed() -> int:
 
 
 class _Default:
-    """A keyword's default that shows as its value in ``help()``, so that an
-    explicit argument can be told from the default."""
+    """A keyword's default that an explicit argument can be told from; it
+    shows in ``help()`` as ``shown``, else as its value."""
 
-    def __init__(self, value):
+    def __init__(self, value, shown: str | None = None):
         self.value = value
+        self.shown = shown
 
     def __repr__(self) -> str:
-        return repr(self.value)
+        return self.shown if self.shown is not None else repr(self.value)
 
 
 _SEED_DEFAULT = _Default(0)

@@ -15,7 +15,8 @@ from . import _core
 from ._foreign import EnvFactory
 from .es import _Default, entropy_seed
 
-_SEED_DEFAULT = _Default(None)
+# Left out: the config's seed, else 0 (None draws one).
+_SEED_DEFAULT = _Default(None, "<the config's, else 0>")
 
 
 class TrainResult(NamedTuple):
