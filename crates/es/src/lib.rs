@@ -22,6 +22,7 @@ pub mod functions;
 pub mod init;
 pub mod lambda;
 pub mod lmmaes;
+pub mod nonfinite;
 pub mod openai_es;
 pub mod r1es;
 pub mod ranking;
