@@ -2,9 +2,10 @@
 # The Python package's tests: makes the venv (scripts/setup_py.sh), builds and
 # installs the package into it with `pip install .` (maturin, the workspace's
 # dev profile, so that the Rust test build is reused; RPSA_PY_PROFILE=release
-# for an optimised one), builds the `rpsa` CLI the tests compare against, and
-# runs pytest on crates/py/tests. The slow learning test is left out; run it
-# with `scripts/test_py.sh -m slow` (extra arguments go to pytest). So are the
+# for an optimised one), builds the `rpsa` CLI the tests compare against, checks
+# the package's types with mypy (rpsa/_core.pyi), and runs pytest on
+# crates/py/tests. The slow learning test is left out; run it with
+# `scripts/test_py.sh -m slow` (extra arguments go to pytest). So are the
 # tests that need PyTorch (not in the test venv: a 5 GB install); run them with
 # `RPSA_PY_VENV=<a venv with torch, e.g. scripts/reference/torch_sac's> scripts/test_py.sh -m torch`.
 set -euo pipefail
@@ -19,6 +20,8 @@ case "$profile" in dev) dir=debug ;; *) dir=$profile ;; esac
 export RPSA_BIN="$CARGO_TARGET_DIR/$dir/rpsa"
 PATH="$venv/bin:$PATH" MATURIN_PEP517_ARGS="--profile $profile" \
   "$venv/bin/python" -m pip install --quiet --no-build-isolation --force-reinstall --no-deps .
+# The package's types against the extension's stubs (pyproject.toml's [tool.mypy]).
+"$venv/bin/python" -m mypy
 # Run from the tests' folder, so that `import rpsa` is the installed package.
 cd crates/py/tests
 if [ "$#" -eq 0 ]; then

@@ -29,6 +29,7 @@ def inspect_env(env) -> tuple:
             raise TypeError(
                 f"{_label(env)}: {what} is {space!r}; rpsa trains on Box spaces of shape (n,)"
             )
+    assert isinstance(obs, gym.spaces.Box) and isinstance(act, gym.spaces.Box)
     act_low = np.asarray(act.low, dtype=np.float64)
     act_high = np.asarray(act.high, dtype=np.float64)
     if not (np.all(np.isfinite(act_low)) and np.all(np.isfinite(act_high))):
@@ -59,7 +60,7 @@ class EnvFactory:
             raise TypeError(f"env must be an environment ID or a callable, not {make_env!r}")
         self._make = make_env
         self.first = inspect_env(make_env())
-        self._pending = self.first
+        self._pending: tuple | None = self.first
 
     @property
     def label(self) -> str:

@@ -79,7 +79,7 @@ class RustEnv(gym.Env):
         return obs
 
     def __repr__(self) -> str:
-        return f"<RustEnv {self.spec.id}>"
+        return f"<RustEnv {self._env.id}>"
 
 
 def make(id: str, max_episode_steps: int | None = None, **kwargs: Any) -> RustEnv:

@@ -178,7 +178,7 @@ class R1ES(_core.R1ES):
         *,
         popsize: int | None = None,
         rpsa=None,
-        seed: int | None = _SEED_DEFAULT,
+        seed: int | None | _Default = _SEED_DEFAULT,
         f0: float | None = None,
         options: dict | None = None,
     ):
@@ -203,18 +203,16 @@ class R1ES(_core.R1ES):
                 if both:
                     raise ValueError(f"{', '.join(both)}: given both in inopts and in options")
                 options = {**(options or {}), **opts}
-        if seed is _SEED_DEFAULT:
-            seed = _SEED_DEFAULT.value
-        elif seed is None:
-            seed = entropy_seed()
+        value = seed.value if isinstance(seed, _Default) else seed
+        chosen: int = entropy_seed() if value is None else int(value)
         return super().__new__(
-            cls, x0, sigma0, popsize=popsize, rpsa=rpsa, seed=seed, f0=f0, options=options
+            cls, x0, sigma0, popsize=popsize, rpsa=rpsa, seed=chosen, f0=f0, options=options
         )
 
     @property
     def result(self) -> Result:
         t = self.result_tuple
-        return Result(*t, stop=dict(self.stop()), seed=self.seed)
+        return Result._make((*t, dict(self.stop()), self.seed))
 
 
 def fmin(

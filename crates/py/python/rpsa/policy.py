@@ -133,8 +133,9 @@ class Policy:
 
 def _torch_module(torch: Any, obs_dim: int, hidden: list[int], low: np.ndarray, high: np.ndarray):
     nn = torch.nn
+    module: Any = nn.Module
 
-    class RpsaPolicy(nn.Module):
+    class RpsaPolicy(module):
         """low + (tanh(mean(obs)) + 1) / 2 * (high - low), mean a ReLU MLP."""
 
         def __init__(self) -> None:

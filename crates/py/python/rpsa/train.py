@@ -156,7 +156,7 @@ def train(
     algo: str | None = None,
     env: str | Callable | None = None,
     steps: int | None = None,
-    seed: int | None = _SEED_DEFAULT,
+    seed: int | None | _Default = _SEED_DEFAULT,
     out: str | os.PathLike | None = None,
     config: dict | None = None,
     threads: int | None = None,
@@ -214,7 +214,7 @@ def train(
     continues it bit for bit. The same seed and config give the same files.
     """
     factory = None
-    env_id = env
+    env_id: str | None = env if env is None or isinstance(env, str) else None
     if env is not None and not isinstance(env, str):
         factory = EnvFactory(env)
         env_id = factory.label
@@ -223,7 +223,7 @@ def train(
                 "config: env and env_kwargs belong to built-in tasks; with an env callable, "
                 "pass the keyword arguments to the callable's own constructor"
             )
-    if seed is _SEED_DEFAULT:
+    if isinstance(seed, _Default):
         seed = None  # the config's, else 0
     elif seed is None:
         seed = entropy_seed()
