@@ -8,6 +8,7 @@
 //! - [`algo`]: the algorithms and their names, defined once.
 //! - [`isa`]: the instruction-set dispatch of the hand-written kernels.
 //! - [`lock`]: the lock on a run directory.
+//! - [`tensorboard`]: a run's records as TensorBoard event files.
 
 pub mod algo;
 pub mod checkpoint;
@@ -19,6 +20,7 @@ pub mod metrics;
 pub mod observers;
 pub mod rng;
 pub mod rundir;
+pub mod tensorboard;
 
 pub use algo::{Algo, UnknownAlgo};
 pub use checkpoint::{Checkpoint, CheckpointError};

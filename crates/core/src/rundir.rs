@@ -11,11 +11,14 @@
 //! | `metrics.jsonl` / `metrics.csv` | each generation | one record per generation |
 //! | `eval.jsonl` / `eval.csv` | each evaluation | one record per evaluation |
 //! | `timing.jsonl` | each generation | wall-clock seconds per phase |
+//! | `tensorboard/events.out.tfevents.*` | with `[log] tensorboard`: each record of the three logs above | the records as TensorBoard scalars ([`crate::tensorboard`]) |
 //!
 //! The logs are appended to; a checkpoint records their lengths
 //! ([`LogOffsets`]) and a resumed run cuts them back to those lengths, so a
 //! run killed between checkpoints loses nothing that its checkpoint does not
-//! also hold.
+//! also hold. The event file is kept the same way, by its length and
+//! SHA-256 ([`EventMark`]); its records past the checkpoint are left behind
+//! in a new file ([`EventWriter::open`]).
 
 use std::path::{Path, PathBuf};
 
@@ -23,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::fsio::FsError;
 use crate::observers::{CsvWriter, JsonlWriter};
+use crate::tensorboard::{EventMark, EventWriter};
 use crate::{Metrics, atomic_write};
 
 /// A run directory (a path; nothing is opened until asked).
@@ -40,6 +44,8 @@ impl RunDir {
     pub const EVAL: &'static str = "eval.jsonl";
     pub const EVAL_CSV: &'static str = "eval.csv";
     pub const TIMING: &'static str = "timing.jsonl";
+    /// The folder of the TensorBoard event file (`[log] tensorboard`).
+    pub const TENSORBOARD: &'static str = "tensorboard";
     /// Every file a run writes (what a grid removes of a run killed before
     /// its first checkpoint).
     pub const FILES: [&'static str; 8] = [
@@ -81,6 +87,9 @@ impl RunDir {
     }
     pub fn timing(&self) -> PathBuf {
         self.file(Self::TIMING)
+    }
+    pub fn tensorboard(&self) -> PathBuf {
+        self.file(Self::TENSORBOARD)
     }
 
     /// Whether a run has been started here (a checkpoint or metrics exist).
@@ -187,19 +196,34 @@ impl RunDir {
                 }
             }
         }
+        if let Some(mark) = &offsets.tensorboard {
+            EventWriter::check(&self.tensorboard(), mark)?;
+        }
         Ok(())
     }
 
     /// Opens the logs for appending, cut back to `offsets` (zero: new
     /// files), after [`check_logs`](Self::check_logs): a log that cannot be
     /// cut back to its checkpoint is an error and nothing is touched.
+    /// `tensorboard`: also write every record to the event file of
+    /// `tensorboard/` (continued from `offsets.tensorboard`; begun afresh
+    /// when the checkpoint has none).
     pub fn open_logs(
         &self,
         offsets: &LogOffsets,
         metrics_columns: &[&str],
         eval_columns: &[&str],
+        tensorboard: bool,
     ) -> Result<RunLogs, FsError> {
-        self.check_logs(offsets)?;
+        if tensorboard {
+            self.check_logs(offsets)?;
+        } else {
+            // An event file the run no longer writes is left as it is.
+            self.check_logs(&LogOffsets {
+                tensorboard: None,
+                ..offsets.clone()
+            })?;
+        }
         let cols = |c: &[&str]| c.iter().map(|s| s.to_string()).collect::<Vec<_>>();
         Ok(RunLogs {
             metrics: JsonlWriter::open(&self.metrics(), offsets.metrics_bytes)?,
@@ -215,6 +239,13 @@ impl RunDir {
                 offsets.eval_csv_bytes,
             )?,
             timing: JsonlWriter::open(&self.timing(), offsets.timing_bytes)?,
+            tensorboard: match tensorboard {
+                true => Some(EventWriter::open(
+                    &self.tensorboard(),
+                    offsets.tensorboard.as_ref(),
+                )?),
+                false => None,
+            },
         })
     }
 }
@@ -222,13 +253,16 @@ impl RunDir {
 /// Byte lengths of a run's logs at a checkpoint. The field names are those
 /// of the checkpoints written before this type existed (it is flattened
 /// into the trainer's counters).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LogOffsets {
     pub metrics_bytes: u64,
     pub metrics_csv_bytes: u64,
     pub eval_bytes: u64,
     pub eval_csv_bytes: u64,
     pub timing_bytes: u64,
+    /// The event file's, for a run that writes one (left out otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tensorboard: Option<EventMark>,
 }
 
 /// The open logs of a run.
@@ -238,24 +272,46 @@ pub struct RunLogs {
     eval: JsonlWriter,
     eval_csv: CsvWriter,
     timing: JsonlWriter,
+    /// Every record above, as TensorBoard scalars at its `step`.
+    tensorboard: Option<EventWriter>,
 }
 
 impl RunLogs {
     /// One generation's record, to `metrics.jsonl` and `metrics.csv`.
     pub fn write_metrics(&mut self, m: &Metrics) -> Result<(), FsError> {
         self.metrics.write(m)?;
-        self.metrics_csv.write(m)
+        self.metrics_csv.write(m)?;
+        self.observe(m)
     }
 
     /// One evaluation's record, to `eval.jsonl` and `eval.csv`.
     pub fn write_eval(&mut self, m: &Metrics) -> Result<(), FsError> {
         self.eval.write(m)?;
-        self.eval_csv.write(m)
+        self.eval_csv.write(m)?;
+        self.observe(m)
     }
 
     /// One generation's timings, to `timing.jsonl`.
     pub fn write_timing(&mut self, m: &Metrics) -> Result<(), FsError> {
-        self.timing.write(m)
+        self.timing.write(m)?;
+        self.observe(m)
+    }
+
+    /// Hands a record to the event file (if any), at its `step`.
+    fn observe(&mut self, m: &Metrics) -> Result<(), FsError> {
+        match self.tensorboard.as_mut() {
+            Some(tb) => tb.write(m.get("step").unwrap_or(0.0) as i64, m),
+            None => Ok(()),
+        }
+    }
+
+    /// Makes what was written visible to readers (TensorBoard watching the
+    /// event file) without the fsyncs of [`sync`](Self::sync).
+    pub fn flush(&mut self) -> Result<(), FsError> {
+        match self.tensorboard.as_mut() {
+            Some(tb) => tb.flush(),
+            None => Ok(()),
+        }
     }
 
     /// Flushes and fsyncs every log; their lengths.
@@ -266,6 +322,10 @@ impl RunLogs {
             eval_bytes: self.eval.sync()?,
             eval_csv_bytes: self.eval_csv.sync()?,
             timing_bytes: self.timing.sync()?,
+            tensorboard: match self.tensorboard.as_mut() {
+                Some(tb) => Some(tb.sync()?),
+                None => None,
+            },
         })
     }
 }
@@ -280,7 +340,7 @@ mod tests {
         let dir = RunDir::new(tmp.path().join("run"));
         dir.create().unwrap();
         let mut logs = dir
-            .open_logs(&LogOffsets::default(), &["a"], &["b"])
+            .open_logs(&LogOffsets::default(), &["a"], &["b"], false)
             .unwrap();
         let mut m = Metrics::new();
         m.set("a", 1.0);
@@ -337,7 +397,7 @@ mod tests {
             std::fs::write(dir.metrics(), &whole).unwrap();
             damage(&dir.metrics());
             let before = snapshot(&dir);
-            let e = match dir.open_logs(&off, &["a"], &["b"]) {
+            let e = match dir.open_logs(&off, &["a"], &["b"], false) {
                 Err(e) => e.to_string(),
                 Ok(_) => panic!("{what}: accepted"),
             };
@@ -357,7 +417,7 @@ mod tests {
             .unwrap();
         std::io::Write::write_all(&mut f, b"{\"a\":2}\n{\"a\":").unwrap();
         drop(f);
-        drop(dir.open_logs(&off, &["a"], &["b"]).unwrap());
+        drop(dir.open_logs(&off, &["a"], &["b"], false).unwrap());
         assert_eq!(std::fs::read(dir.metrics()).unwrap(), whole);
     }
 
@@ -368,7 +428,7 @@ mod tests {
         dir.create().unwrap();
         assert!(!dir.holds_run());
         let mut logs = dir
-            .open_logs(&LogOffsets::default(), &["step"], &["step"])
+            .open_logs(&LogOffsets::default(), &["step"], &["step"], false)
             .unwrap();
         let mut m = Metrics::new();
         m.set("step", 1.0);
@@ -381,7 +441,7 @@ mod tests {
         logs.sync().unwrap();
         drop(logs);
         assert!(dir.holds_run());
-        let logs = dir.open_logs(&at, &["step"], &["step"]).unwrap();
+        let logs = dir.open_logs(&at, &["step"], &["step"], false).unwrap();
         drop(logs);
         let text = std::fs::read_to_string(dir.metrics()).unwrap();
         assert_eq!(text.lines().count(), 1, "{text}");

@@ -160,6 +160,25 @@ pub struct EvalSection {
     pub select_episodes: usize,
 }
 
+/// What the run writes besides its JSONL and CSV logs. Left out of
+/// `config.toml` while everything in it is off.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LogSection {
+    /// Also write every record of `metrics.jsonl`, `eval.jsonl` and
+    /// `timing.jsonl` as TensorBoard scalars, to
+    /// `RUN_DIR/tensorboard/events.out.tfevents.*` (step = the record's
+    /// environment steps, tag = its key; see [`rpsa_core::tensorboard`]).
+    #[serde(default)]
+    pub tensorboard: bool,
+}
+
+impl LogSection {
+    fn is_off(&self) -> bool {
+        *self == Self::default()
+    }
+}
+
 fn is_zero(x: &f64) -> bool {
     *x == 0.0
 }
@@ -271,6 +290,9 @@ pub struct TrainConfig {
     pub td3: Option<Td3Config>,
     pub hybrid: HybridSection,
     pub eval: EvalSection,
+    /// `[log]`: TensorBoard event files (off by default).
+    #[serde(default, skip_serializing_if = "LogSection::is_off")]
+    pub log: LogSection,
 }
 
 impl TrainConfig {
@@ -325,6 +347,7 @@ impl TrainConfig {
                 episodes: 10,
                 select_episodes: 5,
             },
+            log: LogSection::default(),
         }
     }
 
@@ -449,6 +472,11 @@ impl TrainConfig {
             }
         }
         let mut value = to_value(&b)?;
+        // The sections left out of config.toml while off, present for `--set`.
+        if let Some(t) = value.as_table_mut() {
+            t.entry("log")
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+        }
         if let Some(t) = overlay {
             merge(&mut value, toml::Value::Table(t));
         }

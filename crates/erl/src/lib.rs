@@ -13,6 +13,6 @@ pub mod rollout;
 pub mod trainer;
 pub mod workers;
 
-pub use config::{Algo, InjectionMode, RunArgs, Scheme, TrainConfig};
+pub use config::{Algo, InjectionMode, LogSection, RunArgs, Scheme, TrainConfig};
 pub use error::ErlError;
 pub use trainer::{EnvFactory, GenerationReport, IsaChange, RunEnd, Trainer};

@@ -555,7 +555,12 @@ impl Trainer {
             columns_for(METRICS_COLUMNS, kind),
             columns_for(EVAL_COLUMNS, kind),
         );
-        let logs = dir.open_logs(&c.offsets, &as_strs(&mc), &as_strs(&ec))?;
+        let logs = dir.open_logs(
+            &c.offsets,
+            &as_strs(&mc),
+            &as_strs(&ec),
+            cfg.log.tensorboard,
+        )?;
         let rng_warmup = derive_rng(cfg.seed, &[streams::WARMUP]);
         let rng_act = derive_rng(cfg.seed, &[streams::POLICY]);
         let rng_update = derive_rng(cfg.seed, &[streams::REPLAY]);

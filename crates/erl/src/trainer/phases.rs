@@ -522,6 +522,8 @@ impl Trainer {
                 .set("dist/remote_episodes", d.remote_episodes as f64);
         }
         self.logs.write_timing(&tm)?;
+        // A TensorBoard watching the run sees each generation as it ends.
+        self.logs.flush()?;
         Ok(rec)
     }
 
