@@ -240,13 +240,46 @@ impl RunDir {
             )?,
             timing: JsonlWriter::open(&self.timing(), offsets.timing_bytes)?,
             tensorboard: match tensorboard {
-                true => Some(EventWriter::open(
-                    &self.tensorboard(),
-                    offsets.tensorboard.as_ref(),
-                )?),
+                true => Some(self.open_event_file(offsets)?),
                 false => None,
             },
         })
+    }
+
+    /// The event file, continued from the checkpoint's mark; without one
+    /// (a new run, or one that turns the file on at a resume) a new file
+    /// that begins with the records the logs hold up to the checkpoint.
+    fn open_event_file(&self, offsets: &LogOffsets) -> Result<EventWriter, FsError> {
+        if let Some(mark) = &offsets.tensorboard {
+            return EventWriter::open(&self.tensorboard(), Some(mark));
+        }
+        let mut w = EventWriter::open(&self.tensorboard(), None)?;
+        for (path, keep) in [
+            (self.eval(), offsets.eval_bytes),
+            (self.metrics(), offsets.metrics_bytes),
+            (self.timing(), offsets.timing_bytes),
+        ] {
+            if keep == 0 {
+                continue;
+            }
+            let bytes = crate::fsio::read(&path)?;
+            // check_logs has seen these lines: JSON objects, the last one
+            // ending at `keep`.
+            for line in bytes[..keep as usize - 1].split(|&b| b == b'\n') {
+                let v: serde_json::Value =
+                    serde_json::from_slice(line).map_err(|e| FsError::NotJson {
+                        path: path.clone(),
+                        reason: e.to_string(),
+                    })?;
+                let mut m = Metrics::new();
+                for (k, x) in v.as_object().into_iter().flatten() {
+                    // null: a value that was not finite.
+                    m.set(k.clone(), x.as_f64().unwrap_or(f64::NAN));
+                }
+                w.write(m.get("step").unwrap_or(0.0) as i64, &m)?;
+            }
+        }
+        Ok(w)
     }
 }
 
@@ -419,6 +452,86 @@ mod tests {
         drop(f);
         drop(dir.open_logs(&off, &["a"], &["b"], false).unwrap());
         assert_eq!(std::fs::read(dir.metrics()).unwrap(), whole);
+    }
+
+    #[test]
+    fn offsets_without_an_event_file_serialise_as_before() {
+        let off = LogOffsets {
+            metrics_bytes: 1,
+            metrics_csv_bytes: 2,
+            eval_bytes: 3,
+            eval_csv_bytes: 4,
+            timing_bytes: 5,
+            tensorboard: None,
+        };
+        let text = serde_json::to_string(&off).unwrap();
+        assert_eq!(
+            text,
+            r#"{"metrics_bytes":1,"metrics_csv_bytes":2,"eval_bytes":3,"eval_csv_bytes":4,"timing_bytes":5}"#
+        );
+        assert_eq!(serde_json::from_str::<LogOffsets>(&text).unwrap(), off);
+        let on = LogOffsets {
+            tensorboard: Some(EventMark {
+                bytes: 9,
+                sha256: "ab".into(),
+            }),
+            ..off
+        };
+        let text = serde_json::to_string(&on).unwrap();
+        assert!(
+            text.ends_with(r#""tensorboard":{"bytes":9,"sha256":"ab"}}"#),
+            "{text}"
+        );
+        assert_eq!(serde_json::from_str::<LogOffsets>(&text).unwrap(), on);
+    }
+
+    #[test]
+    fn records_logged_before_the_event_file_was_turned_on_go_into_it() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = RunDir::new(tmp.path().join("run"));
+        dir.create().unwrap();
+        let mut logs = dir
+            .open_logs(&LogOffsets::default(), &["step"], &["step"], false)
+            .unwrap();
+        let mut m = Metrics::new();
+        m.set("step", 10.0)
+            .set("charts/x", 1.5)
+            .set("losses/y", f64::NAN);
+        logs.write_metrics(&m).unwrap();
+        let mut e = Metrics::new();
+        e.set("step", 0.0).set("eval/return", -3.0);
+        logs.write_eval(&e).unwrap();
+        let at = logs.sync().unwrap();
+        // Written after the checkpoint: cut, and in no event.
+        m.set("step", 20.0);
+        logs.write_metrics(&m).unwrap();
+        logs.sync().unwrap();
+        drop(logs);
+        assert!(!dir.tensorboard().exists());
+        let mut logs = dir.open_logs(&at, &["step"], &["step"], true).unwrap();
+        m.set("step", 30.0).set("charts/x", 2.5);
+        logs.write_metrics(&m).unwrap();
+        let mark = logs.sync().unwrap().tensorboard.unwrap();
+        drop(logs);
+        let files: Vec<_> = std::fs::read_dir(dir.tensorboard())
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        assert_eq!(files.len(), 1);
+        assert_eq!(std::fs::metadata(&files[0]).unwrap().len(), mark.bytes);
+        let events = crate::tensorboard::read_events(&files[0]).unwrap();
+        let got: Vec<(i64, Vec<(String, f32)>)> = events[1..]
+            .iter()
+            .map(|e| (e.step, e.scalars.clone()))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                (0, vec![("eval/return".to_string(), -3.0)]),
+                (10, vec![("charts/x".to_string(), 1.5)]),
+                (30, vec![("charts/x".to_string(), 2.5)]),
+            ]
+        );
     }
 
     #[test]

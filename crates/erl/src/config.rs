@@ -838,6 +838,29 @@ mod tests {
     }
 
     #[test]
+    fn the_log_section_is_off_left_out_and_its_keys_checked() {
+        assert!(!base().log.tensorboard);
+        assert!(!base().to_toml().unwrap().contains("[log]"));
+        let on = TrainConfig::resolve(base(), None, &["log.tensorboard=true".into()]).unwrap();
+        assert!(on.log.tensorboard);
+        let text = on.to_toml().unwrap();
+        assert!(text.contains("[log]\ntensorboard = true"), "{text}");
+        assert_eq!(TrainConfig::from_toml(&text).unwrap(), on);
+        let file = TrainConfig::resolve(base(), Some("[log]\ntensorboard = true\n"), &[]).unwrap();
+        assert_eq!(file, on);
+        let off = TrainConfig::resolve(base(), None, &["log.tensorboard=false".into()]).unwrap();
+        assert_eq!(off.to_toml().unwrap(), base().to_toml().unwrap());
+        let e = TrainConfig::resolve(base(), None, &["log.tensorbord=true".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("tensorbord") && e.contains("tensorboard"), "{e}");
+        let e = TrainConfig::resolve(base(), None, &["log.tensorboard=3".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("tensorboard") && e.contains("bool"), "{e}");
+    }
+
+    #[test]
     fn a_set_with_a_line_break_is_refused() {
         let e = TrainConfig::resolve(base(), None, &["seed=3\nsteps=1000".into()])
             .unwrap_err()

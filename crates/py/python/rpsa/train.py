@@ -101,6 +101,7 @@ def train(
     threads: int | None = None,
     verbose: bool = True,
     progress: Callable[[dict], None] | None = None,
+    tensorboard_log: bool | None = None,
 ) -> TrainResult:
     """Trains ``algo`` ("rpsa-rl", "r1es-rl", "r1es", "sac", "td3", "rpsa-td3",
     "cem-rl") on ``env`` for
@@ -125,11 +126,25 @@ def train(
       ``runs/<algo>/<env>/seed<seed>``.
     - ``verbose``: a line per evaluation; ``progress``: called with a dict after
       every generation (``total_steps``, ``generation``, ``metrics``, ``eval``...).
+    - ``tensorboard_log``: ``True`` also writes every record of the logs as
+      TensorBoard scalars to ``out/tensorboard/events.out.tfevents.*`` (the
+      config key ``log.tensorboard``; ``None`` leaves the config's, off by
+      default). The files go into the run directory, so ``tensorboard --logdir``
+      on a folder of runs (e.g. ``runs/``) shows each run by its path, as SB3's
+      ``tensorboard_log`` folder does.
 
     The trainer runs with the GIL released. Ctrl-C stops it after the current
     generation with a checkpoint (then KeyboardInterrupt); ``resume(out)``
     continues it bit for bit. The same seed and config give the same files.
     """
+    if tensorboard_log is not None:
+        if not isinstance(tensorboard_log, bool):
+            raise TypeError(
+                f"tensorboard_log={tensorboard_log!r}: expected True or False; the event "
+                "files go into the run directory (out/tensorboard), so run "
+                "`tensorboard --logdir` on out or on a folder of runs"
+            )
+        config = {**(config or {}), "log.tensorboard": tensorboard_log}
     factory = None
     env_id = env
     if env is not None and not isinstance(env, str):
