@@ -3,11 +3,12 @@
 
 mod common;
 
-use std::path::Path;
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::time::{Duration, Instant};
 
-use common::{BIN, SMALL, ok, read};
+use common::{BIN, SMALL, ok, read, same_files};
 
 fn train_cmd(out: &Path) -> Command {
     train_cmd_of("rpsa-rl", "8000", out)
@@ -131,6 +132,88 @@ fn sigkill_then_resume_matches_uninterrupted_run() {
         out.contains("±") && out.contains("over 3 episodes"),
         "{out}"
     );
+}
+
+/// The one event file of a run's `tensorboard/`.
+fn event_file(dir: &Path) -> Option<PathBuf> {
+    let files: Vec<PathBuf> = std::fs::read_dir(dir.join("tensorboard"))
+        .ok()?
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert!(files.len() <= 1, "{files:?}");
+    files.into_iter().next()
+}
+
+/// The scalars of a run's event file, tag -> [(step, value)], but the
+/// wall-clock `time/` ones.
+fn scalars(dir: &Path) -> BTreeMap<String, Vec<(i64, f32)>> {
+    let mut out = BTreeMap::<String, Vec<(i64, f32)>>::new();
+    let path = event_file(dir).expect("an event file");
+    for e in rpsa_core::tensorboard::read_events(&path).unwrap() {
+        for (tag, v) in e.scalars {
+            if !tag.starts_with("time/") {
+                out.entry(tag).or_default().push((e.step, v));
+            }
+        }
+    }
+    out
+}
+
+#[test]
+fn sigkill_with_tensorboard_then_resume_shows_each_record_once() {
+    let tmp = tempfile::tempdir().unwrap();
+    let full = tmp.path().join("full");
+    let cut = tmp.path().join("cut");
+    let tb = ["--set", "log.tensorboard=true"];
+    ok(
+        train_cmd(&full).args(tb).output().unwrap(),
+        "rpsa train (full)",
+    );
+    let mut child = train_cmd(&cut).args(tb).spawn().unwrap();
+    // A checkpoint, then events past it (the file grows each generation).
+    let ck = cut.join("checkpoint.bin");
+    let start = Instant::now();
+    while !ck.exists() && start.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    assert!(ck.exists(), "no checkpoint appeared");
+    let len = |p: &Path| std::fs::metadata(p).map_or(0, |m| m.len());
+    let file = event_file(&cut).expect("an event file");
+    let at_checkpoint = len(&file);
+    while len(&file) <= at_checkpoint && start.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(2));
+    }
+    let still_running = child.try_wait().unwrap().is_none();
+    child.kill().unwrap(); // SIGKILL on Unix
+    child.wait().unwrap();
+    assert!(still_running, "the run finished before it could be killed");
+    assert!(len(&file) > at_checkpoint, "no event after the checkpoint");
+    let counters = rpsa_core::Checkpoint::read(&ck, rpsa_erl::trainer::CHECKPOINT_KIND)
+        .unwrap()
+        .get("counters")
+        .map(|b| serde_json::from_slice::<serde_json::Value>(b).unwrap())
+        .unwrap();
+    let mark = counters["tensorboard"]["bytes"].as_u64().unwrap();
+    let killed_len = len(&file);
+    assert!(mark <= killed_len, "{mark} > {killed_len}");
+    ok(
+        Command::new(BIN)
+            .arg("resume")
+            .arg(&cut)
+            .arg("--quiet")
+            .output()
+            .unwrap(),
+        "rpsa resume",
+    );
+    // Records past the checkpoint: its bytes were copied into a new file.
+    let now = event_file(&cut).unwrap();
+    assert_eq!(now != file, mark < killed_len, "{now:?} {file:?}");
+    assert_eq!(now == file, file.exists());
+    let want = scalars(&full);
+    assert_eq!(scalars(&cut), want);
+    let grid: Vec<i64> = want["eval/return"].iter().map(|p| p.0).collect();
+    assert_eq!(grid, (0..=8).map(|k| k * 1000).collect::<Vec<i64>>());
+    same_files(&full, &cut, "after a kill with tensorboard on");
 }
 
 #[test]
