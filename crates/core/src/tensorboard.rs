@@ -578,12 +578,16 @@ mod tests {
     }
 
     #[test]
-    fn the_mask_rotates_and_adds() {
-        let c = crc32c(b"abc");
-        assert_eq!(
-            masked_crc32c(b"abc"),
-            ((c >> 15) | (c << 17)).wrapping_add(0xa282_ead8)
-        );
+    fn masked_crcs_are_tensorboards() {
+        // The values of TensorBoard's own `masked_crc32c`
+        // (tensorboard.compat.tensorflow_stub.pywrap_tensorflow, 2.21.0).
+        assert_eq!(crc32c(b"abc"), 0x364b_3fb7);
+        assert_eq!(masked_crc32c(b"abc"), 0x21f1_576e);
+        assert_eq!(masked_crc32c(&5u64.to_le_bytes()), 0x3e04_b2ea);
+        assert_eq!(masked_crc32c(b"hello"), 0x191c_1fbb);
+        let f = frame(b"hello");
+        assert_eq!(&f[8..12], &0x3e04_b2eau32.to_le_bytes());
+        assert_eq!(&f[17..], &0x191c_1fbbu32.to_le_bytes());
     }
 
     #[test]
