@@ -11,11 +11,14 @@
 //! | `metrics.jsonl` / `metrics.csv` | each generation | one record per generation |
 //! | `eval.jsonl` / `eval.csv` | each evaluation | one record per evaluation |
 //! | `timing.jsonl` | each generation | wall-clock seconds per phase |
+//! | `tensorboard/events.out.tfevents.*` | with `[log] tensorboard`: each record of the three logs above | the records as TensorBoard scalars ([`crate::tensorboard`]) |
 //!
 //! The logs are appended to; a checkpoint records their lengths
 //! ([`LogOffsets`]) and a resumed run cuts them back to those lengths, so a
 //! run killed between checkpoints loses nothing that its checkpoint does not
-//! also hold.
+//! also hold. The event file is kept the same way, by its length and
+//! SHA-256 ([`EventMark`]); its records past the checkpoint are left behind
+//! in a new file ([`EventWriter::open`]).
 
 use std::path::{Path, PathBuf};
 
@@ -23,6 +26,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::fsio::FsError;
 use crate::observers::{CsvWriter, JsonlWriter};
+use crate::tensorboard::{EventMark, EventWriter};
 use crate::{Metrics, atomic_write};
 
 /// A run directory (a path; nothing is opened until asked).
@@ -40,6 +44,8 @@ impl RunDir {
     pub const EVAL: &'static str = "eval.jsonl";
     pub const EVAL_CSV: &'static str = "eval.csv";
     pub const TIMING: &'static str = "timing.jsonl";
+    /// The folder of the TensorBoard event file (`[log] tensorboard`).
+    pub const TENSORBOARD: &'static str = "tensorboard";
     /// Every file a run writes (what a grid removes of a run killed before
     /// its first checkpoint).
     pub const FILES: [&'static str; 8] = [
@@ -81,6 +87,9 @@ impl RunDir {
     }
     pub fn timing(&self) -> PathBuf {
         self.file(Self::TIMING)
+    }
+    pub fn tensorboard(&self) -> PathBuf {
+        self.file(Self::TENSORBOARD)
     }
 
     /// Whether a run has been started here (a checkpoint or metrics exist).
@@ -187,19 +196,34 @@ impl RunDir {
                 }
             }
         }
+        if let Some(mark) = &offsets.tensorboard {
+            EventWriter::check(&self.tensorboard(), mark)?;
+        }
         Ok(())
     }
 
     /// Opens the logs for appending, cut back to `offsets` (zero: new
     /// files), after [`check_logs`](Self::check_logs): a log that cannot be
     /// cut back to its checkpoint is an error and nothing is touched.
+    /// `tensorboard`: also write every record to the event file of
+    /// `tensorboard/` (continued from `offsets.tensorboard`; begun afresh
+    /// when the checkpoint has none).
     pub fn open_logs(
         &self,
         offsets: &LogOffsets,
         metrics_columns: &[&str],
         eval_columns: &[&str],
+        tensorboard: bool,
     ) -> Result<RunLogs, FsError> {
-        self.check_logs(offsets)?;
+        if tensorboard {
+            self.check_logs(offsets)?;
+        } else {
+            // An event file the run no longer writes is left as it is.
+            self.check_logs(&LogOffsets {
+                tensorboard: None,
+                ..offsets.clone()
+            })?;
+        }
         let cols = |c: &[&str]| c.iter().map(|s| s.to_string()).collect::<Vec<_>>();
         Ok(RunLogs {
             metrics: JsonlWriter::open(&self.metrics(), offsets.metrics_bytes)?,
@@ -215,20 +239,63 @@ impl RunDir {
                 offsets.eval_csv_bytes,
             )?,
             timing: JsonlWriter::open(&self.timing(), offsets.timing_bytes)?,
+            tensorboard: match tensorboard {
+                true => Some(self.open_event_file(offsets)?),
+                false => None,
+            },
         })
+    }
+
+    /// The event file, continued from the checkpoint's mark; without one
+    /// (a new run, or one that turns the file on at a resume) a new file
+    /// that begins with the records the logs hold up to the checkpoint.
+    fn open_event_file(&self, offsets: &LogOffsets) -> Result<EventWriter, FsError> {
+        if let Some(mark) = &offsets.tensorboard {
+            return EventWriter::open(&self.tensorboard(), Some(mark));
+        }
+        let mut w = EventWriter::open(&self.tensorboard(), None)?;
+        for (path, keep) in [
+            (self.eval(), offsets.eval_bytes),
+            (self.metrics(), offsets.metrics_bytes),
+            (self.timing(), offsets.timing_bytes),
+        ] {
+            if keep == 0 {
+                continue;
+            }
+            let bytes = crate::fsio::read(&path)?;
+            // check_logs has seen these lines: JSON objects, the last one
+            // ending at `keep`.
+            for line in bytes[..keep as usize - 1].split(|&b| b == b'\n') {
+                let v: serde_json::Value =
+                    serde_json::from_slice(line).map_err(|e| FsError::NotJson {
+                        path: path.clone(),
+                        reason: e.to_string(),
+                    })?;
+                let mut m = Metrics::new();
+                for (k, x) in v.as_object().into_iter().flatten() {
+                    // null: a value that was not finite.
+                    m.set(k.clone(), x.as_f64().unwrap_or(f64::NAN));
+                }
+                w.write(m.get("step").unwrap_or(0.0) as i64, &m)?;
+            }
+        }
+        Ok(w)
     }
 }
 
 /// Byte lengths of a run's logs at a checkpoint. The field names are those
 /// of the checkpoints written before this type existed (it is flattened
 /// into the trainer's counters).
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct LogOffsets {
     pub metrics_bytes: u64,
     pub metrics_csv_bytes: u64,
     pub eval_bytes: u64,
     pub eval_csv_bytes: u64,
     pub timing_bytes: u64,
+    /// The event file's, for a run that writes one (left out otherwise).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tensorboard: Option<EventMark>,
 }
 
 /// The open logs of a run.
@@ -238,24 +305,46 @@ pub struct RunLogs {
     eval: JsonlWriter,
     eval_csv: CsvWriter,
     timing: JsonlWriter,
+    /// Every record above, as TensorBoard scalars at its `step`.
+    tensorboard: Option<EventWriter>,
 }
 
 impl RunLogs {
     /// One generation's record, to `metrics.jsonl` and `metrics.csv`.
     pub fn write_metrics(&mut self, m: &Metrics) -> Result<(), FsError> {
         self.metrics.write(m)?;
-        self.metrics_csv.write(m)
+        self.metrics_csv.write(m)?;
+        self.observe(m)
     }
 
     /// One evaluation's record, to `eval.jsonl` and `eval.csv`.
     pub fn write_eval(&mut self, m: &Metrics) -> Result<(), FsError> {
         self.eval.write(m)?;
-        self.eval_csv.write(m)
+        self.eval_csv.write(m)?;
+        self.observe(m)
     }
 
     /// One generation's timings, to `timing.jsonl`.
     pub fn write_timing(&mut self, m: &Metrics) -> Result<(), FsError> {
-        self.timing.write(m)
+        self.timing.write(m)?;
+        self.observe(m)
+    }
+
+    /// Hands a record to the event file (if any), at its `step`.
+    fn observe(&mut self, m: &Metrics) -> Result<(), FsError> {
+        match self.tensorboard.as_mut() {
+            Some(tb) => tb.write(m.get("step").unwrap_or(0.0) as i64, m),
+            None => Ok(()),
+        }
+    }
+
+    /// Makes what was written visible to readers (TensorBoard watching the
+    /// event file) without the fsyncs of [`sync`](Self::sync).
+    pub fn flush(&mut self) -> Result<(), FsError> {
+        match self.tensorboard.as_mut() {
+            Some(tb) => tb.flush(),
+            None => Ok(()),
+        }
     }
 
     /// Flushes and fsyncs every log; their lengths.
@@ -266,6 +355,10 @@ impl RunLogs {
             eval_bytes: self.eval.sync()?,
             eval_csv_bytes: self.eval_csv.sync()?,
             timing_bytes: self.timing.sync()?,
+            tensorboard: match self.tensorboard.as_mut() {
+                Some(tb) => Some(tb.sync()?),
+                None => None,
+            },
         })
     }
 }
@@ -280,7 +373,7 @@ mod tests {
         let dir = RunDir::new(tmp.path().join("run"));
         dir.create().unwrap();
         let mut logs = dir
-            .open_logs(&LogOffsets::default(), &["a"], &["b"])
+            .open_logs(&LogOffsets::default(), &["a"], &["b"], false)
             .unwrap();
         let mut m = Metrics::new();
         m.set("a", 1.0);
@@ -337,7 +430,7 @@ mod tests {
             std::fs::write(dir.metrics(), &whole).unwrap();
             damage(&dir.metrics());
             let before = snapshot(&dir);
-            let e = match dir.open_logs(&off, &["a"], &["b"]) {
+            let e = match dir.open_logs(&off, &["a"], &["b"], false) {
                 Err(e) => e.to_string(),
                 Ok(_) => panic!("{what}: accepted"),
             };
@@ -357,8 +450,88 @@ mod tests {
             .unwrap();
         std::io::Write::write_all(&mut f, b"{\"a\":2}\n{\"a\":").unwrap();
         drop(f);
-        drop(dir.open_logs(&off, &["a"], &["b"]).unwrap());
+        drop(dir.open_logs(&off, &["a"], &["b"], false).unwrap());
         assert_eq!(std::fs::read(dir.metrics()).unwrap(), whole);
+    }
+
+    #[test]
+    fn offsets_without_an_event_file_serialise_as_before() {
+        let off = LogOffsets {
+            metrics_bytes: 1,
+            metrics_csv_bytes: 2,
+            eval_bytes: 3,
+            eval_csv_bytes: 4,
+            timing_bytes: 5,
+            tensorboard: None,
+        };
+        let text = serde_json::to_string(&off).unwrap();
+        assert_eq!(
+            text,
+            r#"{"metrics_bytes":1,"metrics_csv_bytes":2,"eval_bytes":3,"eval_csv_bytes":4,"timing_bytes":5}"#
+        );
+        assert_eq!(serde_json::from_str::<LogOffsets>(&text).unwrap(), off);
+        let on = LogOffsets {
+            tensorboard: Some(EventMark {
+                bytes: 9,
+                sha256: "ab".into(),
+            }),
+            ..off
+        };
+        let text = serde_json::to_string(&on).unwrap();
+        assert!(
+            text.ends_with(r#""tensorboard":{"bytes":9,"sha256":"ab"}}"#),
+            "{text}"
+        );
+        assert_eq!(serde_json::from_str::<LogOffsets>(&text).unwrap(), on);
+    }
+
+    #[test]
+    fn records_logged_before_the_event_file_was_turned_on_go_into_it() {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = RunDir::new(tmp.path().join("run"));
+        dir.create().unwrap();
+        let mut logs = dir
+            .open_logs(&LogOffsets::default(), &["step"], &["step"], false)
+            .unwrap();
+        let mut m = Metrics::new();
+        m.set("step", 10.0)
+            .set("charts/x", 1.5)
+            .set("losses/y", f64::NAN);
+        logs.write_metrics(&m).unwrap();
+        let mut e = Metrics::new();
+        e.set("step", 0.0).set("eval/return", -3.0);
+        logs.write_eval(&e).unwrap();
+        let at = logs.sync().unwrap();
+        // Written after the checkpoint: cut, and in no event.
+        m.set("step", 20.0);
+        logs.write_metrics(&m).unwrap();
+        logs.sync().unwrap();
+        drop(logs);
+        assert!(!dir.tensorboard().exists());
+        let mut logs = dir.open_logs(&at, &["step"], &["step"], true).unwrap();
+        m.set("step", 30.0).set("charts/x", 2.5);
+        logs.write_metrics(&m).unwrap();
+        let mark = logs.sync().unwrap().tensorboard.unwrap();
+        drop(logs);
+        let files: Vec<_> = std::fs::read_dir(dir.tensorboard())
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .collect();
+        assert_eq!(files.len(), 1);
+        assert_eq!(std::fs::metadata(&files[0]).unwrap().len(), mark.bytes);
+        let events = crate::tensorboard::read_events(&files[0]).unwrap();
+        let got: Vec<(i64, Vec<(String, f32)>)> = events[1..]
+            .iter()
+            .map(|e| (e.step, e.scalars.clone()))
+            .collect();
+        assert_eq!(
+            got,
+            vec![
+                (0, vec![("eval/return".to_string(), -3.0)]),
+                (10, vec![("charts/x".to_string(), 1.5)]),
+                (30, vec![("charts/x".to_string(), 2.5)]),
+            ]
+        );
     }
 
     #[test]
@@ -368,7 +541,7 @@ mod tests {
         dir.create().unwrap();
         assert!(!dir.holds_run());
         let mut logs = dir
-            .open_logs(&LogOffsets::default(), &["step"], &["step"])
+            .open_logs(&LogOffsets::default(), &["step"], &["step"], false)
             .unwrap();
         let mut m = Metrics::new();
         m.set("step", 1.0);
@@ -381,7 +554,7 @@ mod tests {
         logs.sync().unwrap();
         drop(logs);
         assert!(dir.holds_run());
-        let logs = dir.open_logs(&at, &["step"], &["step"]).unwrap();
+        let logs = dir.open_logs(&at, &["step"], &["step"], false).unwrap();
         drop(logs);
         let text = std::fs::read_to_string(dir.metrics()).unwrap();
         assert_eq!(text.lines().count(), 1, "{text}");
