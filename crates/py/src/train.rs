@@ -246,6 +246,22 @@ fn clear_for_new_run(out: &std::path::Path, overwrite: bool) -> PyResult<()> {
             }
         }
     }
+    // The TensorBoard event files of `[log] tensorboard` (nothing else of
+    // that folder).
+    let tb = rd.tensorboard();
+    if let Ok(entries) = std::fs::read_dir(&tb) {
+        for entry in entries.flatten() {
+            let name = entry.file_name();
+            if rpsa_core::tensorboard::is_event_file(&name.to_string_lossy()) {
+                std::fs::remove_file(entry.path()).map_err(|e| {
+                    pyo3::exceptions::PyOSError::new_err(format!(
+                        "overwrite=True: cannot remove {}: {e}",
+                        entry.path().display()
+                    ))
+                })?;
+            }
+        }
+    }
     Ok(())
 }
 

@@ -229,6 +229,18 @@ def test_overwrite_replaces_a_run_and_its_absence_says_how(tmp_path):
     assert (d / "notes.txt").read_text() == "mine"  # only the run's files go
 
 
+def test_overwrite_also_replaces_the_tensorboard_event_files(tmp_path):
+    kw = dict(algo="r1es", env="Pendulum-v1", steps=600, seed=2, config=R1ES_QUICK,
+              verbose=False, tensorboard_log=True)
+    d = tmp_path / "run"
+    rpsa.train(out=d, **{**kw, "seed": 9})
+    (d / "tensorboard" / "mine.txt").write_text("mine")
+    rpsa.train(out=d, overwrite=True, **kw)
+    events = [f for f in os.listdir(d / "tensorboard") if f.startswith("events.out.tfevents")]
+    assert len(events) == 1, events  # the old run's file is gone, the new one written
+    assert (d / "tensorboard" / "mine.txt").read_text() == "mine"
+
+
 def test_no_cli_wording_reaches_python(tmp_path):
     messages = []
 
