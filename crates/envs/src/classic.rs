@@ -8,6 +8,7 @@ use rpsa_core::Rng;
 use crate::EnvError;
 use crate::env::{BoxSpace, Env, EnvState, Info, Step, check_action};
 use crate::kwargs::Kwargs;
+use crate::numpy::{ActionDtype, pow2, pow2_f32};
 
 /// `Pendulum-v1`: swing a pendulum up and hold it (Gymnasium's `PendulumEnv`).
 pub struct Pendulum {
@@ -84,11 +85,35 @@ impl Env for Pendulum {
         }
     }
     fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        self.step_as(action, ActionDtype::F64)
+    }
+    fn step_as(&mut self, action: &[f64], dtype: ActionDtype) -> Result<Step, EnvError> {
         check_action(Self::ID, &self.act_space, action)?;
         let (th, thdot, g, m, l, dt) = (self.th, self.thdot, self.g, Self::M, Self::L, Self::DT);
-        let u = action[0].clamp(-Self::MAX_TORQUE, Self::MAX_TORQUE);
-        let costs = angle_normalize(th).powi(2) + 0.1 * thdot.powi(2) + 0.001 * (u * u);
-        let newthdot = thdot + (3.0 * g / (2.0 * l) * th.sin() + 3.0 / (m * l * l) * u) * dt;
+        // u = np.clip(u, -max_torque, max_torque)[0] keeps the action's dtype;
+        // the state (θ, θ̇) is float64. With a float32 u, `0.001 * u**2` and
+        // `3.0 / (m * l**2) * u` are float32 products (NEP 50), then promoted.
+        let (u_cost, u_torque) = match dtype {
+            ActionDtype::F64 => {
+                let u = action[0].clamp(-Self::MAX_TORQUE, Self::MAX_TORQUE);
+                (0.001 * (u * u), 3.0 / (m * l * l) * u)
+            }
+            ActionDtype::F32 => {
+                let max = Self::MAX_TORQUE as f32;
+                let u = (action[0] as f32).clamp(-max, max);
+                (
+                    (0.001f32 * pow2_f32(u)) as f64,
+                    ((3.0 / (m * l * l)) as f32 * u) as f64,
+                )
+            }
+        };
+        // `**2` of the float64 state: libm's pow (as Gymnasium's NumPy scalars).
+        let sq = |v: f64| match dtype {
+            ActionDtype::F64 => v.powi(2),
+            ActionDtype::F32 => pow2(v),
+        };
+        let costs = sq(angle_normalize(th)) + 0.1 * sq(thdot) + u_cost;
+        let newthdot = thdot + (3.0 * g / (2.0 * l) * th.sin() + u_torque) * dt;
         let newthdot = newthdot.clamp(-Self::MAX_SPEED, Self::MAX_SPEED);
         let newth = th + newthdot * dt;
         self.th = newth;
@@ -214,16 +239,22 @@ impl Env for MountainCarContinuous {
         }
     }
     fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        self.step_as(action, ActionDtype::F64)
+    }
+    fn step_as(&mut self, action: &[f64], dtype: ActionDtype) -> Result<Step, EnvError> {
         check_action(Self::ID, &self.act_space, action)?;
         let a = action[0];
         // min(max(action[0], -1.0), 1.0): the Python constant replaces the
-        // NumPy scalar where the action is out of range.
+        // NumPy scalar (of the action's dtype) where the action is out of range.
         let force = if a < -1.0 {
             Num::Py(-1.0)
         } else if a > 1.0 {
             Num::Py(1.0)
         } else {
-            Num::F64(a)
+            match dtype {
+                ActionDtype::F64 => Num::F64(a),
+                ActionDtype::F32 => Num::F32(a as f32),
+            }
         };
         let mut position = self.position;
         let three_pos = Num::Py(3.0).mul(position);
@@ -248,6 +279,8 @@ impl Env for MountainCarContinuous {
         }
         let terminated = position.v() >= Self::GOAL_POSITION && velocity.v() >= self.goal_velocity;
         let mut reward = if terminated { 100.0 } else { 0.0 };
+        // math.pow(action[0], 2): a Python float, in either dtype (the square
+        // of a float32 is exact in f64).
         reward -= a.powi(2) * 0.1;
         // self.state = np.array([position, velocity], dtype=np.float32)
         self.position = Num::F32(position.v() as f32);

@@ -4,6 +4,7 @@ use rpsa_core::Rng;
 use serde::{Deserialize, Serialize};
 
 use crate::EnvError;
+use crate::numpy::ActionDtype;
 
 /// A box `[low, high]` of `f64` vectors (Gymnasium's `spaces.Box`).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -136,6 +137,15 @@ pub trait Env: Send {
     fn reset_to_state(&mut self, state: &EnvState) -> Result<Vec<f64>, EnvError>;
     /// Applies `action`. Wrong length or non-finite entries are errors.
     fn step(&mut self, action: &[f64]) -> Result<Step, EnvError>;
+    /// [`Env::step`] for an action the caller holds as `dtype` (its values
+    /// converted to f64 exactly): the terms Gymnasium computes in the
+    /// action's dtype are computed in it ([`ActionDtype`]). `step(a)` is
+    /// `step_as(a, ActionDtype::F64)`. The default ignores `dtype`, which is
+    /// right for an environment with no such terms.
+    fn step_as(&mut self, action: &[f64], dtype: ActionDtype) -> Result<Step, EnvError> {
+        let _ = dtype;
+        self.step(action)
+    }
     /// The time limit the environment was made with (`None`: unlimited).
     fn max_episode_steps(&self) -> Option<usize> {
         None
@@ -217,7 +227,10 @@ impl<E: Env> Env for TimeLimit<E> {
         self.inner.reset_to_state(state)
     }
     fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
-        let mut step = self.inner.step(action)?;
+        self.step_as(action, ActionDtype::F64)
+    }
+    fn step_as(&mut self, action: &[f64], dtype: ActionDtype) -> Result<Step, EnvError> {
+        let mut step = self.inner.step_as(action, dtype)?;
         self.elapsed += 1;
         if self.elapsed >= self.max_episode_steps {
             step.truncated = true;

@@ -19,6 +19,7 @@ pub mod error;
 pub mod kwargs;
 #[cfg(feature = "mujoco")]
 pub mod mujoco;
+pub mod numpy;
 pub mod registry;
 pub mod replay;
 pub mod rollout;
@@ -26,5 +27,6 @@ pub mod rollout;
 pub use env::{BoxSpace, Env, EnvState, Info, InfoValue, Step, TimeLimit, check_action};
 pub use error::EnvError;
 pub use kwargs::Kwargs;
+pub use numpy::ActionDtype;
 pub use registry::{Registration, make, registry};
 pub use replay::{Replay, ReplayInput, ReplayOptions, ReplayStep, replay};

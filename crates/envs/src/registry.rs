@@ -93,6 +93,13 @@ impl Env for Box<dyn Env> {
     fn step(&mut self, action: &[f64]) -> Result<crate::env::Step, EnvError> {
         (**self).step(action)
     }
+    fn step_as(
+        &mut self,
+        action: &[f64],
+        dtype: crate::ActionDtype,
+    ) -> Result<crate::env::Step, EnvError> {
+        (**self).step_as(action, dtype)
+    }
     fn max_episode_steps(&self) -> Option<usize> {
         (**self).max_episode_steps()
     }

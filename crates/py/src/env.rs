@@ -5,7 +5,7 @@
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
-use rpsa_envs::{Env, EnvState, Info, InfoValue, Kwargs, make};
+use rpsa_envs::{ActionDtype, Env, EnvState, Info, InfoValue, Kwargs, make};
 
 use crate::convert::{to_array, to_json, to_vec};
 use crate::errors::{env_err, value_err};
@@ -114,13 +114,23 @@ impl PyEnv {
     }
 
     /// Applies `action`; returns (obs, reward, terminated, truncated, info).
+    /// `float32=True`: the action is a float32 array, and the terms
+    /// Gymnasium computes in the action's dtype (control costs, Pendulum's
+    /// torque) are computed in float32, with NumPy's summation order.
+    #[pyo3(signature = (action, float32=false))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
+        float32: bool,
     ) -> PyResult<Bound<'py, PyTuple>> {
         let a = to_vec(action, "action")?;
-        let s = self.env_mut().step(&a).map_err(env_err)?;
+        let dtype = if float32 {
+            ActionDtype::F32
+        } else {
+            ActionDtype::F64
+        };
+        let s = self.env_mut().step_as(&a, dtype).map_err(env_err)?;
         PyTuple::new(
             py,
             [

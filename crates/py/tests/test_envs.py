@@ -88,6 +88,66 @@ def test_same_state_same_actions_same_trajectory_as_gymnasium(env_id):
             break
 
 
+def _sync_state(ours, theirs, env_id):
+    """Puts rpsa's env in the state Gymnasium's env is in (reset noise differs)."""
+    u = theirs.unwrapped
+    if env_id in CLASSIC:
+        return ours.set_state(np.array(u.state, dtype=np.float64))
+    return ours.set_state(u.data.qpos.copy(), u.data.qvel.copy())
+
+
+@pytest.mark.parametrize("env_id", rpsa.env_ids())
+def test_float32_actions_same_bits_as_gymnasium(env_id):
+    """action_space.sample() gives float32 actions, whose terms (control costs,
+    Pendulum's torque) Gymnasium computes in float32 (NEP 50) with np.sum's
+    pairwise order: rewards, observations and flags equal gymnasium.make's bit
+    for bit over several episodes, for every task."""
+    ours, theirs = rpsa.make(env_id), gymnasium.make(env_id)
+    theirs.reset(seed=3)
+    ours.reset(seed=3)
+    obs = _sync_state(ours, theirs, env_id)
+    u = theirs.unwrapped
+    want = u._get_obs() if hasattr(u, "_get_obs") else np.asarray(u.state, np.float32)
+    assert obs.astype(want.dtype).tobytes() == want.tobytes()
+    theirs.action_space.seed(11)
+    episodes = 1
+    for t in range(300):
+        a = theirs.action_space.sample()
+        assert a.dtype == np.float32
+        s1, s2 = ours.step(a), theirs.step(a)
+        assert s1[0].dtype == s2[0].dtype, f"t={t}"
+        assert s1[0].tobytes() == s2[0].tobytes(), f"t={t} obs"
+        assert float(s1[1]).hex() == float(s2[1]).hex(), f"t={t} reward {s1[1]!r} != {s2[1]!r}"
+        assert (s1[2], s1[3]) == (s2[2], s2[3]), f"t={t}"
+        for k, v in s2[4].items():
+            got = np.ravel(s1[4][k]).astype(np.float64)
+            assert got.tobytes() == np.ravel(v).astype(np.float64).tobytes(), f"t={t} info {k}"
+        if s2[2] or s2[3]:
+            theirs.reset()
+            ours.reset(seed=0)
+            _sync_state(ours, theirs, env_id)
+            episodes += 1
+    if env_id == "Reacher-v5":  # 50-step episodes: the resets were exercised
+        assert episodes >= 6
+
+
+def test_float32_and_float64_actions_differ_where_gymnasium_does():
+    """The dtype matters (so the float32 test above is not vacuous): Hopper's
+    control cost of a float32 action is a float32 in Gymnasium, and rpsa's
+    float64 path keeps float64 (the trainer's numerics)."""
+    a32 = np.array([0.3, -0.7, 0.11], dtype=np.float32)
+    rewards = {}
+    for dtype in (np.float32, np.float64):
+        env = rpsa.make("Hopper-v5")
+        env.reset(seed=0)
+        _, _, _, _, info = env.step(a32.astype(dtype))
+        rewards[dtype] = info["reward_ctrl"]
+    w = 1e-3
+    assert rewards[np.float32] == float(-(np.float32(w) * np.sum(np.square(a32))))
+    assert rewards[np.float64] == -(w * float(np.sum(np.square(a32.astype(np.float64)))))
+    assert rewards[np.float32] != rewards[np.float64]
+
+
 def test_bad_input_raises_named_errors():
     with pytest.raises(ValueError, match="unknown environment \"Nope-v0\"; available: Pendulum-v1"):
         rpsa.make("Nope-v0")
@@ -120,3 +180,4 @@ def test_reset_seeds():
     y = [env.reset()[0] for _ in range(3)]
     assert all(np.array_equal(p, q) for p, q in zip(x, y))
     assert not np.array_equal(x[0], x[1])
+

@@ -3,10 +3,11 @@
 use rpsa_core::Rng;
 use serde_json::Value;
 
-use super::{Sim, Task, add_normal, add_uniform, sum_sq};
+use super::{Sim, Task, add_normal, add_uniform, ctrl_cost, sum_sq_as};
 use crate::EnvError;
 use crate::env::Info;
 use crate::kwargs::Kwargs;
+use crate::numpy::ActionDtype;
 
 /// Walk forward on four legs; the observation includes the clipped external
 /// contact forces `cfrc_ext[1:]` by default.
@@ -32,16 +33,17 @@ impl Ant {
         finite && self.healthy_z_range.0 <= z && z <= self.healthy_z_range.1
     }
 
-    fn contact_cost(&self, sim: &Sim) -> f64 {
+    /// `contact_cost_weight * np.sum(np.square(np.clip(cfrc_ext, lo, hi)))`,
+    /// summed as [`sum_sq_as`] does for `dtype`.
+    fn contact_cost(&self, sim: &Sim, dtype: ActionDtype) -> f64 {
         let (lo, hi) = self.contact_force_range;
-        let s: f64 = sim
+        let clipped = sim
             .data
             .cfrc_ext()
             .iter()
             .flatten()
-            .map(|f| f.clamp(lo, hi).powi(2))
-            .sum();
-        self.contact_cost_weight * s
+            .map(|f| f.clamp(lo, hi));
+        self.contact_cost_weight * sum_sq_as(clipped, dtype)
     }
 }
 
@@ -134,7 +136,7 @@ impl Task for Ant {
         add_normal(rng, qvel, self.reset_noise_scale);
     }
 
-    fn step(&mut self, sim: &mut Sim, action: &[f64]) -> (f64, bool, Info) {
+    fn step(&mut self, sim: &mut Sim, action: &[f64], dtype: ActionDtype) -> (f64, bool, Info) {
         let before = sim.xpos(self.main_body);
         sim.do_simulation(action);
         let after = sim.xpos(self.main_body);
@@ -143,8 +145,8 @@ impl Task for Ant {
         let healthy = self.is_healthy(sim);
         let forward_reward = x_velocity * self.forward_reward_weight;
         let healthy_reward = if healthy { self.healthy_reward } else { 0.0 };
-        let ctrl_cost = self.ctrl_cost_weight * sum_sq(action);
-        let contact_cost = self.contact_cost(sim);
+        let ctrl_cost = ctrl_cost(self.ctrl_cost_weight, action, dtype);
+        let contact_cost = self.contact_cost(sim, dtype);
         let reward = (forward_reward + healthy_reward) - (ctrl_cost + contact_cost);
         let terminated = !healthy && self.terminate_when_unhealthy;
         let (x, y) = (sim.qpos()[0], sim.qpos()[1]);

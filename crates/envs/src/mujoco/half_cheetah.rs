@@ -2,10 +2,11 @@
 
 use rpsa_core::Rng;
 
-use super::{Sim, Task, add_normal, add_uniform, sum_sq};
+use super::{Sim, Task, add_normal, add_uniform, ctrl_cost};
 use crate::EnvError;
 use crate::env::Info;
 use crate::kwargs::Kwargs;
+use crate::numpy::ActionDtype;
 
 /// Run forward on a planar two-legged cheetah; never terminates.
 pub struct HalfCheetah {
@@ -57,13 +58,13 @@ impl Task for HalfCheetah {
         add_normal(rng, qvel, self.reset_noise_scale);
     }
 
-    fn step(&mut self, sim: &mut Sim, action: &[f64]) -> (f64, bool, Info) {
+    fn step(&mut self, sim: &mut Sim, action: &[f64], dtype: ActionDtype) -> (f64, bool, Info) {
         let x_before = sim.qpos()[0];
         sim.do_simulation(action);
         let x_after = sim.qpos()[0];
         let x_velocity = (x_after - x_before) / sim.dt;
         let forward_reward = self.forward_reward_weight * x_velocity;
-        let ctrl_cost = self.ctrl_cost_weight * sum_sq(action);
+        let ctrl_cost = ctrl_cost(self.ctrl_cost_weight, action, dtype);
         let reward = forward_reward - ctrl_cost;
         let mut info = Info::with_capacity(12);
         info.push("x_position", x_after);

@@ -2,10 +2,11 @@
 
 use rpsa_core::Rng;
 
-use super::{Sim, Task, add_uniform, sum_sq};
+use super::{Sim, Task, add_uniform, sum_sq_as};
 use crate::EnvError;
 use crate::env::Info;
 use crate::kwargs::Kwargs;
+use crate::numpy::ActionDtype;
 
 /// Walk forward on two legs, 3-D. The observation holds qpos, qvel and, by
 /// default, `cinert[1:]`, `cvel[1:]`, `qfrc_actuator[6:]` and `cfrc_ext[1:]`.
@@ -133,7 +134,7 @@ impl Task for Humanoid {
         add_uniform(rng, qvel, self.reset_noise_scale);
     }
 
-    fn step(&mut self, sim: &mut Sim, action: &[f64]) -> (f64, bool, Info) {
+    fn step(&mut self, sim: &mut Sim, action: &[f64], dtype: ActionDtype) -> (f64, bool, Info) {
         let before = self.mass_center(sim);
         sim.do_simulation(action);
         let after = self.mass_center(sim);
@@ -142,9 +143,10 @@ impl Task for Humanoid {
         let healthy = self.is_healthy(sim);
         let forward_reward = self.forward_reward_weight * x_velocity;
         let healthy_reward = if healthy { self.healthy_reward } else { 0.0 };
-        // Gymnasium takes the control cost of data.ctrl, which is the action.
-        let ctrl_cost = self.ctrl_cost_weight * sum_sq(action);
-        let raw_contact: f64 = sim.data.cfrc_ext().iter().flatten().map(|f| f * f).sum();
+        // Gymnasium takes the control cost of data.ctrl: the action's values,
+        // float64 whatever the action's dtype.
+        let ctrl_cost = self.ctrl_cost_weight * sum_sq_as(action.iter().copied(), dtype);
+        let raw_contact = sum_sq_as(sim.data.cfrc_ext().iter().flatten().copied(), dtype);
         let (lo, hi) = self.contact_cost_range;
         let contact_cost = (self.contact_cost_weight * raw_contact).clamp(lo, hi);
         let reward = (forward_reward + healthy_reward) - (ctrl_cost + contact_cost);

@@ -6,6 +6,7 @@ use super::{Sim, Task, add_normal, add_uniform};
 use crate::EnvError;
 use crate::env::Info;
 use crate::kwargs::Kwargs;
+use crate::numpy::{ActionDtype, pow2};
 
 /// Balance two poles on a cart; the episode ends when the tip (site 0) drops to y ≤ 1.
 pub struct InvertedDoublePendulum {
@@ -45,14 +46,19 @@ impl Task for InvertedDoublePendulum {
         add_normal(rng, qvel, self.reset_noise_scale);
     }
 
-    fn step(&mut self, sim: &mut Sim, action: &[f64]) -> (f64, bool, Info) {
+    fn step(&mut self, sim: &mut Sim, action: &[f64], dtype: ActionDtype) -> (f64, bool, Info) {
         sim.do_simulation(action);
         let [x, _, y] = sim.data.site_xpos()[0];
         let terminated = y <= 1.0;
         let v = sim.qvel();
         let (v1, v2) = (v[1], v[2]);
-        let dist_penalty = 0.01 * x.powi(2) + (y - 2.0).powi(2);
-        let vel_penalty = 1e-3 * v1.powi(2) + 5e-3 * v2.powi(2);
+        // Gymnasium squares NumPy float64 scalars with `**`: libm's pow.
+        let sq = |v: f64| match dtype {
+            ActionDtype::F64 => v.powi(2),
+            ActionDtype::F32 => pow2(v),
+        };
+        let dist_penalty = 0.01 * sq(x) + sq(y - 2.0);
+        let vel_penalty = 1e-3 * sq(v1) + 5e-3 * sq(v2);
         let alive_bonus = if terminated { 0.0 } else { self.healthy_reward };
         let reward = alive_bonus - dist_penalty - vel_penalty;
         let mut info = Info::with_capacity(12);

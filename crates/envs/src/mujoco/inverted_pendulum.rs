@@ -6,6 +6,7 @@ use super::{Sim, Task, add_uniform};
 use crate::EnvError;
 use crate::env::Info;
 use crate::kwargs::Kwargs;
+use crate::numpy::ActionDtype;
 
 /// Balance a pole on a cart: reward 1 per step until the pole leaves ±0.2 rad.
 pub struct InvertedPendulum {
@@ -39,7 +40,7 @@ impl Task for InvertedPendulum {
         add_uniform(rng, qvel, self.reset_noise_scale);
     }
 
-    fn step(&mut self, sim: &mut Sim, action: &[f64]) -> (f64, bool, Info) {
+    fn step(&mut self, sim: &mut Sim, action: &[f64], _dtype: ActionDtype) -> (f64, bool, Info) {
         sim.do_simulation(action);
         // The observation is (qpos, qvel); obs[1] is the pole angle.
         let finite = sim.qpos().iter().chain(sim.qvel()).all(|x| x.is_finite());

@@ -44,6 +44,7 @@ pub use walker2d::Walker2d;
 use crate::EnvError;
 use crate::env::{BoxSpace, Env, EnvState, Info, Step, check_action};
 use crate::kwargs::Kwargs;
+use crate::numpy::{ActionDtype, sum_sq_f32, sum_sq_f64};
 use crate::registry::Registration;
 
 /// The MuJoCo tasks' registrations, with the time limits Gymnasium registers.
@@ -231,9 +232,30 @@ pub fn add_normal(rng: &mut Rng, x: &mut [f64], scale: f64) {
     }
 }
 
-/// `np.sum(np.square(x))`.
+/// `np.sum(np.square(x))`, left to right.
 pub fn sum_sq(x: &[f64]) -> f64 {
     x.iter().map(|v| v * v).sum()
+}
+
+/// `np.sum(np.square(x))` of a float64 array: left to right for
+/// [`ActionDtype::F64`] (the trainer's numerics), NumPy's pairwise order for
+/// [`ActionDtype::F32`] (Gymnasium's, bit for bit).
+pub fn sum_sq_as(x: impl IntoIterator<Item = f64>, dtype: ActionDtype) -> f64 {
+    match dtype {
+        ActionDtype::F64 => x.into_iter().map(|v| v * v).sum(),
+        ActionDtype::F32 => sum_sq_f64(x),
+    }
+}
+
+/// Gymnasium's `weight * np.sum(np.square(action))` for an action of
+/// `dtype`: in f64 for [`ActionDtype::F64`]; for [`ActionDtype::F32`] the
+/// squares, NumPy's pairwise sum and the product with the (Python float)
+/// weight in f32, as NumPy computes them (NEP 50).
+pub fn ctrl_cost(weight: f64, action: &[f64], dtype: ActionDtype) -> f64 {
+    match dtype {
+        ActionDtype::F64 => weight * sum_sq(action),
+        ActionDtype::F32 => (weight as f32 * sum_sq_f32(action)) as f64,
+    }
 }
 
 /// One Gymnasium MuJoCo v5 task on top of [`Sim`].
@@ -260,8 +282,9 @@ pub trait Task: Sized + Send + 'static {
     /// `reset_model`'s noise: `qpos` and `qvel` arrive holding `init_qpos`, `init_qvel`.
     fn reset_noise(&mut self, sim: &Sim, rng: &mut Rng, qpos: &mut [f64], qvel: &mut [f64]);
     /// Gymnasium's `step` minus the observation: runs `sim.do_simulation(action)`
-    /// and returns `(reward, terminated, info)`.
-    fn step(&mut self, sim: &mut Sim, action: &[f64]) -> (f64, bool, Info);
+    /// and returns `(reward, terminated, info)`; the action's terms are
+    /// computed as Gymnasium does for an action of `dtype`.
+    fn step(&mut self, sim: &mut Sim, action: &[f64], dtype: ActionDtype) -> (f64, bool, Info);
     /// `_get_reset_info()`.
     fn reset_info(&self, _sim: &Sim) -> Info {
         Info::default()
@@ -379,8 +402,12 @@ impl<T: Task> Env for MujocoEnv<T> {
     }
 
     fn step(&mut self, action: &[f64]) -> Result<Step, EnvError> {
+        self.step_as(action, ActionDtype::F64)
+    }
+
+    fn step_as(&mut self, action: &[f64], dtype: ActionDtype) -> Result<Step, EnvError> {
         check_action(T::ID, &self.act_space, action)?;
-        let (reward, terminated, info) = self.task.step(&mut self.sim, action);
+        let (reward, terminated, info) = self.task.step(&mut self.sim, action, dtype);
         Ok(Step {
             obs: self.obs(),
             reward,
@@ -423,6 +450,40 @@ mod tests {
             assert_eq!(s.obs.len(), o, "{id}");
             assert!(s.reward.is_finite(), "{id}");
         }
+    }
+
+    #[test]
+    fn f32_actions_take_numpy_numerics_and_f64_ones_keep_the_trainers() {
+        use crate::numpy::pairwise_sum;
+        // Ant: eight actions, so NumPy's sum takes its eight-accumulator path.
+        let action: Vec<f64> = [0.91f32, -0.33, 0.58, -0.97, 0.12, 0.77, -0.45, 0.64]
+            .iter()
+            .map(|&a| a as f64)
+            .collect();
+        let step = |dtype: Option<ActionDtype>| {
+            let mut env = crate::make("Ant-v5", &Kwargs::default(), None).unwrap();
+            env.reset(4);
+            match dtype {
+                None => env.step(&action).unwrap(),
+                Some(d) => env.step_as(&action, d).unwrap(),
+            }
+        };
+        let (plain, f64s, f32s) = (
+            step(None),
+            step(Some(ActionDtype::F64)),
+            step(Some(ActionDtype::F32)),
+        );
+        assert_eq!(plain, f64s, "step is step_as(F64)");
+        assert_eq!(
+            plain.obs, f32s.obs,
+            "the dtype does not change the dynamics"
+        );
+        let w = 0.5;
+        assert_eq!(plain.info.get("reward_ctrl"), Some(-(w * sum_sq(&action))));
+        let sq: Vec<f32> = action.iter().map(|&a| (a as f32) * (a as f32)).collect();
+        let want = -((w as f32 * pairwise_sum(&sq)) as f64);
+        assert_eq!(f32s.info.get("reward_ctrl"), Some(want));
+        assert_ne!(f32s.info.get("reward_ctrl"), plain.info.get("reward_ctrl"));
     }
 
     #[test]

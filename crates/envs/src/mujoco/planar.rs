@@ -4,10 +4,11 @@
 
 use rpsa_core::Rng;
 
-use super::{Sim, add_uniform, sum_sq};
+use super::{Sim, add_uniform, ctrl_cost};
 use crate::EnvError;
 use crate::env::Info;
 use crate::kwargs::Kwargs;
+use crate::numpy::ActionDtype;
 
 /// The shared settings, with Gymnasium's defaults (equal for both tasks).
 pub struct PlanarWalker {
@@ -55,6 +56,7 @@ impl PlanarWalker {
         &self,
         sim: &mut Sim,
         action: &[f64],
+        dtype: ActionDtype,
         is_healthy: impl Fn(&Sim) -> bool,
     ) -> (f64, bool, Info) {
         let x_before = sim.qpos()[0];
@@ -64,7 +66,7 @@ impl PlanarWalker {
         let healthy = is_healthy(sim);
         let forward_reward = self.forward_reward_weight * x_velocity;
         let healthy_reward = if healthy { self.healthy_reward } else { 0.0 };
-        let ctrl_cost = self.ctrl_cost_weight * sum_sq(action);
+        let ctrl_cost = ctrl_cost(self.ctrl_cost_weight, action, dtype);
         let reward = (forward_reward + healthy_reward) - ctrl_cost;
         let terminated = !healthy && self.terminate_when_unhealthy;
         let mut info = Info::with_capacity(12);

@@ -2,10 +2,11 @@
 
 use rpsa_core::Rng;
 
-use super::{Sim, Task, sum_sq, uniform};
+use super::{Sim, Task, ctrl_cost, sum_sq, uniform};
 use crate::EnvError;
 use crate::env::Info;
 use crate::kwargs::Kwargs;
+use crate::numpy::ActionDtype;
 
 /// Move a two-joint arm's fingertip to a target. The target's position is
 /// the last two entries of qpos (its velocity the last two of qvel, zeroed
@@ -75,11 +76,12 @@ impl Task for Reacher {
         qvel[n - 2..].fill(0.0);
     }
 
-    fn step(&mut self, sim: &mut Sim, action: &[f64]) -> (f64, bool, Info) {
+    fn step(&mut self, sim: &mut Sim, action: &[f64], dtype: ActionDtype) -> (f64, bool, Info) {
         sim.do_simulation(action);
         let v = self.fingertip_minus_target(sim);
         let reward_dist = -sum_sq(&v).sqrt() * self.reward_dist_weight;
-        let reward_ctrl = -sum_sq(action) * self.reward_control_weight;
+        // -np.square(action).sum() * w = -(w * sum): negation is exact.
+        let reward_ctrl = -ctrl_cost(self.reward_control_weight, action, dtype);
         let reward = reward_dist + reward_ctrl;
         let mut info = Info::with_capacity(12);
         info.push("reward_dist", reward_dist);

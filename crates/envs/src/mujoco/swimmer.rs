@@ -2,10 +2,11 @@
 
 use rpsa_core::Rng;
 
-use super::{Sim, Task, add_uniform, sum_sq};
+use super::{Sim, Task, add_uniform, ctrl_cost};
 use crate::EnvError;
 use crate::env::Info;
 use crate::kwargs::Kwargs;
+use crate::numpy::ActionDtype;
 
 /// Swim forward in a viscous fluid; never terminates.
 pub struct Swimmer {
@@ -56,14 +57,14 @@ impl Task for Swimmer {
         add_uniform(rng, qvel, self.reset_noise_scale);
     }
 
-    fn step(&mut self, sim: &mut Sim, action: &[f64]) -> (f64, bool, Info) {
+    fn step(&mut self, sim: &mut Sim, action: &[f64], dtype: ActionDtype) -> (f64, bool, Info) {
         let (x0, y0) = (sim.qpos()[0], sim.qpos()[1]);
         sim.do_simulation(action);
         let (x1, y1) = (sim.qpos()[0], sim.qpos()[1]);
         let x_velocity = (x1 - x0) / sim.dt;
         let y_velocity = (y1 - y0) / sim.dt;
         let forward_reward = self.forward_reward_weight * x_velocity;
-        let ctrl_cost = self.ctrl_cost_weight * sum_sq(action);
+        let ctrl_cost = ctrl_cost(self.ctrl_cost_weight, action, dtype);
         let reward = forward_reward - ctrl_cost;
         let mut info = Info::with_capacity(12);
         info.push("x_position", x1);

@@ -7,6 +7,7 @@ use super::{Sim, Task};
 use crate::EnvError;
 use crate::env::Info;
 use crate::kwargs::Kwargs;
+use crate::numpy::ActionDtype;
 
 /// Walk forward on two legs.
 pub struct Walker2d {
@@ -64,8 +65,8 @@ impl Task for Walker2d {
         self.walker.reset_noise(rng, qpos, qvel)
     }
 
-    fn step(&mut self, sim: &mut Sim, action: &[f64]) -> (f64, bool, Info) {
-        self.walker.step(sim, action, |s| self.is_healthy(s))
+    fn step(&mut self, sim: &mut Sim, action: &[f64], dtype: ActionDtype) -> (f64, bool, Info) {
+        self.walker.step(sim, action, dtype, |s| self.is_healthy(s))
     }
 
     fn reset_info(&self, sim: &Sim) -> Info {

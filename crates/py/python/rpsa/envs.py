@@ -26,7 +26,13 @@ class RustEnv(gym.Env):
     initial state as ``rpsa`` itself, not the same as Gymnasium's for that seed);
     ``reset()`` without a seed takes a seed from ``self.np_random``. From the same
     state (``set_state``) and actions, trajectories equal ``gymnasium.make``'s.
-    Actions reach the simulator unclipped, as in Gymnasium.
+    Actions reach the simulator unclipped, as in Gymnasium; a float32 action
+    (``action_space.sample()``) has its control cost computed in float32 with
+    NumPy's summation order, as Gymnasium computes it: with float32 actions,
+    observations and rewards agree bit for bit with ``gymnasium.make``'s on
+    every task. Float64 actions keep rpsa's trainer numerics (sums left to
+    right), which differ from NumPy's in the last bit on Ant, Humanoid and
+    (rarely) Pendulum.
     """
 
     metadata = {"render_modes": []}
@@ -63,7 +69,11 @@ class RustEnv(gym.Env):
         return obs, info
 
     def step(self, action):
-        obs, reward, terminated, truncated, info = self._env.step(action)
+        # Gymnasium computes the action's terms (control costs) in the
+        # action's dtype: float32 ones, as action_space.sample() gives, in
+        # float32 with NumPy's summation order.
+        float32 = np.asarray(action).dtype == np.float32
+        obs, reward, terminated, truncated, info = self._env.step(action, float32)
         if self._float32:
             obs = obs.astype(np.float32)
         return obs, reward, terminated, truncated, info
