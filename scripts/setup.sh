@@ -3,7 +3,8 @@
 #   .deps/mujoco-3.17.0/{lib/libmujoco.so*, include/}   from PyPI's mujoco==3.17.0 wheel
 #   .deps/gymnasium-1.4.0/assets/*.xml                 from PyPI's gymnasium==1.4.0 wheel
 # Both wheels are pinned by SHA-256. Idempotent: a complete, verified layout is left alone.
-# Also installs Debian's fonts-dejavu-core (for plots) where apt-get is available and it is missing.
+# Also installs Debian's fonts-dejavu-core (for plots) and libegl1, libegl-mesa0, libgl1-mesa-dri
+# (software OpenGL for MuJoCo's renderer) where apt-get is available and they are missing.
 # With --mpi (for `cargo build -p rpsa-rl --features mpi`): also Debian's Open MPI (libopenmpi-dev,
 # openmpi-bin) and libclang-dev (the mpi crate's bindings are generated at build time), if missing.
 set -euo pipefail
@@ -104,6 +105,21 @@ if ! fc-list 2>/dev/null | grep -qi dejavu; then
       say "warning: could not install fonts-dejavu-core; plots will fail to draw text"
   else
     say "warning: no DejaVu font found; install fonts-dejavu-core for plot text"
+  fi
+fi
+
+# --- OpenGL for MuJoCo's offscreen renderer (rpsa.make(..., render_mode="rgb_array")) ---
+# Mesa's software EGL (MUJOCO_GL=egl, which scripts/test_py.sh sets): libEGL, Mesa's EGL
+# vendor library and its llvmpipe driver. The render tests need it.
+if ! ldconfig -p 2>/dev/null | grep -q 'libEGL_mesa\.so' || ! ls /usr/lib/*/dri/swrast_dri.so >/dev/null 2>&1; then
+  if command -v apt-get >/dev/null 2>&1 && [ "$(id -u)" = 0 ]; then
+    say "installing libegl1, libegl-mesa0 and libgl1-mesa-dri (software OpenGL for MuJoCo's renderer)"
+    (DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null 2>&1 || \
+      (apt-get update -qq >/dev/null 2>&1 && \
+       DEBIAN_FRONTEND=noninteractive apt-get install -y -qq libegl1 libegl-mesa0 libgl1-mesa-dri >/dev/null 2>&1)) || \
+      say "warning: could not install libegl1, libegl-mesa0, libgl1-mesa-dri; render_mode='rgb_array' needs them"
+  else
+    say "warning: no Mesa EGL found; install libegl1 libegl-mesa0 libgl1-mesa-dri for render_mode='rgb_array'"
   fi
 fi
 

@@ -19,6 +19,9 @@ case "$profile" in dev) dir=debug ;; *) dir=$profile ;; esac
 export RPSA_BIN="$CARGO_TARGET_DIR/$dir/rpsa"
 PATH="$venv/bin:$PATH" MATURIN_PEP517_ARGS="--profile $profile" \
   "$venv/bin/python" -m pip install --quiet --no-build-isolation --force-reinstall --no-deps .
+# The render tests draw offscreen through Mesa's EGL (scripts/setup.sh installs it);
+# MUJOCO_GL=osmesa also works where libosmesa6 is installed.
+export MUJOCO_GL="${MUJOCO_GL:-egl}"
 # Run from the tests' folder, so that `import rpsa` is the installed package.
 cd crates/py/tests
 if [ "$#" -eq 0 ]; then

@@ -71,6 +71,9 @@ impl Env for Pendulum {
         self.thdot = -1.0 + 2.0 * rng.random::<f64>();
         self.obs()
     }
+    fn state(&self) -> Option<EnvState> {
+        Some(EnvState::Classic(vec![self.th, self.thdot]))
+    }
     fn reset_to_state(&mut self, state: &EnvState) -> Result<Vec<f64>, EnvError> {
         match state {
             EnvState::Classic(s) if s.len() == 2 => {
@@ -224,6 +227,12 @@ impl Env for MountainCarContinuous {
         self.position = Num::F64(-0.6 + 0.2 * rng.random::<f64>());
         self.velocity = Num::F64(0.0);
         self.obs()
+    }
+    fn state(&self) -> Option<EnvState> {
+        Some(EnvState::Classic(vec![
+            self.position.v(),
+            self.velocity.v(),
+        ]))
     }
     fn reset_to_state(&mut self, state: &EnvState) -> Result<Vec<f64>, EnvError> {
         match state {

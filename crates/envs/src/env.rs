@@ -150,6 +150,16 @@ pub trait Env: Send {
     fn max_episode_steps(&self) -> Option<usize> {
         None
     }
+    /// The current state, as [`Env::reset_to_state`] takes it (`None` for
+    /// an environment that does not expose one).
+    fn state(&self) -> Option<EnvState> {
+        None
+    }
+    /// Simulated seconds per step (Gymnasium's `dt` of the MuJoCo tasks,
+    /// `timestep * frame_skip`); `None` where Gymnasium has none.
+    fn dt(&self) -> Option<f64> {
+        None
+    }
     /// The `info` Gymnasium's `reset` returns with the observation (e.g.
     /// `x_position` for the locomotion tasks), for the state after the last
     /// `reset*` call. Empty where Gymnasium returns `{}`.
@@ -242,5 +252,11 @@ impl<E: Env> Env for TimeLimit<E> {
     }
     fn reset_info(&self) -> Info {
         self.inner.reset_info()
+    }
+    fn state(&self) -> Option<EnvState> {
+        self.inner.state()
+    }
+    fn dt(&self) -> Option<f64> {
+        self.inner.dt()
     }
 }

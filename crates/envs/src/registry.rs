@@ -106,6 +106,12 @@ impl Env for Box<dyn Env> {
     fn reset_info(&self) -> crate::env::Info {
         (**self).reset_info()
     }
+    fn state(&self) -> Option<crate::env::EnvState> {
+        (**self).state()
+    }
+    fn dt(&self) -> Option<f64> {
+        (**self).dt()
+    }
 }
 
 #[cfg(test)]

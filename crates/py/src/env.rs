@@ -100,6 +100,27 @@ impl PyEnv {
         }
     }
 
+    /// Simulated seconds per step (MuJoCo tasks: `timestep * frame_skip`);
+    /// `None` for classic control.
+    #[getter]
+    fn dt(&self) -> Option<f64> {
+        self.env().dt()
+    }
+
+    /// The current state: `(qpos, qvel)` for the MuJoCo tasks, `(state, None)`
+    /// for classic control (the vector `set_state` takes).
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let (a, b) = match self.env().state() {
+            Some(EnvState::Mujoco { qpos, qvel }) => (
+                to_array(py, &qpos).into_any(),
+                to_array(py, &qvel).into_any(),
+            ),
+            Some(EnvState::Classic(s)) => (to_array(py, &s).into_any(), py.None().into_bound(py)),
+            None => return Err(value_err("this environment does not expose its state")),
+        };
+        PyTuple::new(py, [a, b])
+    }
+
     #[getter]
     fn max_episode_steps(&self) -> Option<usize> {
         self.env().max_episode_steps()

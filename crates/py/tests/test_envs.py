@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import os
+import subprocess
+import sys
 import warnings
 
 import gymnasium
@@ -181,3 +184,94 @@ def test_reset_seeds():
     assert all(np.array_equal(p, q) for p, q in zip(x, y))
     assert not np.array_equal(x[0], x[1])
 
+
+# --- render_mode="rgb_array" ---------------------------------------------------
+# These tests need an OpenGL context for MuJoCo's offscreen renderer, chosen by
+# MUJOCO_GL before mujoco is imported: scripts/test_py.sh sets MUJOCO_GL=egl
+# (Mesa's software EGL; scripts/setup.sh installs libegl1, libegl-mesa0 and
+# libgl1-mesa-dri where apt-get exists). Without one they fail, saying so.
+
+
+def _require_gl():
+    backend = os.environ.get("MUJOCO_GL")
+    assert backend in ("egl", "osmesa"), (
+        f"MUJOCO_GL={backend!r}: the render tests need MUJOCO_GL=egl (libegl1, libegl-mesa0, "
+        "libgl1-mesa-dri) or MUJOCO_GL=osmesa (libosmesa6); scripts/test_py.sh sets egl"
+    )
+
+
+def _differing_pixels(a, b) -> float:
+    return float(np.mean(np.any(a != b, axis=-1)))
+
+
+# The share of pixels allowed to differ after 30 steps (measured: Hopper 0.007%,
+# HalfCheetah 3.6%), from the substep Gymnasium's image lags behind (below).
+RENDER_STEP_TOLERANCE = {"Hopper-v5": 0.001, "HalfCheetah-v5": 0.05}
+
+
+@pytest.mark.parametrize("env_id", sorted(RENDER_STEP_TOLERANCE))
+def test_rgb_array_render_matches_gymnasium(env_id):
+    _require_gl()
+    ours = rpsa.make(env_id, render_mode="rgb_array")
+    theirs = gymnasium.make(env_id, render_mode="rgb_array")
+    try:
+        assert ours.render_mode == "rgb_array"
+        assert ours.metadata["render_fps"] == theirs.unwrapped.metadata["render_fps"]
+        theirs.reset(seed=0)
+        ours.reset(seed=0)
+        _sync_state(ours, theirs, env_id)
+        a, b = ours.render(), theirs.render()
+        assert a.shape == (480, 480, 3) and a.dtype == np.uint8
+        assert a.shape == b.shape and a.dtype == b.dtype
+        assert a.std() > 10, "a blank image"
+        assert np.array_equal(a, b), f"after reset: {_differing_pixels(a, b):.2%} of pixels differ"
+        theirs.action_space.seed(5)
+        for _ in range(30):
+            act = theirs.action_space.sample()
+            ours.step(act)
+            theirs.step(act)
+        a, b = ours.render(), theirs.render()
+        # Gymnasium draws the kinematics mj_step computed before its last
+        # integration (HalfCheetah's Euler: one 0.01 s substep behind the
+        # state; Hopper's RK4: within 1e-7 m), rpsa those of the state itself.
+        tol = RENDER_STEP_TOLERANCE[env_id]
+        assert _differing_pixels(a, b) < tol, f"{_differing_pixels(a, b):.3%} of pixels differ"
+        assert a.std() > 10, "a blank image"
+        # Forwarded at the same state, Gymnasium's image is rpsa's, pixel for pixel.
+        u = theirs.unwrapped
+        qpos, qvel = ours.get_state()
+        assert qpos.tobytes() == u.data.qpos.tobytes() and qvel.tobytes() == u.data.qvel.tobytes()
+        u.set_state(u.data.qpos.copy(), u.data.qvel.copy())
+        b = theirs.render()
+        assert np.array_equal(a, b), f"same state: {_differing_pixels(a, b):.2%} of pixels differ"
+    finally:
+        ours.close()
+        theirs.close()
+
+
+def test_render_modes_refused_and_none():
+    with pytest.raises(ValueError, match="render_mode='human'.*not supported.*rgb_array"):
+        rpsa.make("Hopper-v5", render_mode="human")
+    with pytest.raises(ValueError, match="render_mode='rgb_array' is not supported"):
+        rpsa.make("Pendulum-v1", render_mode="rgb_array")
+    env = rpsa.make("Hopper-v5")
+    env.reset(seed=0)
+    with pytest.warns(UserWarning, match="without specifying any render mode"):
+        assert env.render() is None
+    assert env.metadata["render_modes"] == ["rgb_array"]
+
+
+def test_render_without_gl_says_what_to_install(tmp_path):
+    """MUJOCO_GL=glfw without a display: no context, and the error names the fix."""
+    code = (
+        "import rpsa\n"
+        "env = rpsa.make('Hopper-v5', render_mode='rgb_array')\n"
+        "env.reset(seed=0)\n"
+        "env.render()\n"
+    )
+    envvars = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    envvars["MUJOCO_GL"] = "glfw"
+    r = subprocess.run([sys.executable, "-c", code], env=envvars, capture_output=True, text=True,
+                       cwd=tmp_path, timeout=120)
+    assert r.returncode != 0
+    assert "MUJOCO_GL=egl" in r.stderr and "libosmesa6" in r.stderr, r.stderr[-2000:]

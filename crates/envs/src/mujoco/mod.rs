@@ -420,6 +420,17 @@ impl<T: Task> Env for MujocoEnv<T> {
     fn reset_info(&self) -> Info {
         self.task.reset_info(&self.sim)
     }
+
+    fn state(&self) -> Option<EnvState> {
+        Some(EnvState::Mujoco {
+            qpos: self.sim.qpos().to_vec(),
+            qvel: self.sim.qvel().to_vec(),
+        })
+    }
+
+    fn dt(&self) -> Option<f64> {
+        Some(self.sim.dt)
+    }
 }
 
 #[cfg(test)]
