@@ -498,6 +498,28 @@ mod tests {
     }
 
     #[test]
+    fn state_and_dt_are_gymnasiums() {
+        let mut env = crate::make("Hopper-v5", &Kwargs::default(), None).unwrap();
+        assert_eq!(env.dt(), Some(0.002 * 4.0), "timestep * frame_skip");
+        env.reset(3);
+        let s = env.step(&[0.2, -0.4, 0.6]).unwrap();
+        let Some(EnvState::Mujoco { qpos, qvel }) = env.state() else {
+            panic!("a MuJoCo task has qpos and qvel");
+        };
+        assert_eq!(qpos[0], s.info.get("x_position").unwrap());
+        let mut other = crate::make("Hopper-v5", &Kwargs::default(), None).unwrap();
+        let obs = other
+            .reset_to_state(&EnvState::Mujoco { qpos, qvel })
+            .unwrap();
+        assert_eq!(obs, s.obs, "state() restores the same observation");
+        let mut p = crate::make("Pendulum-v1", &Kwargs::default(), None).unwrap();
+        assert_eq!(p.dt(), None);
+        p.reset_to_state(&EnvState::Classic(vec![0.5, -1.5]))
+            .unwrap();
+        assert_eq!(p.state(), Some(EnvState::Classic(vec![0.5, -1.5])));
+    }
+
+    #[test]
     fn bad_actions_are_errors() {
         let mut env = crate::make("Hopper-v5", &Kwargs::default(), None).unwrap();
         env.reset(0);
