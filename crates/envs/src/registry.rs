@@ -93,11 +93,24 @@ impl Env for Box<dyn Env> {
     fn step(&mut self, action: &[f64]) -> Result<crate::env::Step, EnvError> {
         (**self).step(action)
     }
+    fn step_as(
+        &mut self,
+        action: &[f64],
+        dtype: crate::ActionDtype,
+    ) -> Result<crate::env::Step, EnvError> {
+        (**self).step_as(action, dtype)
+    }
     fn max_episode_steps(&self) -> Option<usize> {
         (**self).max_episode_steps()
     }
     fn reset_info(&self) -> crate::env::Info {
         (**self).reset_info()
+    }
+    fn state(&self) -> Option<crate::env::EnvState> {
+        (**self).state()
+    }
+    fn dt(&self) -> Option<f64> {
+        (**self).dt()
     }
 }
 

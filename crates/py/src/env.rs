@@ -5,7 +5,7 @@
 use numpy::PyArray1;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
-use rpsa_envs::{Env, EnvState, Info, InfoValue, Kwargs, make};
+use rpsa_envs::{ActionDtype, Env, EnvState, Info, InfoValue, Kwargs, make};
 
 use crate::convert::{to_array, to_json, to_vec};
 use crate::errors::{env_err, value_err};
@@ -100,6 +100,27 @@ impl PyEnv {
         }
     }
 
+    /// Simulated seconds per step (MuJoCo tasks: `timestep * frame_skip`);
+    /// `None` for classic control.
+    #[getter]
+    fn dt(&self) -> Option<f64> {
+        self.env().dt()
+    }
+
+    /// The current state: `(qpos, qvel)` for the MuJoCo tasks, `(state, None)`
+    /// for classic control (the vector `set_state` takes).
+    fn state<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyTuple>> {
+        let (a, b) = match self.env().state() {
+            Some(EnvState::Mujoco { qpos, qvel }) => (
+                to_array(py, &qpos).into_any(),
+                to_array(py, &qvel).into_any(),
+            ),
+            Some(EnvState::Classic(s)) => (to_array(py, &s).into_any(), py.None().into_bound(py)),
+            None => return Err(value_err("this environment does not expose its state")),
+        };
+        PyTuple::new(py, [a, b])
+    }
+
     #[getter]
     fn max_episode_steps(&self) -> Option<usize> {
         self.env().max_episode_steps()
@@ -114,13 +135,23 @@ impl PyEnv {
     }
 
     /// Applies `action`; returns (obs, reward, terminated, truncated, info).
+    /// `float32=True`: the action is a float32 array, and the terms
+    /// Gymnasium computes in the action's dtype (control costs, Pendulum's
+    /// torque) are computed in float32, with NumPy's summation order.
+    #[pyo3(signature = (action, float32=false))]
     fn step<'py>(
         &mut self,
         py: Python<'py>,
         action: &Bound<'py, PyAny>,
+        float32: bool,
     ) -> PyResult<Bound<'py, PyTuple>> {
         let a = to_vec(action, "action")?;
-        let s = self.env_mut().step(&a).map_err(env_err)?;
+        let dtype = if float32 {
+            ActionDtype::F32
+        } else {
+            ActionDtype::F64
+        };
+        let s = self.env_mut().step_as(&a, dtype).map_err(env_err)?;
         PyTuple::new(
             py,
             [
