@@ -4,7 +4,7 @@
 
 from collections.abc import Callable, Sequence
 from os import PathLike
-from typing import Any
+from typing import Any, final
 
 import numpy as np
 import numpy.typing as npt
@@ -21,16 +21,6 @@ def cli_main(argv: Sequence[str]) -> int: ...
 # -- evolution strategies (es.rs) ------------------------------------------
 
 class R1ES:
-    def __init__(
-        self,
-        x0: npt.ArrayLike,
-        sigma0: float,
-        popsize: int | None = None,
-        rpsa: Any = None,
-        seed: int = 0,
-        f0: float | None = None,
-        options: dict[str, Any] | None = None,
-    ) -> None: ...
     def __new__(
         cls,
         x0: npt.ArrayLike,
@@ -73,13 +63,14 @@ def test_function(name: str, x: npt.ArrayLike) -> Any: ...
 
 # -- environments (env.rs) -------------------------------------------------
 
+@final
 class Env:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         id: str,
         kwargs: dict[str, Any] | None = None,
         max_episode_steps: int | None = None,
-    ) -> None: ...
+    ) -> Env: ...
     @property
     def id(self) -> str: ...
     @property
@@ -94,16 +85,22 @@ class Env:
     def obs_dtype(self) -> str: ...
     @property
     def max_episode_steps(self) -> int | None: ...
+    @property
+    def dt(self) -> float | None: ...
+    def state(self) -> tuple[_F64, _F64 | None]: ...
     def reset(self, seed: int) -> tuple[_F64, dict[str, Any]]: ...
-    def step(self, action: npt.ArrayLike) -> tuple[_F64, float, bool, bool, dict[str, Any]]: ...
+    def step(
+        self, action: npt.ArrayLike, float32: bool = False
+    ) -> tuple[_F64, float, bool, bool, dict[str, Any]]: ...
     def set_state(self, qpos: npt.ArrayLike, qvel: npt.ArrayLike | None = None) -> _F64: ...
 
 def env_ids() -> list[tuple[str, int]]: ...
 
 # -- training (train.rs) ---------------------------------------------------
 
+@final
 class StopFlag:
-    def __init__(self) -> None: ...
+    def __new__(cls) -> StopFlag: ...
     def set(self) -> None: ...
     def is_set(self) -> bool: ...
 
@@ -134,6 +131,7 @@ def resume(
 
 # -- policies (policy.rs) --------------------------------------------------
 
+@final
 class Policy:
     @staticmethod
     def from_run(

@@ -30,9 +30,8 @@ class _MujocoView:
         from gymnasium.envs.mujoco.mujoco_rendering import MujocoRenderer
         from gymnasium.envs.registration import load_env_creator
 
-        params = inspect.signature(
-            load_env_creator(gym.spec(env_id).entry_point).__init__
-        ).parameters
+        creator: Any = load_env_creator(str(gym.spec(env_id).entry_point))
+        params = inspect.signature(creator.__init__).parameters
         xml = kwargs.get("xml_file", params["xml_file"].default)
         # rpsa-envs' rule: a bare name is one of Gymnasium's (hash-checked) assets.
         path = xml if "/" in xml else os.path.join(os.environ["RPSA_ASSETS_DIR"], xml)
