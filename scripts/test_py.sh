@@ -20,8 +20,11 @@ case "$profile" in dev) dir=debug ;; *) dir=$profile ;; esac
 export RPSA_BIN="$CARGO_TARGET_DIR/$dir/rpsa"
 PATH="$venv/bin:$PATH" MATURIN_PEP517_ARGS="--profile $profile" \
   "$venv/bin/python" -m pip install --quiet --no-build-isolation --force-reinstall --no-deps .
-# The package's types against the extension's stubs (pyproject.toml's [tool.mypy]).
+# The package's types against the extension's stubs (pyproject.toml's [tool.mypy]),
+# and the stubs against the installed extension (every name, signature and
+# property of rpsa/_core.pyi is the module's; PEP 800's disjoint-base marks left out).
 "$venv/bin/python" -m mypy
+(cd crates/py/tests && "$venv/bin/python" -m mypy.stubtest rpsa._core --ignore-disjoint-bases)
 # The render tests draw offscreen through Mesa's EGL (scripts/setup.sh installs it);
 # MUJOCO_GL=osmesa also works where libosmesa6 is installed.
 export MUJOCO_GL="${MUJOCO_GL:-egl}"

@@ -9,6 +9,23 @@ from typing import Any, final
 import numpy as np
 import numpy.typing as npt
 
+__all__ = [
+    "__version__",
+    "mujoco_version",
+    "check_install",
+    "cli_main",
+    "R1ES",
+    "test_function",
+    "Env",
+    "env_ids",
+    "StopFlag",
+    "resolve_config",
+    "config_to_json",
+    "train",
+    "resume",
+    "Policy",
+]
+
 __version__: str
 
 _F64 = npt.NDArray[np.float64]
