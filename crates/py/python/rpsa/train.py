@@ -25,7 +25,10 @@ class TrainResult(NamedTuple):
 
     dir: str
     total_steps: int
+    """The environment steps the run has taken. A generation is never cut, so
+    a finished run may pass its budget (``total_steps >= steps``)."""
     steps: int
+    """The run's budget, ``config.toml``'s ``steps``."""
     eval_return: float | None
     """``eval/return`` of the last evaluation in ``eval.jsonl`` (None: none yet)."""
     seed: int
