@@ -1,6 +1,5 @@
 //! `rpsa export`: a run's policy out of the program, as safetensors or ONNX.
 
-use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use anyhow::{Context, Result};
@@ -32,17 +31,7 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     let wanted = (args.policy != "reported").then_some(args.policy.as_str());
     let (name, policy) = trainer.policy(wanted)?;
     let cfg = trainer.config();
-    let extra = BTreeMap::from([
-        ("policy".to_string(), name.clone()),
-        ("algo".to_string(), cfg.algo.name().to_string()),
-        ("env".to_string(), cfg.env.clone()),
-        ("seed".to_string(), cfg.seed.to_string()),
-        ("steps".to_string(), trainer.total_steps().to_string()),
-        (
-            "rpsa_version".to_string(),
-            env!("CARGO_PKG_VERSION").to_string(),
-        ),
-    ]);
+    let extra = trainer.policy_description(&name);
     let bytes = export::encode(&policy, &args.format, &extra)?;
     let out = args.out.clone().unwrap_or_else(|| {
         let ext = if args.format == "onnx" {

@@ -31,7 +31,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::EsError;
 use crate::error::bad;
-use crate::error::check_finite;
+use crate::error::check_vectors;
 use crate::lambda::Resizable;
 use crate::ranking::argsort;
 use crate::sampler::NormalStream;
@@ -288,16 +288,10 @@ impl Strategy for Cem {
     }
 
     fn set_state(&mut self, state: CemState) -> Result<(), EsError> {
-        for (what, v) in [("state.mean", &state.mean), ("state.var", &state.var)] {
-            if v.len() != self.dim {
-                return Err(EsError::Dimension {
-                    what,
-                    expected: self.dim,
-                    got: v.len(),
-                });
-            }
-            check_finite(what, v)?;
-        }
+        check_vectors(&[
+            ("state.mean", &state.mean, self.dim),
+            ("state.var", &state.var, self.dim),
+        ])?;
         if state.var.iter().any(|&v| v < 0.0) || !(state.damp.is_finite() && state.damp >= 0.0) {
             return Err(EsError::IncompatibleState(
                 "variances and damp must be finite and >= 0".into(),

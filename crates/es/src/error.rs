@@ -80,6 +80,22 @@ pub(crate) fn check_finite(what: &'static str, v: &[f64]) -> Result<(), EsError>
     }
 }
 
+/// Checks each `(what, vector, expected length)` of a state being restored:
+/// its length first, then that every element is finite.
+pub(crate) fn check_vectors(vectors: &[(&'static str, &[f64], usize)]) -> Result<(), EsError> {
+    for &(what, v, expected) in vectors {
+        if v.len() != expected {
+            return Err(EsError::Dimension {
+                what,
+                expected,
+                got: v.len(),
+            });
+        }
+        check_finite(what, v)?;
+    }
+    Ok(())
+}
+
 /// An [`EsError::InvalidConfig`] for `field` = `value`.
 pub(crate) fn bad(field: &'static str, value: String, allowed: &'static str) -> EsError {
     EsError::InvalidConfig {

@@ -36,7 +36,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::EsError;
 use crate::error::bad;
-use crate::error::check_finite;
+use crate::error::check_vectors;
 use crate::lambda::Resizable;
 use crate::r1es::default_lambda;
 use crate::ranking::{WeightScheme, argsort, recombination_weights};
@@ -348,20 +348,11 @@ impl Strategy for Lmmaes {
     }
 
     fn set_state(&mut self, state: LmmaesState) -> Result<(), EsError> {
-        for (what, v, len) in [
+        check_vectors(&[
             ("state.mean", &state.mean, self.dim),
             ("state.path_sigma", &state.path_sigma, self.dim),
             ("state.paths", &state.paths, self.m * self.dim),
-        ] {
-            if v.len() != len {
-                return Err(EsError::Dimension {
-                    what,
-                    expected: len,
-                    got: v.len(),
-                });
-            }
-            check_finite(what, v)?;
-        }
+        ])?;
         if !(state.sigma > 0.0 && state.sigma.is_finite()) || state.lambda < 4 {
             return Err(EsError::IncompatibleState(format!(
                 "sigma = {} must be finite and > 0, lambda = {} >= 4",

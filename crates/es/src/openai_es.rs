@@ -51,7 +51,7 @@ use rpsa_core::rng::streams;
 use serde::{Deserialize, Serialize};
 
 use crate::EsError;
-use crate::error::{bad, check_finite};
+use crate::error::{bad, check_vectors};
 use crate::lambda::Resizable;
 use crate::r1es::default_lambda;
 use crate::ranking::argsort;
@@ -359,20 +359,11 @@ impl Strategy for OpenAiEs {
     }
 
     fn set_state(&mut self, state: OpenAiEsState) -> Result<(), EsError> {
-        for (what, v) in [
-            ("state.mean", &state.mean),
-            ("state.adam_m", &state.adam_m),
-            ("state.adam_v", &state.adam_v),
-        ] {
-            if v.len() != self.dim {
-                return Err(EsError::Dimension {
-                    what,
-                    expected: self.dim,
-                    got: v.len(),
-                });
-            }
-            check_finite(what, v)?;
-        }
+        check_vectors(&[
+            ("state.mean", &state.mean, self.dim),
+            ("state.adam_m", &state.adam_m, self.dim),
+            ("state.adam_v", &state.adam_v, self.dim),
+        ])?;
         if !(state.sigma > 0.0 && state.sigma.is_finite()) || state.adam_v.iter().any(|&v| v < 0.0)
         {
             return Err(EsError::IncompatibleState(format!(

@@ -37,7 +37,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::EsError;
 use crate::error::bad;
-use crate::error::check_finite;
+use crate::error::check_vectors;
 use crate::lambda::Resizable;
 use crate::r1es::default_lambda;
 use crate::ranking::{WeightScheme, argsort, recombination_weights};
@@ -344,21 +344,12 @@ impl Strategy for SepCmaes {
     }
 
     fn set_state(&mut self, state: SepCmaesState) -> Result<(), EsError> {
-        for (what, v) in [
-            ("state.mean", &state.mean),
-            ("state.path_sigma", &state.path_sigma),
-            ("state.path_c", &state.path_c),
-            ("state.diag", &state.diag),
-        ] {
-            if v.len() != self.dim {
-                return Err(EsError::Dimension {
-                    what,
-                    expected: self.dim,
-                    got: v.len(),
-                });
-            }
-            check_finite(what, v)?;
-        }
+        check_vectors(&[
+            ("state.mean", &state.mean, self.dim),
+            ("state.path_sigma", &state.path_sigma, self.dim),
+            ("state.path_c", &state.path_c, self.dim),
+            ("state.diag", &state.diag, self.dim),
+        ])?;
         if !(state.sigma > 0.0 && state.sigma.is_finite()) || state.lambda < 4 {
             return Err(EsError::IncompatibleState(format!(
                 "sigma = {} must be finite and > 0, lambda = {} >= 4",

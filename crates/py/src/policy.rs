@@ -6,15 +6,12 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
+use crate::errors::value_err;
+use crate::train::load_trainer;
 use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use rpsa_agents::{FlatPolicy, RlError, export};
-use rpsa_erl::Trainer;
-
-use crate::errors::{erl_err, value_err};
-use crate::foreign::ErrorSlot;
-use crate::train::factory;
 
 fn rl_err(e: RlError) -> PyErr {
     value_err(e.to_string())
@@ -40,39 +37,12 @@ impl Policy {
         name: Option<String>,
         make_env_spec: Option<Py<PyAny>>,
     ) -> PyResult<Self> {
-        let errors = ErrorSlot::default();
-        let trainer = match make_env_spec {
-            None => py.allow_threads(|| Trainer::resume(&dir)),
-            Some(f) => {
-                let fac = factory(f, errors.clone());
-                py.allow_threads(|| Trainer::resume_with_envs(&dir, fac))
-            }
-        };
-        let trainer = match trainer {
-            Ok(t) => t,
-            Err(e) => {
-                if let Some(pe) = errors.lock().unwrap_or_else(|p| p.into_inner()).take() {
-                    return Err(pe);
-                }
-                return Err(erl_err(e));
-            }
-        };
+        let (trainer, _) = load_trainer(py, &dir, make_env_spec)?;
         // Asking for a policy the run does not hold is a bad argument.
         let (name, policy) = trainer
             .policy(name.as_deref())
             .map_err(|e| value_err(e.to_string()))?;
-        let cfg = trainer.config();
-        let meta = BTreeMap::from([
-            ("policy".to_string(), name),
-            ("algo".to_string(), cfg.algo.name().to_string()),
-            ("env".to_string(), cfg.env.clone()),
-            ("seed".to_string(), cfg.seed.to_string()),
-            ("steps".to_string(), trainer.total_steps().to_string()),
-            (
-                "rpsa_version".to_string(),
-                env!("CARGO_PKG_VERSION").to_string(),
-            ),
-        ]);
+        let meta = trainer.policy_description(&name);
         Ok(Self { policy, meta })
     }
 

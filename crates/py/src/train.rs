@@ -98,9 +98,37 @@ fn config_to_json(text: &str) -> PyResult<String> {
     serde_json::to_string(&cfg).map_err(|e| value_err(e.to_string()))
 }
 
+/// The trainer of the run in `dir` from its checkpoint, with environments
+/// from `make_env_spec` for a run on a Python environment (else the built-in
+/// task), and the slot where that environment's Python errors land. An
+/// exception the env callable raised is re-raised as it was.
+pub(crate) fn load_trainer(
+    py: Python<'_>,
+    dir: &std::path::Path,
+    make_env_spec: Option<Py<PyAny>>,
+) -> PyResult<(Trainer, ErrorSlot)> {
+    let errors = ErrorSlot::default();
+    let trainer = match make_env_spec {
+        None => py.allow_threads(|| Trainer::resume(dir)),
+        Some(f) => {
+            let fac = factory(f, errors.clone());
+            py.allow_threads(|| Trainer::resume_with_envs(dir, fac))
+        }
+    };
+    match trainer {
+        Ok(t) => Ok((t, errors)),
+        Err(e) => {
+            if let Some(pe) = errors.lock().unwrap_or_else(|p| p.into_inner()).take() {
+                return Err(pe);
+            }
+            Err(erl_err(e))
+        }
+    }
+}
+
 /// Makes the trainer's environments with the Python callable `make_spec`
 /// (which returns `rpsa._foreign.inspect_env`'s tuple).
-pub(crate) fn factory(make_spec: Py<PyAny>, errors: ErrorSlot) -> EnvFactory {
+fn factory(make_spec: Py<PyAny>, errors: ErrorSlot) -> EnvFactory {
     Arc::new(move || {
         Python::with_gil(|py| {
             let made = make_spec
@@ -325,23 +353,7 @@ fn resume(
             RunDir::CHECKPOINT
         )));
     }
-    let errors = ErrorSlot::default();
-    let trainer = match make_env_spec {
-        None => py.allow_threads(|| Trainer::resume(&dir)),
-        Some(f) => {
-            let fac = factory(f, errors.clone());
-            py.allow_threads(|| Trainer::resume_with_envs(&dir, fac))
-        }
-    };
-    let mut trainer = match trainer {
-        Ok(t) => t,
-        Err(e) => {
-            if let Some(pe) = errors.lock().unwrap_or_else(|p| p.into_inner()).take() {
-                return Err(pe);
-            }
-            return Err(erl_err(e));
-        }
-    };
+    let (mut trainer, errors) = load_trainer(py, &dir, make_env_spec)?;
     if let Some(n) = steps {
         trainer.extend_steps(n).map_err(erl_err)?;
     }

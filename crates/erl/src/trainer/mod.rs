@@ -769,6 +769,24 @@ impl Trainer {
         }
     }
 
+    /// What an exported policy file says of the policy `name` of this run:
+    /// its name, the run's algorithm, environment, seed and steps, and the
+    /// version of rpsa that wrote it (the `extra` metadata of
+    /// [`rpsa_agents::export`]).
+    pub fn policy_description(&self, name: &str) -> std::collections::BTreeMap<String, String> {
+        std::collections::BTreeMap::from([
+            ("policy".to_string(), name.to_string()),
+            ("algo".to_string(), self.cfg.algo.name().to_string()),
+            ("env".to_string(), self.cfg.env.clone()),
+            ("seed".to_string(), self.cfg.seed.to_string()),
+            ("steps".to_string(), self.c.total_steps.to_string()),
+            (
+                "rpsa_version".to_string(),
+                env!("CARGO_PKG_VERSION").to_string(),
+            ),
+        ])
+    }
+
     /// [`Self::evaluate_deployed`]'s episodes (the same seeds, so the same
     /// returns) of the policy `name` ([`Self::policy`]), with what each did:
     /// length, reward terms, x velocity ([`EpisodeBreakdown`]).
