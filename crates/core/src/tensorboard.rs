@@ -12,8 +12,8 @@
 //! that is not finite (what the JSONL logs write as `null`) is left out of
 //! the summary, so the chart has no point there rather than a NaN.
 //!
-//! The encoder is written out here (five message fields and a CRC table)
-//! rather than brought in with a protobuf code generator; [`read_events`]
+//! The messages are `prost` derives of the few fields written (no protobuf
+//! code generator), and the CRC is the `crc32c` crate's; [`read_events`]
 //! decodes the same subset, skipping fields it does not know.
 //!
 //! [`EventWriter`] keeps the file of a run directory that can be resumed:
@@ -37,36 +37,9 @@ pub const FILE_VERSION: &str = "brain.Event:2";
 
 // ---------------------------------------------------------------- CRC-32C
 
-const fn crc32c_table() -> [u32; 256] {
-    let mut table = [0u32; 256];
-    let mut i = 0;
-    while i < 256 {
-        let mut c = i as u32;
-        let mut k = 0;
-        while k < 8 {
-            // The Castagnoli polynomial, reflected.
-            c = if c & 1 != 0 {
-                0x82F6_3B78 ^ (c >> 1)
-            } else {
-                c >> 1
-            };
-            k += 1;
-        }
-        table[i] = c;
-        i += 1;
-    }
-    table
-}
-
-static CRC32C_TABLE: [u32; 256] = crc32c_table();
-
 /// CRC-32C (Castagnoli) of `data`.
 pub fn crc32c(data: &[u8]) -> u32 {
-    let mut c = !0u32;
-    for &b in data {
-        c = CRC32C_TABLE[((c ^ b as u32) & 0xff) as usize] ^ (c >> 8);
-    }
-    !c
+    ::crc32c::crc32c(data)
 }
 
 /// The masked CRC-32C of TFRecord framing.
@@ -136,22 +109,42 @@ impl std::fmt::Display for FrameError {
 
 // ------------------------------------------------------------ protobuf
 
-fn put_varint(out: &mut Vec<u8>, mut v: u64) {
-    while v >= 0x80 {
-        out.push((v as u8) | 0x80);
-        v >>= 7;
+/// The fields of TensorFlow's `tensorflow.Event` (event.proto) and
+/// `tensorflow.Summary` (summary.proto) that this module writes, with their
+/// field numbers. Those are proto3 fields without presence (or members of a
+/// oneof); they are declared `optional` here so that a zero `wall_time`,
+/// `step` or `simple_value`, or an empty tag, is still written, as this
+/// module always has: the bytes are the same whatever the values.
+mod proto {
+    #[derive(Clone, PartialEq, prost::Message)]
+    pub struct Event {
+        #[prost(double, optional, tag = "1")]
+        pub wall_time: Option<f64>,
+        #[prost(int64, optional, tag = "2")]
+        pub step: Option<i64>,
+        /// In the oneof `what`.
+        #[prost(string, optional, tag = "3")]
+        pub file_version: Option<String>,
+        /// In the oneof `what`.
+        #[prost(message, optional, tag = "5")]
+        pub summary: Option<Summary>,
     }
-    out.push(v as u8);
-}
 
-fn put_key(out: &mut Vec<u8>, field: u32, wire: u8) {
-    put_varint(out, ((field as u64) << 3) | wire as u64);
-}
+    #[derive(Clone, PartialEq, prost::Message)]
+    pub struct Summary {
+        #[prost(message, repeated, tag = "1")]
+        pub value: Vec<Value>,
+    }
 
-fn put_bytes(out: &mut Vec<u8>, field: u32, bytes: &[u8]) {
-    put_key(out, field, 2);
-    put_varint(out, bytes.len() as u64);
-    out.extend_from_slice(bytes);
+    /// `Summary.Value`.
+    #[derive(Clone, PartialEq, prost::Message)]
+    pub struct Value {
+        #[prost(string, optional, tag = "1")]
+        pub tag: Option<String>,
+        /// In the oneof `value`.
+        #[prost(float, optional, tag = "2")]
+        pub simple_value: Option<f32>,
+    }
 }
 
 /// One decoded `Event` (the fields this module writes).
@@ -169,114 +162,42 @@ impl Event {
     /// `file_version` (3, string) or `summary` (5: `Summary.value` (1),
     /// each `tag` (1, string) and `simple_value` (2, float)).
     pub fn encode(&self) -> Vec<u8> {
-        let mut out = Vec::with_capacity(32 + 24 * self.scalars.len());
-        put_key(&mut out, 1, 1);
-        out.extend_from_slice(&self.wall_time.to_le_bytes());
-        put_key(&mut out, 2, 0);
-        put_varint(&mut out, self.step as u64);
-        if let Some(v) = &self.file_version {
-            put_bytes(&mut out, 3, v.as_bytes());
-        }
-        if !self.scalars.is_empty() || self.file_version.is_none() {
-            let mut summary = Vec::new();
-            for (tag, value) in &self.scalars {
-                let mut v = Vec::with_capacity(tag.len() + 8);
-                put_bytes(&mut v, 1, tag.as_bytes());
-                put_key(&mut v, 2, 5);
-                v.extend_from_slice(&value.to_le_bytes());
-                put_bytes(&mut summary, 1, &v);
-            }
-            put_bytes(&mut out, 5, &summary);
-        }
-        out
+        let summary =
+            (!self.scalars.is_empty() || self.file_version.is_none()).then(|| proto::Summary {
+                value: self
+                    .scalars
+                    .iter()
+                    .map(|(tag, x)| proto::Value {
+                        tag: Some(tag.clone()),
+                        simple_value: Some(*x),
+                    })
+                    .collect(),
+            });
+        let e = proto::Event {
+            wall_time: Some(self.wall_time),
+            step: Some(self.step),
+            file_version: self.file_version.clone(),
+            summary,
+        };
+        prost::Message::encode_to_vec(&e)
     }
 
-    /// Decodes an `Event`, skipping the fields [`Event::encode`] does not write.
+    /// Decodes an `Event`, skipping the fields [`Event::encode`] does not
+    /// write (and summary values without a `simple_value`).
     pub fn decode(bytes: &[u8]) -> Result<Self, String> {
-        let mut e = Event {
-            wall_time: 0.0,
-            step: 0,
-            file_version: None,
-            scalars: Vec::new(),
-        };
-        for (field, value) in fields(bytes)? {
-            match (field, value) {
-                (1, Field::Fixed64(b)) => e.wall_time = f64::from_le_bytes(b),
-                (2, Field::Varint(v)) => e.step = v as i64,
-                (3, Field::Bytes(b)) => {
-                    e.file_version = Some(String::from_utf8_lossy(b).into_owned())
-                }
-                (5, Field::Bytes(summary)) => {
-                    for (f, v) in fields(summary)? {
-                        if let (1, Field::Bytes(value)) = (f, v) {
-                            let (mut tag, mut x) = (String::new(), None);
-                            for (f, v) in fields(value)? {
-                                match (f, v) {
-                                    (1, Field::Bytes(t)) => {
-                                        tag = String::from_utf8_lossy(t).into_owned()
-                                    }
-                                    (2, Field::Fixed32(b)) => x = Some(f32::from_le_bytes(b)),
-                                    _ => {}
-                                }
-                            }
-                            if let Some(x) = x {
-                                e.scalars.push((tag, x));
-                            }
-                        }
-                    }
-                }
-                _ => {}
-            }
-        }
-        Ok(e)
+        let e = <proto::Event as prost::Message>::decode(bytes).map_err(|e| e.to_string())?;
+        Ok(Event {
+            wall_time: e.wall_time.unwrap_or(0.0),
+            step: e.step.unwrap_or(0),
+            file_version: e.file_version,
+            scalars: e
+                .summary
+                .into_iter()
+                .flat_map(|s| s.value)
+                .filter_map(|v| Some((v.tag.unwrap_or_default(), v.simple_value?)))
+                .collect(),
+        })
     }
-}
-
-enum Field<'a> {
-    Varint(u64),
-    Fixed64([u8; 8]),
-    Bytes(&'a [u8]),
-    Fixed32([u8; 4]),
-}
-
-fn varint(bytes: &[u8], at: &mut usize) -> Result<u64, String> {
-    let mut v = 0u64;
-    for shift in (0..64).step_by(7) {
-        let b = *bytes.get(*at).ok_or("a varint runs past the message")?;
-        *at += 1;
-        v |= ((b & 0x7f) as u64) << shift;
-        if b < 0x80 {
-            return Ok(v);
-        }
-    }
-    Err("a varint longer than 10 bytes".into())
-}
-
-fn fields(bytes: &[u8]) -> Result<Vec<(u64, Field<'_>)>, String> {
-    let mut out = Vec::new();
-    let mut at = 0;
-    let take = |at: &mut usize, n: usize| -> Result<&[u8], String> {
-        let end = at.checked_add(n).filter(|&e| e <= bytes.len());
-        let end = end.ok_or("a field runs past the message")?;
-        let s = &bytes[*at..end];
-        *at = end;
-        Ok(s)
-    };
-    while at < bytes.len() {
-        let key = varint(bytes, &mut at)?;
-        let value = match key & 7 {
-            0 => Field::Varint(varint(bytes, &mut at)?),
-            1 => Field::Fixed64(take(&mut at, 8)?.try_into().expect("8 bytes")),
-            2 => {
-                let n = varint(bytes, &mut at)? as usize;
-                Field::Bytes(take(&mut at, n)?)
-            }
-            5 => Field::Fixed32(take(&mut at, 4)?.try_into().expect("4 bytes")),
-            w => return Err(format!("wire type {w} of field {}", key >> 3)),
-        };
-        out.push((key >> 3, value));
-    }
-    Ok(out)
 }
 
 /// The events of an event file, each record's CRCs checked.
@@ -637,6 +558,83 @@ mod tests {
         assert_eq!(&bytes[9..13], &[0x10, 0, 0x1a, 13]);
         assert_eq!(Event::decode(&bytes).unwrap(), v);
         assert!(Event::decode(&bytes[..bytes.len() - 1]).is_err());
+    }
+
+    #[test]
+    fn events_encode_to_the_bytes_of_the_hand_written_encoder() {
+        // The encoding of TensorFlow's `Event` message (event.proto:
+        // wall_time 1, step 2, file_version 3, summary 5; summary.proto:
+        // Summary.value 1, Value.tag 1, Value.simple_value 2) for these
+        // fields, as written by this module's hand-written encoder before it
+        // was replaced by `prost` (the files TensorBoard's reader was tested
+        // on): every field always written, zeros and empty tags included.
+        let cases: [(Event, &[u8]); 4] = [
+            (
+                Event {
+                    wall_time: 1_766_500_000.25,
+                    step: 0,
+                    file_version: Some(FILE_VERSION.into()),
+                    scalars: vec![],
+                },
+                &[
+                    0x09, 0x00, 0x00, 0x10, 0xa8, 0xa9, 0x52, 0xda, 0x41, 0x10, 0x00, 0x1a, 0x0d,
+                    0x62, 0x72, 0x61, 0x69, 0x6e, 0x2e, 0x45, 0x76, 0x65, 0x6e, 0x74, 0x3a, 0x32,
+                ],
+            ),
+            (
+                Event {
+                    wall_time: 1_766_500_012.125,
+                    step: 300,
+                    file_version: None,
+                    scalars: vec![
+                        ("eval/return".into(), -120.5),
+                        ("charts/best_return".into(), 3.0),
+                        ("time/wall_s".into(), 0.0),
+                    ],
+                },
+                &[
+                    0x09, 0x00, 0x00, 0x08, 0xab, 0xa9, 0x52, 0xda, 0x41, 0x10, 0xac, 0x02, 0x2a,
+                    0x43, 0x0a, 0x12, 0x0a, 0x0b, 0x65, 0x76, 0x61, 0x6c, 0x2f, 0x72, 0x65, 0x74,
+                    0x75, 0x72, 0x6e, 0x15, 0x00, 0x00, 0xf1, 0xc2, 0x0a, 0x19, 0x0a, 0x12, 0x63,
+                    0x68, 0x61, 0x72, 0x74, 0x73, 0x2f, 0x62, 0x65, 0x73, 0x74, 0x5f, 0x72, 0x65,
+                    0x74, 0x75, 0x72, 0x6e, 0x15, 0x00, 0x00, 0x40, 0x40, 0x0a, 0x12, 0x0a, 0x0b,
+                    0x74, 0x69, 0x6d, 0x65, 0x2f, 0x77, 0x61, 0x6c, 0x6c, 0x5f, 0x73, 0x15, 0x00,
+                    0x00, 0x00, 0x00,
+                ],
+            ),
+            (
+                Event {
+                    wall_time: 0.0,
+                    step: -1,
+                    file_version: None,
+                    scalars: vec![],
+                },
+                &[
+                    0x09, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x10, 0xff, 0xff, 0xff,
+                    0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x01, 0x2a, 0x00,
+                ],
+            ),
+            (
+                Event {
+                    wall_time: -0.0,
+                    step: 1 << 40,
+                    file_version: None,
+                    scalars: vec![("".into(), 0.0), ("α/β".into(), f32::MIN_POSITIVE)],
+                },
+                &[
+                    0x09, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x80, 0x10, 0x80, 0x80, 0x80,
+                    0x80, 0x80, 0x20, 0x2a, 0x17, 0x0a, 0x07, 0x0a, 0x00, 0x15, 0x00, 0x00, 0x00,
+                    0x00, 0x0a, 0x0c, 0x0a, 0x05, 0xce, 0xb1, 0x2f, 0xce, 0xb2, 0x15, 0x00, 0x00,
+                    0x80, 0x00,
+                ],
+            ),
+        ];
+        for (e, want) in &cases {
+            assert_eq!(e.encode(), *want, "{e:?}");
+            let back = Event::decode(want).unwrap();
+            assert_eq!(back, *e);
+            assert_eq!(back.wall_time.to_bits(), e.wall_time.to_bits());
+        }
     }
 
     #[test]
