@@ -5,6 +5,7 @@ use std::path::{Path, PathBuf};
 use anyhow::{Context, Result, bail};
 use clap::Args;
 use indicatif::{ProgressBar, ProgressStyle};
+use rpsa_core::RunDir;
 use rpsa_core::lock::{self, RunLock};
 use rpsa_erl::dist::Transport;
 use rpsa_erl::trainer::EVAL_FILE;
@@ -57,6 +58,12 @@ pub struct TrainArgs {
     /// Stop at the first checkpoint at or after STEPS (continue with `rpsa resume`)
     #[arg(long, value_name = "STEPS")]
     pub pause_at: Option<u64>,
+    /// Start afresh in --out DIR where a run stopped before its first
+    /// checkpoint (a full disk, `--pause-at 0`, a deleted checkpoint.bin):
+    /// its files are replaced. A run with a checkpoint is refused (continue
+    /// it with `rpsa resume DIR`)
+    #[arg(long, requires = "out")]
+    pub restart: bool,
 }
 
 #[derive(Args)]
@@ -287,6 +294,18 @@ pub fn train(args: &TrainArgs, ranks: &Ranks) -> Result<()> {
         let _lock = RunLock::acquire_handed(&out, lock::handed_by_env())?;
         if let Some(note) = _lock.took_over() {
             eprintln!("rpsa: {note}");
+        }
+        if args.restart {
+            let rd = RunDir::new(&out);
+            if rd.checkpoint().exists() {
+                bail!(
+                    "--restart: {} has a checkpoint; continue it with `rpsa resume {}` (or \
+                     remove the directory to start over)",
+                    out.display(),
+                    out.display()
+                );
+            }
+            rd.remove_run()?;
         }
         let mut trainer = Trainer::create(cfg, &out)?;
         if let Some(t) = transport.take() {

@@ -464,3 +464,78 @@ fn report_names_a_run_without_evaluations_and_writes_no_empty_table() {
         "an empty table was written"
     );
 }
+
+/// Every file under `dir` and its bytes, sorted: what "nothing changed" means.
+fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                out.push((p.clone(), std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// A run without a checkpoint is no dead end: `resume` says how to start it
+/// afresh, that command restarts it in place with its own config (the files
+/// of a run trained straight), and `--restart` refuses, changing nothing, a
+/// run that has a checkpoint.
+#[test]
+fn a_run_without_a_checkpoint_restarts_in_place() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let (dir, straight) = (t.join("run"), t.join("straight"));
+    let args = ["--algo", "r1es", "--steps", "2000", "--seed", "3"];
+    ok(train(&dir, &args));
+    ok(train(&straight, &args));
+    std::fs::remove_file(dir.join("checkpoint.bin")).unwrap();
+    std::fs::write(dir.join("notes.txt"), "mine").unwrap();
+    let d = dir.to_str().unwrap();
+    let e = fails(rpsa(&["resume", d]));
+    let cfg = dir.join("config.toml");
+    let hint = format!("rpsa train --config {} --out {d} --restart", cfg.display());
+    assert!(
+        e.contains("has no checkpoint yet") && e.contains(&hint),
+        "{e}"
+    );
+    let e = fails(train(&dir, &args));
+    assert!(e.contains("already holds a run"), "{e}");
+    // The command the message gives.
+    ok(rpsa(&[
+        "train",
+        "--config",
+        cfg.to_str().unwrap(),
+        "--out",
+        d,
+        "--restart",
+        "--quiet",
+    ]));
+    for f in [
+        "metrics.jsonl",
+        "eval.jsonl",
+        "metrics.csv",
+        "eval.csv",
+        "config.toml",
+    ] {
+        assert_eq!(read(&dir, f), read(&straight, f), "{f}");
+    }
+    assert_eq!(read(&dir, "notes.txt"), "mine");
+    // Now it has a checkpoint: --restart refuses and leaves every byte.
+    let before = snapshot(&dir);
+    let e = fails(train(&dir, &[&args[..], &["--restart"]].concat()));
+    assert!(
+        e.contains("has a checkpoint") && e.contains(&format!("rpsa resume {d}")),
+        "{e}"
+    );
+    assert_eq!(snapshot(&dir), before);
+    // --restart names the directory it needs.
+    let e = fails(rpsa(&["train", "--restart"]));
+    assert!(e.contains("--out"), "{e}");
+}

@@ -97,6 +97,28 @@ impl RunDir {
         self.checkpoint().exists() || self.metrics().exists()
     }
 
+    /// Removes the run's own files ([`Self::FILES`] and the TensorBoard event
+    /// files of `tensorboard/`), so that a new run can start here; anything
+    /// else in the directory stays. The caller holds the run's lock.
+    pub fn remove_run(&self) -> Result<(), FsError> {
+        let remove = |path: PathBuf| match std::fs::remove_file(&path) {
+            Ok(()) => Ok(()),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => Ok(()),
+            Err(source) => Err(FsError::Write { path, source }),
+        };
+        for name in Self::FILES {
+            remove(self.file(name))?;
+        }
+        if let Ok(entries) = std::fs::read_dir(self.tensorboard()) {
+            for entry in entries.flatten() {
+                if crate::tensorboard::is_event_file(&entry.file_name().to_string_lossy()) {
+                    remove(entry.path())?;
+                }
+            }
+        }
+        Ok(())
+    }
+
     /// Creates the directory (and its parents).
     pub fn create(&self) -> Result<(), FsError> {
         std::fs::create_dir_all(&self.root).map_err(|source| FsError::Write {

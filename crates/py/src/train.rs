@@ -261,35 +261,8 @@ fn clear_for_new_run(out: &std::path::Path, overwrite: bool) -> PyResult<()> {
              with rpsa.train(..., overwrite=True), or give another out="
         )));
     }
-    for name in RunDir::FILES {
-        let path = rd.file(name);
-        match std::fs::remove_file(&path) {
-            Ok(()) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
-            Err(e) => {
-                return Err(pyo3::exceptions::PyOSError::new_err(format!(
-                    "overwrite=True: cannot remove {}: {e}",
-                    path.display()
-                )));
-            }
-        }
-    }
-    // The TensorBoard event files of `[log] tensorboard` (nothing else of
-    // that folder).
-    let tb = rd.tensorboard();
-    if let Ok(entries) = std::fs::read_dir(&tb) {
-        for entry in entries.flatten() {
-            let name = entry.file_name();
-            if rpsa_core::tensorboard::is_event_file(&name.to_string_lossy()) {
-                std::fs::remove_file(entry.path()).map_err(|e| {
-                    pyo3::exceptions::PyOSError::new_err(format!(
-                        "overwrite=True: cannot remove {}: {e}",
-                        entry.path().display()
-                    ))
-                })?;
-            }
-        }
-    }
+    rd.remove_run()
+        .map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("overwrite=True: {e}")))?;
     Ok(())
 }
 

@@ -455,9 +455,12 @@ impl Trainer {
         let path = rd.checkpoint();
         if !path.exists() {
             return Err(ErlError::Config(format!(
-                "{} has no checkpoint yet ({} is missing); start it again with `rpsa train`",
+                "{} has no checkpoint yet ({} is missing): nothing to continue; start it \
+                 afresh in place with its own config: `rpsa train --config {} --out {} --restart`",
                 dir.display(),
-                CHECKPOINT_FILE
+                CHECKPOINT_FILE,
+                rd.config().display(),
+                dir.display()
             )));
         }
         let ck = match Checkpoint::read(&path, CHECKPOINT_KIND) {
