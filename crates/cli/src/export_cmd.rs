@@ -33,14 +33,11 @@ pub fn run(args: &ExportArgs) -> Result<()> {
     let cfg = trainer.config();
     let extra = trainer.policy_description(&name);
     let bytes = export::encode(&policy, &args.format, &extra)?;
-    let out = args.out.clone().unwrap_or_else(|| {
-        let ext = if args.format == "onnx" {
-            "onnx"
-        } else {
-            "safetensors"
-        };
-        args.dir.join(format!("policy_{name}.{ext}"))
-    });
+    // The format's name is its file extension.
+    let out = args
+        .out
+        .clone()
+        .unwrap_or_else(|| args.dir.join(format!("policy_{name}.{}", args.format)));
     rpsa_core::fsio::atomic_write(&out, &bytes)
         .with_context(|| format!("writing {}", out.display()))?;
     let l = policy.layout();

@@ -55,20 +55,7 @@ impl Policy {
         let (policy, mut meta) = export::from_safetensors(&bytes)
             .map_err(|e| value_err(format!("{}: {e}", path.display())))?;
         // Keep the caller's description only; the layout is the policy's own.
-        meta.retain(|k, _| {
-            !matches!(
-                k.as_str(),
-                "format"
-                    | "format_version"
-                    | "obs_dim"
-                    | "act_dim"
-                    | "hidden"
-                    | "act_low"
-                    | "act_high"
-                    | "activation"
-                    | "squash"
-            )
-        });
+        meta.retain(|k, _| !export::RESERVED_KEYS.contains(&k.as_str()));
         Ok(Self { policy, meta })
     }
 

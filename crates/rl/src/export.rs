@@ -31,7 +31,21 @@ pub const FORMAT: &str = "rpsa-policy";
 /// The `format_version` metadata value this version writes and reads.
 pub const FORMAT_VERSION: u32 = 1;
 
-/// The file formats a policy is written in.
+/// The metadata keys of the policy's own description (what [`metadata`]
+/// writes); the caller's `extra` keys may not use them.
+pub const RESERVED_KEYS: [&str; 9] = [
+    "format",
+    "format_version",
+    "obs_dim",
+    "act_dim",
+    "hidden",
+    "act_low",
+    "act_high",
+    "activation",
+    "squash",
+];
+
+/// The file formats a policy is written in (each also its file extension).
 pub const FORMATS: [&str; 2] = ["safetensors", "onnx"];
 
 /// One tensor of the exported policy, row-major.
@@ -592,6 +606,14 @@ mod tests {
         let extra = BTreeMap::from([("hidden".to_string(), "[1]".to_string())]);
         let e = to_safetensors(&policy(), &extra).unwrap_err().to_string();
         assert!(e.contains("\"hidden\" is reserved"), "{e}");
+        let mut keys: Vec<String> = metadata(policy().layout(), &BTreeMap::new())
+            .unwrap()
+            .into_keys()
+            .collect();
+        keys.sort();
+        let mut want: Vec<&str> = RESERVED_KEYS.to_vec();
+        want.sort();
+        assert_eq!(keys, want);
     }
 
     #[test]
