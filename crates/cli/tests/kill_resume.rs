@@ -383,3 +383,118 @@ fn resume_refuses_a_log_that_lost_records_and_changes_nothing() {
     assert!(now.starts_with(std::str::from_utf8(&metrics).unwrap()));
     assert!(!now.contains("half"), "{now}");
 }
+
+/// A copy of run directory `from` (its files; the lock aside) at `to`.
+fn copy_run(from: &Path, to: &Path) {
+    std::fs::create_dir_all(to).unwrap();
+    for e in std::fs::read_dir(from).unwrap() {
+        let p = e.unwrap().path();
+        let name = p.file_name().unwrap().to_owned();
+        if p.is_file() && !name.to_string_lossy().starts_with("run.lock") {
+            std::fs::copy(&p, to.join(name)).unwrap();
+        }
+    }
+}
+
+/// `bytes` with its last line cut in half (its line break gone).
+fn cut_last_line(bytes: &[u8]) -> Vec<u8> {
+    let body = &bytes[..bytes.len() - 1];
+    let start = body.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    bytes[..start + (body.len() - start) / 2].to_vec()
+}
+
+/// Every log of a run, each deleted, emptied, truncated or with its last line
+/// cut: `rpsa resume --steps` either repairs the run, ending with the bytes of
+/// a run trained straight, or refuses naming the log, with every byte of the
+/// directory unchanged. Records before the checkpoint cannot be repaired, so
+/// each damage to a run that stopped at its checkpoint is refused; records
+/// after it (a run killed between checkpoints) are cut back, even when the
+/// last of them is half written.
+#[test]
+fn each_damaged_log_is_repaired_to_a_straight_run_or_refused_with_nothing_changed() {
+    let tmp = tempfile::tempdir().unwrap();
+    let t = tmp.path();
+    let (base, straight) = (t.join("base"), t.join("straight"));
+    ok(
+        train_cmd_of("r1es", "2000", &base).output().unwrap(),
+        "train",
+    );
+    ok(
+        train_cmd_of("r1es", "4000", &straight).output().unwrap(),
+        "train",
+    );
+    let resume = |dir: &Path| {
+        Command::new(BIN)
+            .args([
+                "resume",
+                dir.to_str().unwrap(),
+                "--steps",
+                "4000",
+                "--quiet",
+            ])
+            .output()
+            .unwrap()
+    };
+    // Deterministic logs, compared with the straight run's; timing.jsonl holds wall times.
+    let same = ["metrics.jsonl", "eval.jsonl", "metrics.csv", "eval.csv"];
+    let logs = same.iter().chain(&["timing.jsonl"]);
+    let mut cases = 0;
+    for log in logs {
+        let pristine = std::fs::read(base.join(log)).unwrap();
+        assert!(pristine.ends_with(b"\n") && pristine.len() > 2, "{log}");
+        let damages: [(&str, Option<Vec<u8>>); 4] = [
+            ("deleted", None),
+            ("emptied", Some(Vec::new())),
+            ("truncated", Some(pristine[..pristine.len() / 2].to_vec())),
+            ("last line cut", Some(cut_last_line(&pristine))),
+        ];
+        for (what, damage) in damages {
+            let dir = t.join(format!("{log}-{what}").replace(' ', "-"));
+            copy_run(&base, &dir);
+            match &damage {
+                None => std::fs::remove_file(dir.join(log)).unwrap(),
+                Some(b) => std::fs::write(dir.join(log), b).unwrap(),
+            }
+            let before = snapshot(&dir);
+            let out = resume(&dir);
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(!out.status.success(), "{log} {what}: resumed");
+            assert!(err.contains(log), "{log} {what}: {err}");
+            assert_eq!(snapshot(&dir), before, "{log} {what}: the run changed");
+            cases += 1;
+        }
+        // Records past the checkpoint, the last of them half written.
+        let dir = t.join(format!("{log}-past"));
+        copy_run(&base, &dir);
+        let mut past = pristine.clone();
+        if same.contains(log) {
+            let full = std::fs::read(straight.join(log)).unwrap();
+            assert!(full.starts_with(&pristine), "{log}: not a prefix");
+            let next = full[pristine.len()..]
+                .iter()
+                .position(|&b| b == b'\n')
+                .expect("a record after the checkpoint");
+            past.extend_from_slice(&full[pristine.len()..pristine.len() + next + 1]);
+            past.extend_from_slice(&full[pristine.len() + next + 1..][..3]);
+        } else {
+            past.extend_from_slice(b"{\"step\":2800.0,\"time/wall_s\":1.5}\n{\"step\":32");
+        }
+        std::fs::write(dir.join(log), &past).unwrap();
+        ok(resume(&dir), &format!("{log} past the checkpoint"));
+        for f in same {
+            assert!(
+                read(&dir, f) == read(&straight, f),
+                "{log} past the checkpoint: {f} differs from the straight run's"
+            );
+        }
+        let timing = read(&dir, "timing.jsonl");
+        assert!(
+            timing
+                .lines()
+                .all(|l| l.starts_with('{') && l.ends_with('}')),
+            "{log} past the checkpoint: timing.jsonl kept a cut record"
+        );
+        cases += 1;
+    }
+    assert_eq!(cases, 25);
+}
