@@ -37,6 +37,38 @@ pub enum InjectionMode {
     None,
 }
 
+/// When a run stops: the rule that meets the budget `steps`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Budget {
+    /// At the end of the first generation whose steps reach `steps`
+    /// (default; left out of `config.toml`): a generation is never cut, so
+    /// the run may pass its budget by up to one generation (for SAC alone,
+    /// one episode). The evaluation labelled `steps` is still made when
+    /// exactly that many steps had been taken.
+    #[default]
+    Generation,
+    /// At exactly `steps`: the last generation is cut. Its episodes are
+    /// counted in the order their steps always are (the ES candidates in
+    /// population order, the injected actor, then the learner's episode),
+    /// and each keeps the steps the budget has left when its turn comes, so
+    /// the cut depends only on the episodes, never on threads or ranks. A
+    /// cut episode's steps are a truncation (the learner bootstraps through
+    /// them); the steps it played past the budget are dropped unseen. When
+    /// any ES episode of the generation is cut, the ES is not told that
+    /// generation (its state stays that of the last complete generation,
+    /// which the evaluation at `steps` deploys; a ranking over partial
+    /// returns would be no ranking of the candidates), and `es-to-rl` does
+    /// not copy from it.
+    Exact,
+}
+
+impl Budget {
+    fn is_generation(&self) -> bool {
+        *self == Budget::Generation
+    }
+}
+
 /// Settings of the ES side: which strategy (`kind`, a name of
 /// [`rpsa_es::registry`]), its own section `[es.<kind>]`, and the λ rule
 /// `[es.lambda]` layered over it.
@@ -254,6 +286,9 @@ pub struct TrainConfig {
     /// Total environment steps (every rollout counts: ES candidates, SAC
     /// episodes; evaluation episodes do not).
     pub steps: u64,
+    /// How `steps` is met: `"generation"` (default) or `"exact"` ([`Budget`]).
+    #[serde(default, skip_serializing_if = "Budget::is_generation")]
+    pub budget: Budget,
     /// Seed of every random draw of the run.
     pub seed: u64,
     /// Worker threads for the ES rollouts (0: all cores). Results do not depend on it.
@@ -305,6 +340,7 @@ impl TrainConfig {
             max_episode_steps: 0,
             foreign_env: false,
             steps,
+            budget: Budget::Generation,
             seed,
             threads: 0,
             grad_threads: 0,
@@ -582,6 +618,17 @@ impl TrainConfig {
                 format!("{:?}", self.hybrid.scheme),
                 &format!(
                     "\"cem-rl\" with algo = \"{}\" and only there (\"erl\" otherwise)",
+                    Algo::CemRl
+                ),
+            );
+        }
+        if self.budget == Budget::Exact && self.algo.is_cem_rl() {
+            return bad(
+                "budget",
+                "\"exact\"".into(),
+                &format!(
+                    "\"generation\" for algo {} (its trained candidates enter the CEM's \
+                     population before they play, and a cut generation is not told)",
                     Algo::CemRl
                 ),
             );

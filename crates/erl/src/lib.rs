@@ -13,7 +13,7 @@ pub mod rollout;
 pub mod trainer;
 pub mod workers;
 
-pub use config::{Algo, InjectionMode, LogSection, RunArgs, Scheme, TrainConfig};
+pub use config::{Algo, Budget, InjectionMode, LogSection, RunArgs, Scheme, TrainConfig};
 pub use error::ErlError;
 pub use trainer::{
     EnvFactory, EpisodeRecord, GenerationReport, IsaChange, RunEnd, Trainer, Trajectory,

@@ -127,6 +127,28 @@ fn the_files_do_not_depend_on_the_number_of_ranks() {
 }
 
 #[test]
+fn an_exact_budget_cuts_the_same_episodes_on_any_number_of_ranks() {
+    // 2537 cuts r1es's candidates (1000 steps a generation) and rpsa-rl's.
+    for algo in [Algo::R1es, Algo::RpsaRl] {
+        let mut reference: Option<(String, String)> = None;
+        for (ranks, threads) in [(1, 1), (3, 2)] {
+            let tmp = tempfile::tempdir().unwrap();
+            let cfg = small(algo, 2537, threads, &["budget=\"exact\""]);
+            let t = Trainer::create(cfg, tmp.path()).unwrap();
+            assert_eq!(run_ranked(t, ranks), RunEnd::Finished);
+            let got = files(tmp.path());
+            let last: serde_json::Value =
+                serde_json::from_str(got.0.lines().last().unwrap()).unwrap();
+            assert_eq!(last["step"], 2537.0, "{algo:?}, {ranks} ranks");
+            match &reference {
+                None => reference = Some(got),
+                Some(r) => assert!(*r == got, "{algo:?}: files differ with {ranks} ranks"),
+            }
+        }
+    }
+}
+
+#[test]
 fn the_sac_actor_injected_into_the_es_is_sent_and_matches() {
     // rl-to-es: the replicas must apply the injected actor exactly as rank 0.
     let extra = ["hybrid.injection=\"rl-to-es\""];

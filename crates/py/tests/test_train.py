@@ -163,6 +163,30 @@ def test_config_errors_name_the_key(tmp_path):
     assert not (out / "metrics.jsonl").exists()
 
 
+@pytest.mark.parametrize("algo", ["sac", "r1es"])
+def test_an_exact_budget_reports_the_steps_taken(tmp_path, algo):
+    """budget="exact" ends at exactly ``steps`` (1537: no multiple of an
+    episode or a generation) and TrainResult says so; the default passes it."""
+    lengths = []
+    kw = dict(algo=algo, env="Pendulum-v1", steps=1537, seed=1, config=SMALL_SAC, verbose=False)
+    r = rpsa.train(out=tmp_path / "exact", budget="exact",
+                   callback=lambda ep: lengths.append(ep["length"]), **kw)
+    assert (r.total_steps, r.steps) == (1537, 1537)
+    assert sum(lengths) == 1537
+    run = rpsa.load_run(r.dir, as_frame=False)
+    assert run.config["budget"] == "exact"
+    assert run.metrics["step"][-1] == 1537 and run.evals["step"][-1] == 1537
+    more = rpsa.resume(r.dir, steps=2001, verbose=False)
+    assert more.total_steps == more.steps == 2001
+    default = rpsa.train(out=tmp_path / "default", **kw)
+    assert default.total_steps > default.steps == 1537
+    assert "budget" not in rpsa.load_run(default.dir, as_frame=False).config
+    with pytest.raises(ValueError, match="budget.*exact"):
+        rpsa.train(out=tmp_path / "bad", budget="sharp", **kw)
+    with pytest.raises(TypeError, match="budget"):
+        rpsa.train(out=tmp_path / "bad", budget=1, **kw)
+
+
 class Interrupting(gymnasium.Wrapper):
     """rpsa.make("Pendulum-v1") that sends this process SIGINT at one step."""
 

@@ -33,7 +33,11 @@
 //!
 //! `r1es` keeps no buffer and takes no gradient step; `sac` has no ES (1, 2, 4).
 //! Every environment step counts towards `steps`; evaluation episodes do not.
-//! A generation is never cut: the last one may pass `steps`.
+//! With `budget = "generation"` (the default) a generation is never cut:
+//! the last one may pass `steps`. With `budget = "exact"` the run stops at
+//! exactly `steps`: the last generation's episodes are cut in the order
+//! their steps are counted, and the ES is not told a generation whose ES
+//! episodes were cut ([`crate::Budget::Exact`]).
 //!
 //! **Evaluations are honest about their step.** The grid is step 0, every
 //! multiple of `eval.every_steps` and the budget `steps`. The evaluation
@@ -204,7 +208,8 @@ pub struct EpisodeRecord {
     pub index: Option<usize>,
     /// The return the trainer used (with `reward_noise_std`, the noisy one).
     pub ret: f64,
-    /// Environment steps of the episode.
+    /// Environment steps of the episode (those the budget left it, in the
+    /// generation `budget = "exact"` cuts).
     pub len: u64,
     /// Environment steps of the run at the episode's last step.
     pub step: u64,
@@ -949,7 +954,9 @@ impl Trainer {
     /// training but the stopping rule and the evaluation grid's last point
     /// depends on the budget: a run extended from a checkpoint continues as a
     /// run started with `steps` would have, except that an old budget off the
-    /// `eval.every_steps` grid keeps its evaluation. `steps` below the steps
+    /// `eval.every_steps` grid keeps its evaluation, and that a generation
+    /// `budget = "exact"` cut at the old budget stays cut (the run goes on
+    /// from it with the next generation). `steps` below the steps
     /// already taken is an error naming both.
     pub fn extend_steps(&mut self, steps: u64) -> Result<(), ErlError> {
         if steps < self.c.total_steps {

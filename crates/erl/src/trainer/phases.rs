@@ -13,7 +13,7 @@ use rpsa_es::{Injection, Strategy};
 
 use super::{EpisodeRecord, Trainer, episode_seed, mean_std, no_learner};
 use crate::ErlError;
-use crate::config::InjectionMode;
+use crate::config::{Budget, InjectionMode};
 use crate::rollout::{Job, push_transitions};
 
 /// Reset-seed slot of the SAC actor's stochastic episode in a generation.
@@ -40,6 +40,8 @@ pub(super) struct Generation {
     pub updates: u64,
     /// Evaluation records made during the generation.
     pub evals: Vec<Metrics>,
+    /// Episodes cut short by [`Budget::Exact`] (those left no step included).
+    pub cut: usize,
     /// The generation's training episodes, in the order their steps count.
     pub episodes: Vec<EpisodeRecord>,
     pub rollout_s: f64,
@@ -84,12 +86,20 @@ pub(super) struct Rollouts {
     pub candidates: Vec<Vec<f64>>,
     /// The injected SAC actor's deterministic parameters (`rl-to-es`).
     pub injected: Option<Vec<f64>>,
+    /// How many of `episodes`, from the first, were played whole: all of
+    /// them, but in a generation [`Budget::Exact`] cut.
+    pub complete: usize,
 }
 
 impl Rollouts {
     /// The candidates' returns, in ask order.
     pub fn returns(&self) -> Vec<f64> {
         self.episodes[..self.lambda].iter().map(|e| e.ret).collect()
+    }
+
+    /// Whether [`Budget::Exact`] cut an episode of the generation.
+    pub fn cut(&self) -> bool {
+        self.complete < self.episodes.len()
     }
 }
 
@@ -105,6 +115,27 @@ pub(super) enum EsMean {
 impl Trainer {
     fn injection(&self, g: &Generation, mode: InjectionMode) -> bool {
         g.sync && self.cfg.hybrid.injection == mode && self.rl.is_some()
+    }
+
+    /// The steps the budget has left after step `from` under
+    /// [`Budget::Exact`]; `None` under [`Budget::Generation`], which never
+    /// cuts.
+    pub(super) fn budget_left(&self, from: u64) -> Option<u64> {
+        match self.cfg.budget {
+            Budget::Exact => Some(self.cfg.steps.saturating_sub(from)),
+            Budget::Generation => None,
+        }
+    }
+
+    /// Whether `jobs` episodes played from step `from` may pass the budget
+    /// left, so that they must be recorded to be cut (an episode ends at the
+    /// environment's time limit; one without a limit always may).
+    fn may_cut(&self, from: u64, jobs: usize) -> bool {
+        let limit = self.envs.first().and_then(|e| e.max_episode_steps());
+        self.budget_left(from).is_some_and(|left| match limit {
+            Some(t) => (jobs as u64).saturating_mul(t as u64) > left,
+            None => true,
+        })
     }
 
     /// Lines 5-11 (and the injected actor's episode of line 29, `rl-to-es`):
@@ -153,15 +184,21 @@ impl Trainer {
                 }
             })
             .collect();
-        let record = self.rl.is_some();
+        let record = self.rl.is_some() || self.may_cut(g.start_step, jobs.len());
         let mut episodes = self.play(&jobs, record, Some(generation))?;
         g.rollout_s += t0.elapsed().as_secs_f64();
+        let complete = match self.budget_left(g.start_step) {
+            Some(left) => cut_to_budget(&mut episodes, left)?,
+            None => episodes.len(),
+        };
+        g.cut = episodes.len() - complete;
         self.take_es_episodes(g, &mut episodes, lambda)?;
         Ok(Rollouts {
             episodes,
             lambda,
             candidates,
             injected,
+            complete,
         })
     }
 
@@ -191,9 +228,14 @@ impl Trainer {
             }
         }
         g.es_steps = episodes.iter().map(|e| e.len as u64).sum();
-        self.c.episodes += episodes.len() as u64;
+        // An episode the budget left no step is not one.
+        let played = |ep: &Episode| g.cut == 0 || ep.len > 0;
+        self.c.episodes += episodes.iter().filter(|e| played(e)).count() as u64;
         let mut step = g.start_step;
         for (i, ep) in episodes.iter().enumerate() {
+            if !played(ep) {
+                continue;
+            }
             step += ep.len as u64;
             let es = i < lambda;
             g.episodes.push(EpisodeRecord {
@@ -211,7 +253,14 @@ impl Trainer {
     /// (eqs. 11-15) and RPSA's λ (eqs. 16-20) from the candidates' returns
     /// (maximised through [`rpsa_es::Maximize`]); the injected SAC actor takes
     /// the place of the worst candidate.
+    ///
+    /// A generation [`Budget::Exact`] cut is not told: the ES stays as it
+    /// was, and its records say so (`charts/cut_episodes`; the returns
+    /// reported are the whole candidates').
     pub(super) fn tell(&mut self, g: &mut Generation, r: &Rollouts) -> Result<(), ErlError> {
+        if r.cut() {
+            return self.not_told(g, r);
+        }
         let es = self.es.as_mut().expect("an ES algorithm");
         let returns = r.returns();
         let t1 = Instant::now();
@@ -246,6 +295,28 @@ impl Trainer {
         Ok(())
     }
 
+    /// The records of a generation [`Budget::Exact`] cut, which the ES is not
+    /// told: the returns of its whole candidates, λ as asked, σ as it stays.
+    fn not_told(&mut self, g: &mut Generation, r: &Rollouts) -> Result<(), ErlError> {
+        let es = self.es.as_ref().ok_or_else(|| {
+            ErlError::Data(format!("algo {} has no ES to tell", self.cfg.algo.name()))
+        })?;
+        let whole = &r.returns()[..r.complete.min(r.lambda)];
+        if !whole.is_empty() {
+            let (mean_ret, _) = mean_std(whole);
+            let best = whole.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            g.metrics
+                .set("charts/best_return", best)
+                .set("charts/mean_return", mean_ret);
+        }
+        g.metrics
+            .set("es/lambda", r.lambda as f64)
+            .set("es/sigma", es.sigma())
+            .set("es/next_lambda", es.lambda() as f64)
+            .set("charts/cut_episodes", g.cut as f64);
+        Ok(())
+    }
+
     /// Lines 24-27 for the ES episodes' environment steps, taken in the order
     /// the steps are counted: after step j (j > `sac.learning_starts`),
     /// `hybrid.updates_per_env_step` gradient steps are owed (fractions
@@ -265,7 +336,8 @@ impl Trainer {
         // Without a learner's episode the generation ends with its ES steps;
         // CEM-RL takes its gradient steps before the episodes, not between.
         let cem = self.cfg.algo.is_cem_rl();
-        let ends_here = self.rl.is_none() || cem;
+        let ends_here =
+            self.rl.is_none() || cem || self.budget_left(g.start_step + g.es_steps) == Some(0);
         for k in 1..=g.es_steps {
             let j = g.start_step + k;
             self.c.total_steps = j;
@@ -301,7 +373,7 @@ impl Trainer {
     /// SAC actor's deterministic part (its log-std head is kept, its Adam
     /// moments reset).
     pub(super) fn inject_es_to_rl(&mut self, g: &Generation, r: &Rollouts) -> Result<(), ErlError> {
-        if !self.injection(g, InjectionMode::EsToRl) {
+        if !self.injection(g, InjectionMode::EsToRl) || r.cut() {
             return Ok(());
         }
         let rl = self.rl.as_mut().ok_or_else(|| no_learner(&self.cfg))?;
@@ -336,7 +408,15 @@ impl Trainer {
     ///   their step.
     ///
     /// `j` counts every environment step of the run, the ES episodes' too.
+    /// Under [`Budget::Exact`] the episode ends at step `steps` (a
+    /// truncation), and is not played when the ES episodes took the budget.
     pub(super) fn learner_episode(&mut self, g: &mut Generation) -> Result<(), ErlError> {
+        let last = self
+            .budget_left(self.c.total_steps)
+            .map(|left| self.c.total_steps + left);
+        if last == Some(self.c.total_steps) {
+            return Ok(());
+        }
         let t0 = Instant::now();
         let mut grad_time = 0.0;
         let mut eval_time = 0.0;
@@ -389,9 +469,10 @@ impl Trainer {
                 grad_time += g0.elapsed().as_secs_f64();
             }
             let done = step.terminated || step.truncated;
+            let at_budget = last == Some(j);
             if self.is_eval_point(j) {
                 let e0 = Instant::now();
-                let which = if done {
+                let which = if done || at_budget {
                     EsMean::Current
                 } else {
                     EsMean::Before
@@ -400,6 +481,11 @@ impl Trainer {
                 eval_time += e0.elapsed().as_secs_f64();
             }
             if done {
+                break;
+            }
+            if at_budget {
+                g.cut += 1;
+                g.metrics.set("charts/cut_episodes", g.cut as f64);
                 break;
             }
             obs = step.obs;
@@ -493,11 +579,13 @@ impl Trainer {
         let mut episodes = self.play(&jobs, true, Some(generation))?;
         g.rollout_s += tr.elapsed().as_secs_f64();
         self.take_es_episodes(g, &mut episodes, lambda)?;
+        let complete = episodes.len();
         let r = Rollouts {
             episodes,
             lambda,
             candidates: Vec::new(),
             injected: None,
+            complete,
         };
         self.tell(g, &r)?;
         self.es_steps_updates_and_evaluations(g)?;
@@ -672,6 +760,43 @@ fn candidate_policy(
         )));
     }
     Ok(FlatPolicy::from_f64(layout.clone(), x)?)
+}
+
+/// [`Budget::Exact`]: cuts `episodes`, counted in job order, to `left` steps
+/// in all. Each keeps the steps left when its turn comes (all of its own, or
+/// the rest of the budget, or none), so the cut depends on the episodes
+/// alone; a cut one is a truncation whose return is that of its kept steps.
+/// Returns how many episodes, from the first, are whole. An episode to cut
+/// must have been recorded (its rewards give the kept steps' return).
+pub(super) fn cut_to_budget(episodes: &mut [Episode], mut left: u64) -> Result<usize, ErlError> {
+    let mut whole = episodes.len();
+    for (i, ep) in episodes.iter_mut().enumerate() {
+        let n = ep.len as u64;
+        if n <= left {
+            left -= n;
+            continue;
+        }
+        whole = whole.min(i);
+        let keep = left as usize;
+        left = 0;
+        let tr = ep.transitions.as_mut().ok_or_else(|| {
+            ErlError::Data(format!(
+                "episode {i} of the generation passes the budget but was not recorded: \
+                 cannot cut it"
+            ))
+        })?;
+        let (od, ad) = (tr.obs_dim, tr.act_dim);
+        tr.obs.truncate(keep * od);
+        tr.actions.truncate(keep * ad);
+        tr.rewards.truncate(keep);
+        tr.next_obs.truncate(keep * od);
+        tr.terminated.truncate(keep);
+        ep.ret = tr.rewards.iter().fold(0.0, |a, r| a + r);
+        ep.len = keep;
+        ep.terminated = false;
+        ep.truncated = true;
+    }
+    Ok(whole)
 }
 
 /// The stream of the reward noise of the episode in `slot` of generation `t`
@@ -911,6 +1036,34 @@ mod tests {
         t.learner_episode(&mut g).unwrap();
         t.learner_episode(&mut g).unwrap();
         assert_eq!(g.updates, 2 * ((400 - 152) / 4 + 1));
+    }
+
+    #[test]
+    fn cut_to_budget_keeps_whole_episodes_then_the_rest_of_the_budget() {
+        let (_d, mut t) = trainer(Algo::R1esRl, &[]);
+        let mut g = Generation::new(0, 1, 0);
+        let r = t.ask_and_rollouts(&mut g).unwrap();
+        let mut eps = r.episodes.clone();
+        // 5 episodes of 200 steps: two whole, one of 137, two of none.
+        assert_eq!(cut_to_budget(&mut eps, 537).unwrap(), 2);
+        let lens: Vec<usize> = eps.iter().map(|e| e.len).collect();
+        assert_eq!(lens, [200, 200, 137, 0, 0]);
+        assert_eq!(eps[..2], r.episodes[..2]);
+        let (whole, cut) = (&r.episodes[2], &eps[2]);
+        let tr = cut.transitions.as_ref().unwrap();
+        let full = whole.transitions.as_ref().unwrap();
+        assert_eq!(tr.len(), 137);
+        assert_eq!(tr.rewards[..], full.rewards[..137]);
+        assert_eq!(tr.next_obs[..], full.next_obs[..137 * 3]);
+        assert_eq!(cut.ret, full.rewards[..137].iter().sum::<f64>());
+        assert!(cut.truncated && !cut.terminated);
+        // A budget the episodes fit cuts nothing; an unrecorded episode cannot be cut.
+        let mut eps = r.episodes.clone();
+        assert_eq!(cut_to_budget(&mut eps, 1000).unwrap(), 5);
+        assert_eq!(eps, r.episodes);
+        eps[0].transitions = None;
+        let e = cut_to_budget(&mut eps, 10).unwrap_err().to_string();
+        assert!(e.contains("episode 0") && e.contains("not recorded"), "{e}");
     }
 
     #[test]

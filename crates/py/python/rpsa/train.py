@@ -25,8 +25,10 @@ class TrainResult(NamedTuple):
 
     dir: str
     total_steps: int
-    """The environment steps the run has taken. A generation is never cut, so
-    a finished run may pass its budget (``total_steps >= steps``)."""
+    """The environment steps the run has taken. Under the default budget rule
+    (``budget="generation"``) a generation is never cut, so a finished run may
+    pass its budget (``total_steps >= steps``); under ``budget="exact"`` a
+    finished run took exactly ``steps``."""
     steps: int
     """The run's budget, ``config.toml``'s ``steps``."""
     eval_return: float | None
@@ -168,6 +170,7 @@ def train(
     callback: Callable[[dict], bool | None] | None = None,
     overwrite: bool = False,
     tensorboard_log: bool | None = None,
+    budget: str | None = None,
 ) -> TrainResult:
     """Trains ``algo`` ("rpsa-rl", "r1es-rl", "r1es", "sac", "td3", "rpsa-td3",
     "cem-rl") on ``env`` for
@@ -218,6 +221,13 @@ def train(
       default). The files go into the run directory, so ``tensorboard --logdir``
       on a folder of runs (e.g. ``runs/``) shows each run by its path, as SB3's
       ``tensorboard_log`` folder does.
+    - ``budget``: how ``steps`` is met (the config key ``budget``; ``None``
+      leaves the config's). ``"generation"`` (the default): the run stops at the
+      end of the first generation that reaches ``steps``, so it may pass it by
+      up to one generation. ``"exact"``: it stops at exactly ``steps``; the last
+      generation's episodes are cut in the order their steps are counted, and
+      the ES is not told a generation whose ES episodes were cut (not for
+      ``cem-rl``). ``TrainResult.total_steps`` is the steps taken either way.
 
     The trainer runs with the GIL released. Ctrl-C stops it after the current
     generation with a checkpoint (then KeyboardInterrupt); ``resume(out)``
@@ -231,6 +241,10 @@ def train(
                 "`tensorboard --logdir` on out or on a folder of runs"
             )
         config = {**(config or {}), "log.tensorboard": tensorboard_log}
+    if budget is not None:
+        if not isinstance(budget, str):
+            raise TypeError(f"budget={budget!r}: expected \"generation\" or \"exact\"")
+        config = {**(config or {}), "budget": budget}
     factory = None
     env_id: str | None = env if env is None or isinstance(env, str) else None
     if env is not None and not isinstance(env, str):
