@@ -435,6 +435,59 @@ fn a_runaway_es_is_blamed_on_the_es_and_no_checkpoint_is_claimed() {
     );
 }
 
+/// A run paused at its first checkpoint (800 steps: one generation of
+/// R1-ES with λ = 4) with `sets`, then resumed; the resumed run must fail
+/// with exit status 1. Returns its stderr, after checking that the failure
+/// left the checkpoint and the logs byte for byte as the pause wrote them,
+/// with no metric logged as `null` after it.
+fn resumed_run_fails(algo: &str, sets: &[&str]) -> String {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("run");
+    let mut args = vec!["--algo", algo, "--env", "Pendulum-v1", "--steps", "4000"];
+    args.extend(["--seed", "0", "--pause-at", "800"]);
+    args.extend(["--set", "checkpoint_every_steps=800"]);
+    for s in sets {
+        args.extend(["--set", s]);
+    }
+    ok(train(&run, &args));
+    let before = snapshot(&run);
+    assert!(before.iter().any(|(p, _)| p.ends_with("checkpoint.bin")));
+    let out = Command::new(BIN)
+        .args(["resume", "--quiet"])
+        .arg(&run)
+        .output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1), "{out:?}");
+    let logs = [
+        "checkpoint.bin",
+        "metrics.jsonl",
+        "eval.jsonl",
+        "metrics.csv",
+    ];
+    let after = snapshot(&run);
+    for (p, bytes) in before
+        .iter()
+        .filter(|(p, _)| logs.iter().any(|l| p.ends_with(l)))
+    {
+        let now = after.iter().find(|(q, _)| q == p).map(|(_, b)| b);
+        assert_eq!(now, Some(bytes), "{} changed", p.display());
+    }
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// An ES whose tell leaves σ infinite (d_σ so small that one step-size
+/// update overflows) is caught at that tell, naming the ES kind, the
+/// quantity and the generation; the checkpoint before it stays as it was.
+#[test]
+fn a_diverged_es_state_is_caught_after_its_tell() {
+    let err = resumed_run_fails("r1es", &["es.r1es.lambda=4", "es.r1es.d_sigma=1e-300"]);
+    assert!(
+        err.contains("ES r1es: state sigma[0] = inf after the tell of generation 1"),
+        "{err}"
+    );
+    assert!(err.contains("checkpoint is intact"), "{err}");
+}
+
 /// `rpsa report --include-partial` over a run whose eval.jsonl holds no
 /// evaluation says so (it advised --include-partial although it was given)
 /// and writes no empty table (it wrote a malformed one and exited 0).

@@ -191,6 +191,10 @@ impl Strategy for Cem {
 
     crate::strategy::state_accessors!();
 
+    fn finite_state(&self) -> Vec<(&'static str, &[f64])> {
+        vec![("mean", &self.state.mean), ("var", &self.state.var)]
+    }
+
     fn ask(&mut self) -> &Population {
         if !self.asked {
             let (lambda, n) = (self.state.lambda, self.dim);

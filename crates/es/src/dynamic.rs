@@ -52,14 +52,20 @@ impl<S: Strategy + Send> DynStrategy for S {
         Strategy::inject(self, index, x)
     }
     fn tell(&mut self, fitness: &[f64]) -> Result<Metrics, EsError> {
-        Strategy::tell(self, fitness)
+        let t = Strategy::generation(self);
+        let m = Strategy::tell(self, fitness)?;
+        check_told(self, t)?;
+        Ok(m)
     }
     fn tell_with_injection(
         &mut self,
         fitness: &[f64],
         injections: &[Injection<'_>],
     ) -> Result<Metrics, EsError> {
-        Strategy::tell_with_injection(self, fitness, injections)
+        let t = Strategy::generation(self);
+        let m = Strategy::tell_with_injection(self, fitness, injections)?;
+        check_told(self, t)?;
+        Ok(m)
     }
     fn tell_initial_fitness(&mut self, fitness_of_mean: f64) {
         Strategy::tell_initial_fitness(self, fitness_of_mean)
@@ -84,6 +90,26 @@ impl<S: Strategy + Send> DynStrategy for S {
         let state = Strategy::decode_state(self, bytes)?;
         Strategy::set_state(self, state)
     }
+}
+
+/// After the tell of generation `t`: σ and every quantity of
+/// [`Strategy::finite_state`] are finite, else [`EsError::NonFiniteState`]
+/// naming the first that is not. One pass over the state's vectors.
+fn check_told<S: Strategy>(s: &S, t: u64) -> Result<(), EsError> {
+    let sigma = s.sigma();
+    let mut all = vec![("sigma", std::slice::from_ref(&sigma))];
+    all.extend(s.finite_state());
+    for (quantity, v) in all {
+        if let Some(index) = v.iter().position(|x| !x.is_finite()) {
+            return Err(EsError::NonFiniteState {
+                quantity,
+                index,
+                value: v[index],
+                generation: t,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// A boxed strategy is a [`Strategy`] again (its state as a JSON value), so

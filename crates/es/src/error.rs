@@ -31,6 +31,18 @@ pub enum EsError {
         index: usize,
         value: f64,
     },
+    /// A quantity of the state that a `tell` left non-finite: the strategy
+    /// diverged (a step size or learning rate far too large).
+    #[error(
+        "state {quantity}[{index}] = {value} after the tell of generation {generation} is not \
+         finite (the strategy diverged: es.sigma0 or its step-size settings too large?)"
+    )]
+    NonFiniteState {
+        quantity: &'static str,
+        index: usize,
+        value: f64,
+        generation: u64,
+    },
     /// `tell` or `inject` without a preceding `ask`.
     #[error("`{call}` called without a preceding `ask` for generation {generation}")]
     NotAsked { call: &'static str, generation: u64 },

@@ -173,6 +173,15 @@ impl<S: Resizable> Strategy for Rpsa<S> {
     fn sigma(&self) -> f64 {
         self.inner.sigma()
     }
+    fn finite_state(&self) -> Vec<(&'static str, &[f64])> {
+        let mut v = self.inner.finite_state();
+        v.push(("rpsa.psi", std::slice::from_ref(&self.state.psi)));
+        v.push((
+            "rpsa.lambda_real",
+            std::slice::from_ref(&self.state.lambda_real),
+        ));
+        v
+    }
 
     fn state(&self) -> Self::State {
         RpsaLayerState {

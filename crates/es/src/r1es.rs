@@ -522,6 +522,15 @@ impl Strategy for R1es {
 
     crate::strategy::state_accessors!();
 
+    fn finite_state(&self) -> Vec<(&'static str, &[f64])> {
+        let st = &self.state;
+        vec![
+            ("mean", &st.mean),
+            ("path", &st.path),
+            ("s", std::slice::from_ref(&st.s)),
+        ]
+    }
+
     fn ask(&mut self) -> &Population {
         if !self.asked {
             let mut pop = std::mem::take(&mut self.pop);

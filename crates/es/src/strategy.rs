@@ -164,6 +164,14 @@ pub trait Strategy {
     /// Current global step size σ (for stopping rules and progress lines).
     fn sigma(&self) -> f64;
 
+    /// The state's quantities that a `tell` must leave finite, by name,
+    /// besides σ (checked after every tell through [`crate::DynStrategy`]):
+    /// the mean, and whatever else a strategy adapts (R1-ES's evolution path
+    /// and rank rate, RPSA's ψ and λ).
+    fn finite_state(&self) -> Vec<(&'static str, &[f64])> {
+        vec![("mean", self.mean())]
+    }
+
     /// The full state (checkpoint), as an owned copy.
     fn state(&self) -> Self::State;
 

@@ -9,7 +9,7 @@ use rpsa_agents::FlatPolicy;
 use rpsa_core::Metrics;
 use rpsa_core::rng::streams;
 use rpsa_envs::rollout::Episode;
-use rpsa_es::{Injection, Strategy};
+use rpsa_es::{EsError, Injection, Strategy};
 
 use super::{EpisodeRecord, Trainer, episode_seed, mean_std, no_learner};
 use crate::ErlError;
@@ -264,14 +264,19 @@ impl Trainer {
         let es = self.es.as_mut().expect("an ES algorithm");
         let returns = r.returns();
         let t1 = Instant::now();
+        let kind = &self.cfg.es.kind;
+        let named = |e: EsError| match e {
+            e @ EsError::NonFiniteState { .. } => ErlError::Data(format!("ES {kind}: {e}")),
+            e => e.into(),
+        };
         let es_metrics = match &r.injected {
             Some(x) => {
                 let ret = r.episodes[r.lambda].ret;
                 let inj = Injection { x, fitness: ret };
                 g.metrics.set("charts/injected_return", ret);
-                es.tell_with_injection(&returns, &[inj])?
+                es.tell_with_injection(&returns, &[inj]).map_err(named)?
             }
-            None => es.tell(&returns)?,
+            None => es.tell(&returns).map_err(named)?,
         };
         g.es_s += t1.elapsed().as_secs_f64();
         // The tell travels (copies of the returns and the injected actor)
