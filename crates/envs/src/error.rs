@@ -38,6 +38,16 @@ pub enum EnvError {
         index: usize,
         value: f64,
     },
+    /// An observation or reward the environment gave that is not a finite
+    /// number, caught by the episode loop where it arose.
+    #[error("{env}: non-finite {what} = {value} at episode step {step} (0: the reset)")]
+    NotFinite {
+        env: String,
+        /// `observation[i]` or `reward`.
+        what: String,
+        value: f64,
+        step: usize,
+    },
     #[error("{env}: state has the wrong shape: {message}")]
     BadState { env: String, message: String },
     #[error("unknown environment {id:?}; available: {available}")]

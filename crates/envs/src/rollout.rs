@@ -217,6 +217,11 @@ struct Ending {
 /// truncated, or `limit` steps, with actions from `policy(obs, action_out)`;
 /// `on_step(obs, action, step)` sees every step before the next action.
 /// Generic over the hook, so each caller gets its own monomorphised loop.
+/// An observation (the reset's or a step's) or a reward that is not finite
+/// ends it with [`EnvError::NotFinite`], naming the step. The reset's is
+/// checked once the first step has gone through, so that an environment that
+/// failed to reset (a foreign one returns NaN and reports its own error at
+/// the next step) is reported as it says.
 fn drive<E: Env + ?Sized, F: FnMut(&[f64], &[f64], &crate::env::Step)>(
     env: &mut E,
     seed: u64,
@@ -230,6 +235,10 @@ fn drive<E: Env + ?Sized, F: FnMut(&[f64], &[f64], &crate::env::Step)>(
     while len < limit {
         policy(&obs, &mut action);
         let s = env.step(&action)?;
+        if len == 0 {
+            check_finite(env, &obs, 0, None)?;
+        }
+        check_finite(env, &s.obs, len + 1, Some(s.reward))?;
         ret += s.reward;
         len += 1;
         on_step(&obs, &action, &s);
@@ -249,6 +258,29 @@ fn drive<E: Env + ?Sized, F: FnMut(&[f64], &[f64], &crate::env::Step)>(
         terminated: false,
         truncated: false,
     })
+}
+
+/// `obs` (and `reward`, after a step) of episode step `step` are finite, else
+/// [`EnvError::NotFinite`] naming the first value that is not.
+pub fn check_finite<E: Env + ?Sized>(
+    env: &E,
+    obs: &[f64],
+    step: usize,
+    reward: Option<f64>,
+) -> Result<(), EnvError> {
+    let bad = |what: String, value: f64| EnvError::NotFinite {
+        env: env.id().to_string(),
+        what,
+        value,
+        step,
+    };
+    if let Some(r) = reward.filter(|r| !r.is_finite()) {
+        return Err(bad("reward".into(), r));
+    }
+    match obs.iter().position(|x| !x.is_finite()) {
+        Some(i) => Err(bad(format!("observation[{i}]"), obs[i])),
+        None => Ok(()),
+    }
 }
 
 /// Runs one episode from `env.reset(seed)` until terminated or truncated (or

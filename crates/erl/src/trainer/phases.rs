@@ -8,7 +8,7 @@ use rand_distr::StandardNormal;
 use rpsa_agents::FlatPolicy;
 use rpsa_core::Metrics;
 use rpsa_core::rng::streams;
-use rpsa_envs::rollout::Episode;
+use rpsa_envs::rollout::{Episode, check_finite};
 use rpsa_es::{EsError, Injection, Strategy};
 
 use super::{EpisodeRecord, Trainer, episode_seed, mean_std, no_learner};
@@ -430,6 +430,8 @@ impl Trainer {
         let kind = rl.learner.kind();
         let rules = rl.learner.collection();
         let mut obs = rl.env.reset(seed);
+        let at =
+            |e: rpsa_envs::EnvError, j: u64| ErlError::Data(format!("{e}; the run's step {j}"));
         let space = rl.env.action_space().clone();
         let (mut ret, mut len) = (0.0, 0u64);
         let noise_std = self.cfg.reward_noise_std;
@@ -439,6 +441,16 @@ impl Trainer {
         loop {
             let j = self.c.total_steps + 1;
             let rl = self.rl.as_mut().ok_or_else(|| no_learner(&self.cfg))?;
+            // The reset's observation: before the learner acts on it, else
+            // once the environment took a step (see rpsa_envs::rollout's
+            // episode loop: a foreign environment that failed to reset says
+            // so at that step).
+            let check_reset = |env: &dyn rpsa_envs::Env, obs: &[f64]| {
+                check_finite(env, obs, 0, None).map_err(|e| at(e, j - 1))
+            };
+            if len == 0 && j > starts {
+                check_reset(rl.env.as_ref(), &obs)?;
+            }
             let action: Vec<f64> = if j <= starts {
                 (0..space.dim())
                     .map(|d| self.rng_warmup.random_range(space.low[d]..space.high[d]))
@@ -447,13 +459,16 @@ impl Trainer {
                 rl.learner.act(&obs, &mut self.rng_act)?
             };
             let mut step = rl.env.step(&action)?;
-            if !step.reward.is_finite() {
-                return Err(ErlError::Data(format!(
-                    "{}: non-finite reward {} at step {j}",
-                    rl.env.id(),
-                    step.reward
-                )));
+            if len == 0 && j <= starts {
+                check_reset(rl.env.as_ref(), &obs)?;
             }
+            check_finite(
+                rl.env.as_ref(),
+                &step.obs,
+                len as usize + 1,
+                Some(step.reward),
+            )
+            .map_err(|e| at(e, j))?;
             if self.tamper_after.is_some_and(|s| j > s) {
                 step.reward += TAMPER;
             }
