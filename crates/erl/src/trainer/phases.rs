@@ -11,7 +11,7 @@ use rpsa_core::rng::streams;
 use rpsa_envs::rollout::{Episode, check_finite};
 use rpsa_es::{EsError, Injection, Strategy};
 
-use super::{EpisodeRecord, Trainer, episode_seed, mean_std, no_learner};
+use super::{EVAL_FILE, EpisodeRecord, METRICS_FILE, Trainer, episode_seed, mean_std, no_learner};
 use crate::ErlError;
 use crate::config::{Budget, InjectionMode};
 use crate::rollout::{Job, push_transitions};
@@ -631,6 +631,7 @@ impl Trainer {
             .set("episodes", self.c.episodes as f64)
             .set("updates", self.c.updates as f64);
         rec.extend(&m);
+        check_record(METRICS_FILE, &rec, g.t)?;
         self.logs.write_metrics(&rec)?;
         let wall = self.c.wall_before + self.started.elapsed().as_secs_f64();
         let mut tm = Metrics::new();
@@ -735,6 +736,7 @@ impl Trainer {
         rec.set("eval/return", mean).set("eval/return_std", std);
         self.c.deployed = name.to_string();
         self.c.last_eval_step = Some(s);
+        check_record(EVAL_FILE, &rec, self.c.generation)?;
         self.logs.write_eval(&rec)?;
         Ok(rec)
     }
@@ -757,6 +759,32 @@ impl Trainer {
         let eps = self.play(&jobs, false, None)?;
         let rets: Vec<f64> = eps.iter().map(|e| e.ret).collect();
         Ok(mean_std(&rets))
+    }
+}
+
+/// Metrics an ES logs as NaN (`null` in JSON) where they are not defined:
+/// the rank statistics against the generation before (R1-ES's q, RPSA's r)
+/// in the first generation, which has none; RM-ES's gap between its paths
+/// with fewer than two. NaN in them says "not defined", never a fault.
+pub(super) const UNDEFINED_AS_NAN: &[&str] = &["es/q", "es/rpsa_r", "es/paths_min_gap"];
+
+/// A record about to be written to `file` in generation `t`: every value
+/// finite (JSON has no NaN or infinity; serde_json would write `null`), but
+/// NaN in the [`UNDEFINED_AS_NAN`] keys. A non-finite value is an error
+/// naming the file, the key, the value and the record's step, and nothing
+/// is written.
+pub(super) fn check_record(file: &str, rec: &Metrics, t: u64) -> Result<(), ErlError> {
+    let bad = rec
+        .entries
+        .iter()
+        .find(|(k, v)| !v.is_finite() && !(v.is_nan() && UNDEFINED_AS_NAN.contains(&k.as_str())));
+    match bad {
+        Some((k, v)) => Err(ErlError::Data(format!(
+            "{file}: {k} = {v} at step {} (generation {t}) is not finite; the record is not \
+             written",
+            rec.get("step").unwrap_or(f64::NAN)
+        ))),
+        None => Ok(()),
     }
 }
 
@@ -1084,6 +1112,43 @@ mod tests {
         eps[0].transitions = None;
         let e = cut_to_budget(&mut eps, 10).unwrap_err().to_string();
         assert!(e.contains("episode 0") && e.contains("not recorded"), "{e}");
+    }
+
+    #[test]
+    fn a_non_finite_metric_is_refused_before_it_is_written() {
+        let (d, mut t) = trainer(Algo::R1es, &[]);
+        let path = d.path().join("run").join(METRICS_FILE);
+        let mut g = Generation::new(0, 1, 0);
+        g.metrics.set("es/q", f64::NAN);
+        t.log_generation(&mut g).unwrap();
+        t.logs.sync().unwrap();
+        let first = std::fs::read_to_string(&path).unwrap();
+        assert!(first.contains("\"es/q\":null"), "{first}");
+        // Infinity there, and NaN or infinity anywhere else, are errors naming the key.
+        for (key, t_, values) in [
+            ("es/q", 1, &[f64::INFINITY][..]),
+            ("charts/best_return", 0, &[f64::NAN, f64::INFINITY][..]),
+        ] {
+            for &v in values {
+                let mut g = Generation::new(t_, 1, 0);
+                g.metrics.set(key, v);
+                let e = t.log_generation(&mut g).unwrap_err().to_string();
+                assert!(
+                    e.contains(METRICS_FILE) && e.contains(&format!("{key} = {v}")),
+                    "{e}"
+                );
+                assert!(e.contains(&format!("generation {t_}")), "{e}");
+            }
+        }
+        t.logs.sync().unwrap();
+        assert_eq!(std::fs::read_to_string(&path).unwrap(), first);
+        let mut rec = Metrics::new();
+        rec.set("step", 5.0).set("eval/return", f64::NEG_INFINITY);
+        let e = check_record(EVAL_FILE, &rec, 0).unwrap_err().to_string();
+        assert!(
+            e.contains("eval.jsonl: eval/return = -inf at step 5"),
+            "{e}"
+        );
     }
 
     #[test]
