@@ -774,10 +774,11 @@ pub(super) const UNDEFINED_AS_NAN: &[&str] = &["es/q", "es/rpsa_r", "es/paths_mi
 /// naming the file, the key, the value and the record's step, and nothing
 /// is written.
 pub(super) fn check_record(file: &str, rec: &Metrics, t: u64) -> Result<(), ErlError> {
+    let undefined = |k: &str, v: f64| v.is_nan() && UNDEFINED_AS_NAN.contains(&k);
     let bad = rec
         .entries
         .iter()
-        .find(|(k, v)| !v.is_finite() && !(v.is_nan() && UNDEFINED_AS_NAN.contains(&k.as_str())));
+        .find(|(k, v)| !(v.is_finite() || undefined(k, *v)));
     match bad {
         Some((k, v)) => Err(ErlError::Data(format!(
             "{file}: {k} = {v} at step {} (generation {t}) is not finite; the record is not \
