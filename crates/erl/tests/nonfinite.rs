@@ -1,7 +1,9 @@
 //! A non-finite observation or reward is caught where the environment gives
 //! it, in every rollout of the trainer (the ES candidates' episodes, the
-//! learner's collection): the error names the environment, the step and the
-//! value, and the checkpoint before it stays byte for byte as it was.
+//! evaluations, the learner's collection): the error names the environment,
+//! the step and the value. A learner update gone non-finite names the
+//! learner, the network and the update. The checkpoint before either stays
+//! byte for byte as it was.
 
 use std::path::Path;
 use std::sync::Arc;
@@ -21,6 +23,9 @@ enum Fault {
     Reward,
     /// Observation entry 0 of its `n`-th reset.
     ResetObs,
+    /// A finite reward of 3e38 at its `n`-th step, whose square overflows
+    /// a learner's critic loss.
+    HugeReward,
 }
 
 /// Pendulum-v1 that gives NaN once, at its `n`-th step or reset.
@@ -60,6 +65,7 @@ impl Env for Faulty {
             match self.fault {
                 Fault::StepObs => s.obs[1] = f64::NAN,
                 Fault::Reward => s.reward = f64::NAN,
+                Fault::HugeReward => s.reward = 3.0e38,
                 Fault::ResetObs => {}
             }
         }
@@ -103,6 +109,17 @@ fn cfg(algo: Algo, every: u64) -> TrainConfig {
     .iter()
     .map(|s| s.to_string())
     .chain([format!("checkpoint_every_steps={every}")])
+    .chain(
+        [
+            "td3.hidden=[16, 16]",
+            "td3.batch_size=32",
+            "td3.learning_starts=200",
+            "td3.buffer_size=5000",
+        ]
+        .iter()
+        .filter(|_| algo.learner() == Some("td3"))
+        .map(|s| s.to_string()),
+    )
     .collect();
     TrainConfig::resolve(
         TrainConfig::preset(algo, "Pendulum-v1", 4000, 3),
@@ -180,6 +197,22 @@ fn a_non_finite_reward_or_reset_observation_of_the_learner_is_named() {
             && err.contains("the run's step 400"),
         "{err}"
     );
+}
+
+#[test]
+fn a_learner_update_gone_non_finite_is_named() {
+    // The huge reward enters the buffer at step 537; the first batch that
+    // draws it gives an infinite critic loss.
+    for algo in [Algo::Sac, Algo::Td3] {
+        let err = fails_after_checkpoint(algo, 400, factory(1, Fault::HugeReward, 537));
+        let kind = algo.learner().unwrap();
+        assert!(
+            err.contains(&format!("{kind}: non-finite critic loss"))
+                && err.contains("at update")
+                && err.contains("the update was not applied"),
+            "{algo:?}: {err}"
+        );
+    }
 }
 
 #[test]

@@ -354,7 +354,10 @@ impl Trainer {
                     let g0 = Instant::now();
                     rl.buffer.hide_newest((g.es_steps - k) as usize);
                     while self.c.update_debt >= 1.0 {
-                        let um = rl.learner.update(&rl.buffer, &mut self.rng_update)?;
+                        let um = rl
+                            .learner
+                            .update(&rl.buffer, &mut self.rng_update)
+                            .map_err(|e| learner_error(rl.learner.kind(), e))?;
                         g.add_update(&um);
                         self.c.update_debt -= 1.0;
                     }
@@ -483,7 +486,10 @@ impl Trainer {
             if j > starts && j.is_multiple_of(train_freq) {
                 let g0 = Instant::now();
                 for _ in 0..rules.gradient_steps {
-                    let um = rl.learner.update(&rl.buffer, &mut self.rng_update)?;
+                    let um = rl
+                        .learner
+                        .update(&rl.buffer, &mut self.rng_update)
+                        .map_err(|e| learner_error(kind, e))?;
                     g.add_update(&um);
                 }
                 grad_time += g0.elapsed().as_secs_f64();
@@ -561,13 +567,10 @@ impl Trainer {
             for (i, x) in pop.iter_mut().enumerate().take(n_grad) {
                 let mut full = rl.learner.actor_flat_f64();
                 full[..self.det_dim].copy_from_slice(x);
-                let (trained, m) = rl.learner.train_member(
-                    &full,
-                    critic_steps,
-                    prev,
-                    &rl.buffer,
-                    &mut self.rng_update,
-                )?;
+                let (trained, m) = rl
+                    .learner
+                    .train_member(&full, critic_steps, prev, &rl.buffer, &mut self.rng_update)
+                    .map_err(|e| learner_error(rl.learner.kind(), e))?;
                 let trained = &trained[..self.det_dim];
                 // A strategy that shortens a foreign step keeps m + f·(x − m).
                 let f = es.inject(i, trained)?;
@@ -759,6 +762,20 @@ impl Trainer {
         let eps = self.play(&jobs, false, None)?;
         let rets: Vec<f64> = eps.iter().map(|e| e.ret).collect();
         Ok(mean_std(&rets))
+    }
+}
+
+/// A learner's error, with the learner's kind in front where it is a
+/// numerical fault of an update (a non-finite loss, gradient or parameter,
+/// each naming its network and the update).
+fn learner_error(kind: &str, e: rpsa_agents::RlError) -> ErlError {
+    use rpsa_agents::RlError as E;
+    match e {
+        E::NonFiniteLoss { .. }
+        | E::NonFiniteGradient { .. }
+        | E::NonFiniteParameter { .. }
+        | E::Poisoned(_) => ErlError::Data(format!("{kind}: {e}")),
+        e => e.into(),
     }
 }
 
