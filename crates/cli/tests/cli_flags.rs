@@ -419,6 +419,61 @@ fn sizes_beyond_memory_are_named_not_aborted() {
     );
 }
 
+/// The learners' sizes beyond the machine's memory (replay buffer, network
+/// widths) and an evaluation's episode count are refused before they are
+/// allocated, naming the key and the memory, and leave no run directory (a
+/// 10^11-episode evaluation aborted on a failed allocation, exit 134).
+#[test]
+fn learner_and_evaluation_sizes_beyond_memory_are_named_not_aborted() {
+    for (algo, set, named) in [
+        (
+            "sac",
+            "sac.buffer_size=100000000000",
+            "sac.buffer_size = 100000000000",
+        ),
+        (
+            "td3",
+            "td3.buffer_size=100000000000",
+            "td3.buffer_size = 100000000000",
+        ),
+        (
+            "sac",
+            "sac.hidden=[65536, 65536]",
+            "sac.hidden = [65536, 65536]",
+        ),
+        (
+            "td3",
+            "td3.hidden=[65536, 65536]",
+            "td3.hidden = [65536, 65536]",
+        ),
+        (
+            "sac",
+            "eval.episodes=100000000000",
+            "eval.episodes = 100000000000",
+        ),
+    ] {
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let out = Command::new(BIN)
+            .args(["train", "--algo", algo, "--env", "Pendulum-v1"])
+            .args(["--steps", "100", "--set", set, "--quiet", "--out"])
+            .arg(&run)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{set}: {out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(named) && err.contains("of memory"), "{err}");
+        assert!(!run.exists(), "{set}: a run directory was left");
+    }
+    let out = rpsa(&["eval", "--episodes", "1000000000000", "nowhere"]);
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--episodes") && err.contains("1..=100000"),
+        "{err}"
+    );
+}
+
 /// A σ0 that puts the candidates beyond an actor's f32 range blames the ES
 /// (it blamed SAC in a run without one) and says that no checkpoint exists
 /// (it claimed an intact one).

@@ -141,6 +141,10 @@ pub struct HybridSection {
     pub updates_per_env_step: f64,
 }
 
+/// An upper estimate of the memory one evaluation episode's result takes
+/// while an evaluation runs (its return, length and reward breakdown).
+const EPISODE_RESULT_BYTES: usize = 256;
+
 /// Deterministic evaluation episodes on a step grid, logged to `eval.jsonl`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -600,6 +604,16 @@ impl TrainConfig {
         }
         if self.eval.episodes == 0 {
             return bad("eval.episodes", "0".into(), ">= 1");
+        }
+        // Each episode's result (its return and breakdown) is kept until
+        // the evaluation ends: a count whose results do not fit is refused
+        // before the first one is allocated.
+        for (key, n) in [
+            ("eval.episodes", self.eval.episodes),
+            ("eval.select_episodes", self.eval.select_episodes),
+        ] {
+            let bytes = rpsa_core::memory::product(&[n, EPISODE_RESULT_BYTES]);
+            rpsa_core::memory::check(key, n, bytes).map_err(|e| ErlError::Config(e.to_string()))?;
         }
         if self.eval.select_episodes == 0 && self.algo.is_hybrid() {
             return bad(

@@ -120,6 +120,7 @@ impl ActorCritic {
         seed: u64,
         actor_blocks: fn(&ActorLayout) -> Vec<Block>,
     ) -> Result<Self, RlError> {
+        settings.check_memory(obs_dim, act_low.len())?;
         let hidden = settings.hidden;
         let [beta1, beta2, eps] = settings.adam;
         let layout = ActorLayout::new(

@@ -77,6 +77,10 @@ impl ReplayBuffer {
                 got: 0,
             });
         }
+        let bytes = rpsa_core::memory::product(&[capacity, obs_dim, 8])
+            .saturating_add(rpsa_core::memory::product(&[capacity, act_dim, 4]))
+            .saturating_add(rpsa_core::memory::product(&[capacity, 8]));
+        rpsa_core::memory::check("replay buffer capacity", capacity, bytes)?;
         Ok(Self {
             capacity,
             obs_dim,

@@ -64,6 +64,7 @@ impl SharedSettings<'_> {
                 "one or more widths in 1..=65536",
             ));
         }
+        self.check_memory(1, 1)?;
         for &(field, v) in learning_rates {
             if !(v.is_finite() && v > 0.0 && v <= 1.0) {
                 return Err(self.err(field, v, "(0, 1]"));
@@ -84,6 +85,51 @@ impl SharedSettings<'_> {
         if self.train_freq == 0 {
             return Err(self.err("train_freq", self.train_freq, ">= 1"));
         }
+        Ok(())
+    }
+
+    /// The memory of the replay buffer (`buffer_size`), of the networks with
+    /// their targets, gradients and Adam moments (`hidden`) and of a batch's
+    /// activations (`batch_size`) for `obs_dim`-wide observations and
+    /// `act_dim`-wide actions, each within the machine's before anything is
+    /// allocated; the error names the setting (`sac.buffer_size`) and the
+    /// memory it would take. With dimensions of 1 it is a lower bound that
+    /// needs no environment.
+    pub fn check_memory(&self, obs_dim: usize, act_dim: usize) -> Result<(), RlError> {
+        use rpsa_core::memory::{check, product};
+        let key = |field: &str| format!("{}.{field}", self.learner.to_lowercase());
+        // obs, next_obs (f32 × obs_dim each), action, reward, terminated.
+        let buffer = product(&[self.buffer_size, obs_dim, 8])
+            .saturating_add(product(&[self.buffer_size, act_dim, 4]))
+            .saturating_add(product(&[self.buffer_size, 8]));
+        check(&key("buffer_size"), self.buffer_size, buffer)?;
+        // Weights and biases of the actor (obs -> hidden -> 2 act) and of
+        // one critic (obs + act -> hidden -> 1).
+        let layers = |input: usize, output: usize| -> u128 {
+            let mut widths = vec![input];
+            widths.extend_from_slice(self.hidden);
+            widths.push(output);
+            widths.windows(2).fold(0u128, |acc, w| {
+                acc.saturating_add(product(&[w[0].saturating_add(1), w[1]]))
+            })
+        };
+        let actor = layers(obs_dim, act_dim.saturating_mul(2));
+        let critic = layers(obs_dim.saturating_add(act_dim), 1);
+        // The actor with its gradient and two moments; the twin critics
+        // with their targets, gradients and two moments; f32 each.
+        let networks = actor
+            .saturating_mul(4)
+            .saturating_add(critic.saturating_mul(10))
+            .saturating_mul(4);
+        check(&key("hidden"), format!("{:?}", self.hidden), networks)?;
+        // A batch's activations and their gradients through the actor and
+        // the twin critics, forward and backward.
+        let width = self
+            .hidden
+            .iter()
+            .fold(obs_dim.saturating_add(act_dim), |a, &h| a.saturating_add(h));
+        let activations = product(&[self.batch_size, width, 4, 6]);
+        check(&key("batch_size"), self.batch_size, activations)?;
         Ok(())
     }
 

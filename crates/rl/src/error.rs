@@ -86,4 +86,8 @@ pub enum RlError {
     /// An error reported by an environment.
     #[error("environment: {0}")]
     Env(String),
+    /// A size whose memory exceeds the machine's (replay buffer, network
+    /// widths, batch activations).
+    #[error(transparent)]
+    Memory(#[from] rpsa_core::memory::TooLarge),
 }
