@@ -8,6 +8,7 @@ use clap::Args;
 use rpsa_results::{
     Policy, RunData, keep_algos, keep_envs, load_runs_metric, load_runs_with_references,
     parse_reference,
+    run::{EVAL_FILE, METRICS_FILE, cut_last_line},
 };
 
 #[derive(Args)]
@@ -115,6 +116,28 @@ impl RunSelection {
         }
         keep_algos(&mut runs, &self.algos)?;
         keep_envs(&mut runs, &self.envs)?;
+        // A cut last line (a live run writing it, a full disk, a killed
+        // process) is left out; say whose and what its group keeps.
+        let file = match shown {
+            Shown::Metric(_) => METRICS_FILE,
+            Shown::Returns => EVAL_FILE,
+        };
+        for r in runs.iter().chain(&dropped) {
+            let path = r.dir.join(file);
+            if let Some(line) = cut_last_line(&path)? {
+                let seeds = runs
+                    .iter()
+                    .filter(|k| k.env == r.env && k.algo == r.algo)
+                    .count();
+                eprintln!(
+                    "warning: {} ends in a cut line {line} (no newline): it is left out and the \
+                     complete lines before it are used; {} on {} keeps {seeds} seed(s)",
+                    path.display(),
+                    r.algo,
+                    r.env
+                );
+            }
+        }
         if runs.is_empty() {
             // No table or figure is written empty.
             anyhow::bail!(

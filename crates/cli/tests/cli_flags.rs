@@ -594,3 +594,63 @@ fn a_run_without_a_checkpoint_restarts_in_place() {
     let e = fails(rpsa(&["train", "--restart"]));
     assert!(e.contains("--out"), "{e}");
 }
+
+/// `rpsa report` over a run whose eval.jsonl ends in a line cut in half (a
+/// killed run, a full disk) warns, naming the file and the seeds its group
+/// keeps, and uses the complete lines before it; a bad line in the middle
+/// is an error naming the file and the line.
+#[test]
+fn report_warns_of_a_cut_last_line_and_names_a_bad_middle_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let runs = tmp.path().join("runs");
+    for seed in ["0", "1"] {
+        let run = runs.join(format!("Pendulum-v1/r1es/seed{seed}"));
+        ok(train(
+            &run,
+            &["--algo", "r1es", "--steps", "1500", "--seed", seed],
+        ));
+    }
+    let cut = runs.join("Pendulum-v1/r1es/seed1/eval.jsonl");
+    let whole = std::fs::read_to_string(&cut).unwrap();
+    let lines: Vec<&str> = whole.lines().collect();
+    assert!(lines.len() >= 2, "{whole}");
+    let last = lines[lines.len() - 1];
+    let kept = lines[..lines.len() - 1].join("\n");
+    std::fs::write(&cut, format!("{kept}\n{}", &last[..last.len() / 2])).unwrap();
+    let report = |partial: bool| {
+        let dest = tmp.path().join(format!("report{partial}"));
+        let mut args = vec![
+            "report".to_string(),
+            runs.display().to_string(),
+            "--out".into(),
+            dest.display().to_string(),
+        ];
+        if partial {
+            args.push("--include-partial".into());
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        (rpsa(&args), dest)
+    };
+    for (partial, seeds) in [(false, 1), (true, 2)] {
+        let (out, dest) = report(partial);
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        ok(out);
+        let warning = format!(
+            "warning: {} ends in a cut line {}",
+            cut.display(),
+            lines.len()
+        );
+        assert!(err.contains(&warning), "{err}");
+        assert!(
+            err.contains(&format!("r1es on Pendulum-v1 keeps {seeds} seed(s)")),
+            "{err}"
+        );
+        assert!(dest.join("report.md").exists(), "{err}");
+    }
+    std::fs::write(&cut, format!("{}\nnot json\n{last}\n", lines[0])).unwrap();
+    let err = fails(report(true).0);
+    assert!(
+        err.contains(&cut.display().to_string()) && err.contains("line 2"),
+        "{err}"
+    );
+}

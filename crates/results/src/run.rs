@@ -320,6 +320,27 @@ fn parse_jsonl(path: &Path, text: &str) -> Result<Vec<(usize, Map<String, Value>
     Ok(out)
 }
 
+/// The number of a JSONL file's last line when it is cut (text after the
+/// last newline: a line a live run is writing, or one a full disk or a
+/// killed process left); `None` when the file ends in a newline or is
+/// missing. Readers skip that line ([`read_jsonl`]).
+pub fn cut_last_line(path: &Path) -> Result<Option<usize>> {
+    if !path.exists() {
+        return Ok(None);
+    }
+    let bytes = std::fs::read(path).map_err(|e| ResultsError::io(path, e))?;
+    Ok(cut_line_of(&bytes))
+}
+
+fn cut_line_of(bytes: &[u8]) -> Option<usize> {
+    let start = bytes.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    let tail = &bytes[start..];
+    if tail.iter().all(u8::is_ascii_whitespace) {
+        return None;
+    }
+    Some(bytes[..start].iter().filter(|&&b| b == b'\n').count() + 1)
+}
+
 /// The `key` of the last complete line of a JSONL file; `None` if the file is
 /// missing or has no complete line.
 pub fn last_value(path: &Path, key: &str) -> Result<Option<f64>> {
@@ -555,6 +576,15 @@ mod tests {
             .to_string();
         assert!(e.contains("x.jsonl") && e.contains("line 2"), "{e}");
         assert!(parse_jsonl(p, "[1]\n").is_err());
+    }
+
+    #[test]
+    fn a_cut_last_line_is_found_by_its_number() {
+        assert_eq!(cut_line_of(b"{}\n{}\n{\"st"), Some(3));
+        assert_eq!(cut_line_of(b"{\"st"), Some(1));
+        assert_eq!(cut_line_of(b"{}\n{}\n"), None);
+        assert_eq!(cut_line_of(b"{}\n  "), None);
+        assert_eq!(cut_line_of(b""), None);
     }
 
     #[test]
