@@ -7,7 +7,7 @@
 //! property (proptest reports it with the input), an abort fails the test
 //! binary.
 //!
-//! `RPSA_PROPTEST_CASES` sets the cases per property (default 64, what
+//! `RPSA_PROPTEST_CASES` sets the cases per property (default 256, what
 //! `cargo test` runs); the checkpoint resume property runs a fiftieth of
 //! them (at least 4), as each case builds a trainer.
 //! `scripts/proptest_long.sh` runs them with more than 10^6 in all; each
@@ -28,7 +28,7 @@ fn cases() -> u32 {
     std::env::var("RPSA_PROPTEST_CASES")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(64)
+        .unwrap_or(256)
 }
 
 /// Runs `test` on `cases` inputs of `strategy`, failing on the first panic
@@ -323,9 +323,10 @@ fn set_overrides_are_applied_or_refused_by_name() {
                     // The field, or the table that holds it (a tagged table
                     // such as `es.lambda` names itself).
                     let (parent, last) = k.rsplit_once('.').unwrap_or(("", k));
-                    prop_assume!(!k.is_empty() && k.is_ascii());
                     prop_assert!(
-                        msg.contains(last)
+                        k.is_empty()
+                            || !k.is_ascii()
+                            || msg.contains(last)
                             || (!parent.is_empty() && msg.contains(parent))
                             || msg.contains(one.as_str())
                             || msg.contains("--set"),
