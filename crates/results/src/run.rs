@@ -5,8 +5,10 @@
 //! evaluation: `step`, `grid_step`, `eval/return`, `eval/return_std`, ...),
 //! `metrics.jsonl` (one object per generation, with `step`) and
 //! `timing.jsonl` (`step`, `time/wall_s`). A last line without its newline is
-//! a line being written by a live run and is skipped; any other bad line is an
-//! error that names the file and the line.
+//! a line being written by a live run (or one a killed run or a full disk
+//! cut) and is skipped, [`cut_last_line`] telling which, for the warning of
+//! `rpsa report` and `rpsa plot`; any other bad line is an error that names
+//! the file and the line.
 
 use std::path::{Path, PathBuf};
 
