@@ -419,6 +419,61 @@ fn sizes_beyond_memory_are_named_not_aborted() {
     );
 }
 
+/// The learners' sizes beyond the machine's memory (replay buffer, network
+/// widths) and an evaluation's episode count are refused before they are
+/// allocated, naming the key and the memory, and leave no run directory (a
+/// 10^11-episode evaluation aborted on a failed allocation, exit 134).
+#[test]
+fn learner_and_evaluation_sizes_beyond_memory_are_named_not_aborted() {
+    for (algo, set, named) in [
+        (
+            "sac",
+            "sac.buffer_size=100000000000",
+            "sac.buffer_size = 100000000000",
+        ),
+        (
+            "td3",
+            "td3.buffer_size=100000000000",
+            "td3.buffer_size = 100000000000",
+        ),
+        (
+            "sac",
+            "sac.hidden=[65536, 65536]",
+            "sac.hidden = [65536, 65536]",
+        ),
+        (
+            "td3",
+            "td3.hidden=[65536, 65536]",
+            "td3.hidden = [65536, 65536]",
+        ),
+        (
+            "sac",
+            "eval.episodes=100000000000",
+            "eval.episodes = 100000000000",
+        ),
+    ] {
+        let tmp = tempfile::tempdir().unwrap();
+        let run = tmp.path().join("run");
+        let out = Command::new(BIN)
+            .args(["train", "--algo", algo, "--env", "Pendulum-v1"])
+            .args(["--steps", "100", "--set", set, "--quiet", "--out"])
+            .arg(&run)
+            .output()
+            .unwrap();
+        assert_eq!(out.status.code(), Some(1), "{set}: {out:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(named) && err.contains("of memory"), "{err}");
+        assert!(!run.exists(), "{set}: a run directory was left");
+    }
+    let out = rpsa(&["eval", "--episodes", "1000000000000", "nowhere"]);
+    assert_eq!(out.status.code(), Some(2), "{out:?}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("--episodes") && err.contains("1..=100000"),
+        "{err}"
+    );
+}
+
 /// A σ0 that puts the candidates beyond an actor's f32 range blames the ES
 /// (it blamed SAC in a run without one) and says that no checkpoint exists
 /// (it claimed an intact one).
@@ -591,4 +646,64 @@ fn a_run_without_a_checkpoint_restarts_in_place() {
     // --restart names the directory it needs.
     let e = fails(rpsa(&["train", "--restart"]));
     assert!(e.contains("--out"), "{e}");
+}
+
+/// `rpsa report` over a run whose eval.jsonl ends in a line cut in half (a
+/// killed run, a full disk) warns, naming the file and the seeds its group
+/// keeps, and uses the complete lines before it; a bad line in the middle
+/// is an error naming the file and the line.
+#[test]
+fn report_warns_of_a_cut_last_line_and_names_a_bad_middle_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let runs = tmp.path().join("runs");
+    for seed in ["0", "1"] {
+        let run = runs.join(format!("Pendulum-v1/r1es/seed{seed}"));
+        ok(train(
+            &run,
+            &["--algo", "r1es", "--steps", "1500", "--seed", seed],
+        ));
+    }
+    let cut = runs.join("Pendulum-v1/r1es/seed1/eval.jsonl");
+    let whole = std::fs::read_to_string(&cut).unwrap();
+    let lines: Vec<&str> = whole.lines().collect();
+    assert!(lines.len() >= 2, "{whole}");
+    let last = lines[lines.len() - 1];
+    let kept = lines[..lines.len() - 1].join("\n");
+    std::fs::write(&cut, format!("{kept}\n{}", &last[..last.len() / 2])).unwrap();
+    let report = |partial: bool| {
+        let dest = tmp.path().join(format!("report{partial}"));
+        let mut args = vec![
+            "report".to_string(),
+            runs.display().to_string(),
+            "--out".into(),
+            dest.display().to_string(),
+        ];
+        if partial {
+            args.push("--include-partial".into());
+        }
+        let args: Vec<&str> = args.iter().map(String::as_str).collect();
+        (rpsa(&args), dest)
+    };
+    for (partial, seeds) in [(false, 1), (true, 2)] {
+        let (out, dest) = report(partial);
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        ok(out);
+        let warning = format!(
+            "warning: {} ends in a cut line {}",
+            cut.display(),
+            lines.len()
+        );
+        assert!(err.contains(&warning), "{err}");
+        assert!(
+            err.contains(&format!("r1es on Pendulum-v1 keeps {seeds} seed(s)")),
+            "{err}"
+        );
+        assert!(dest.join("report.md").exists(), "{err}");
+    }
+    std::fs::write(&cut, format!("{}\nnot json\n{last}\n", lines[0])).unwrap();
+    let err = fails(report(true).0);
+    assert!(
+        err.contains(&cut.display().to_string()) && err.contains("line 2"),
+        "{err}"
+    );
 }
