@@ -31,6 +31,6 @@ export MUJOCO_GL="${MUJOCO_GL:-egl}"
 # Run from the tests' folder, so that `import rpsa` is the installed package.
 cd crates/py/tests
 if [ "$#" -eq 0 ]; then
-  set -- -m "not slow and not torch"
+  set -- -m "not slow and not torch" --durations=10
 fi
 exec "$venv/bin/python" -m pytest -q -p no:cacheprovider "$@"
