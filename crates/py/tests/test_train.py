@@ -31,9 +31,9 @@ def test_the_env_callable_changes_nothing(tmp_path, algo):
     """The Rust task, wrapped as a Python gymnasium.Env and stepped through the
     callable, gives byte-identical metrics and evaluations."""
     a = rpsa.train(algo=algo, env="Pendulum-v1", steps=2000, seed=3, out=tmp_path / "builtin",
-                   config=QUICK, verbose=False)
+                   config=SMALL_SAC, verbose=False)
     b = rpsa.train(algo=algo, env=lambda: rpsa.make("Pendulum-v1"), steps=2000, seed=3,
-                   out=tmp_path / "callable", config=QUICK, verbose=False)
+                   out=tmp_path / "callable", config=SMALL_SAC, verbose=False)
     assert a.total_steps == b.total_steps >= 2000
     assert a.eval_return == b.eval_return is not None
     same_files(a.dir, b.dir)
