@@ -386,6 +386,31 @@ fn eval_refuses_zero_episodes() {
     assert!(err.contains("--episodes") && err.contains("0"), "{err}");
 }
 
+/// `--set $'seed=3\nsteps=1000'` is refused, naming the value, and no run
+/// directory is made (it used to drop everything after the line break).
+#[test]
+fn set_refuses_a_value_with_a_line_break() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("run");
+    let err = fails(rpsa(&[
+        "train",
+        "--algo",
+        "r1es",
+        "--env",
+        "Pendulum-v1",
+        "--set",
+        "seed=3\nsteps=1000",
+        "--quiet",
+        "--out",
+        out.to_str().unwrap(),
+    ]));
+    assert!(
+        err.contains("line break") && err.contains("seed=3"),
+        "{err}"
+    );
+    assert!(!out.exists(), "a run directory was made");
+}
+
 /// `rpsa train --algo r1es` on Pendulum-v1 for `steps` with one `--set`,
 /// expected to fail with exit status 1; its stderr.
 fn r1es_train_fails(steps: &str, set: &str) -> String {
