@@ -16,39 +16,33 @@ fn train_cmd(out: &Path) -> Command {
 
 /// `rpsa train` of `algo` on Pendulum-v1 for `steps`, seed 3, with the small settings.
 fn train_cmd_of(algo: &str, steps: &str, out: &Path) -> Command {
+    train_cmd_on(algo, "Pendulum-v1", steps, &[], out)
+}
+
+/// `rpsa train` of `algo` on `env` for `steps`, seed 3, with the small
+/// settings and then `sets` (`--set` values).
+fn train_cmd_on(algo: &str, env: &str, steps: &str, sets: &[&str], out: &Path) -> Command {
     let mut c = Command::new(BIN);
     c.args([
-        "train",
-        "--algo",
-        algo,
-        "--env",
-        "Pendulum-v1",
-        "--steps",
-        steps,
-        "--seed",
-        "3",
-        "--quiet",
+        "train", "--algo", algo, "--env", env, "--steps", steps, "--seed", "3", "--quiet",
     ]);
-    for s in SMALL.iter().chain(&["threads=2"]) {
+    for s in SMALL.iter().chain(&["threads=2"]).chain(sets) {
         c.args(["--set", s]);
     }
     c.arg("--out").arg(out);
     c
 }
 
-#[test]
-fn sigkill_then_resume_matches_uninterrupted_run() {
-    let tmp = tempfile::tempdir().unwrap();
-    let full = tmp.path().join("full");
-    let cut = tmp.path().join("cut");
-    let st = train_cmd(&full).output().unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
-    );
-
-    let mut child = train_cmd(&cut).spawn().unwrap();
+/// Trains `cmd(dir)` straight into `full`, then again into `cut`, killed
+/// with SIGKILL once its first checkpoint is on disk and resumed with `rpsa
+/// resume`: the logs of the two are the same bytes.
+fn killed_at_a_checkpoint_resumes_to_the_same_bytes(
+    full: &Path,
+    cut: &Path,
+    cmd: impl Fn(&Path) -> Command,
+) {
+    ok(cmd(full).output().unwrap(), "the straight run");
+    let mut child = cmd(cut).spawn().unwrap();
     let ck = cut.join("checkpoint.bin");
     let start = Instant::now();
     while !ck.exists() && start.elapsed() < Duration::from_secs(120) {
@@ -62,21 +56,26 @@ fn sigkill_then_resume_matches_uninterrupted_run() {
         still_running,
         "the run finished before it could be killed; make it longer"
     );
-
-    let st = Command::new(BIN)
-        .arg("resume")
-        .arg(&cut)
-        .arg("--quiet")
-        .output()
-        .unwrap();
-    assert!(
-        st.status.success(),
-        "{}",
-        String::from_utf8_lossy(&st.stderr)
+    ok(
+        Command::new(BIN)
+            .arg("resume")
+            .arg(cut)
+            .arg("--quiet")
+            .output()
+            .unwrap(),
+        "resume",
     );
     for f in ["metrics.jsonl", "eval.jsonl", "metrics.csv", "eval.csv"] {
-        assert_eq!(read(&full, f), read(&cut, f), "{f} differs");
+        assert_eq!(read(full, f), read(cut, f), "{f} differs");
     }
+}
+
+#[test]
+fn sigkill_then_resume_matches_uninterrupted_run() {
+    let tmp = tempfile::tempdir().unwrap();
+    let full = tmp.path().join("full");
+    let cut = tmp.path().join("cut");
+    killed_at_a_checkpoint_resumes_to_the_same_bytes(&full, &cut, train_cmd);
 
     // --pause-at: stop at the first checkpoint at or after 3000 steps, then
     // 6000, then run to the end: the same files as the uninterrupted run.
@@ -132,6 +131,20 @@ fn sigkill_then_resume_matches_uninterrupted_run() {
         out.contains("±") && out.contains("over 3 episodes"),
         "{out}"
     );
+}
+
+/// `rpsa train --algo rpsa-rl --set es.kind=lmmaes --env Hopper-v5`: RPSA
+/// over LM-MA-ES with SAC, killed with SIGKILL after its first checkpoint,
+/// resumes to the bytes of the run trained straight (the same run under
+/// `mpirun -np 2` is `mpi.rs`'s).
+#[test]
+fn lmmaes_under_rpsa_on_hopper_resumes_to_the_same_bytes_after_sigkill() {
+    let tmp = tempfile::tempdir().unwrap();
+    let sets = ["es.kind=lmmaes", "es.lmmaes={lambda = 6}"];
+    let cmd = |out: &Path| train_cmd_on("rpsa-rl", "Hopper-v5", "3000", &sets, out);
+    let (full, cut) = (tmp.path().join("full"), tmp.path().join("cut"));
+    killed_at_a_checkpoint_resumes_to_the_same_bytes(&full, &cut, cmd);
+    assert!(read(&full, "config.toml").contains("kind = \"lmmaes\""));
 }
 
 /// The one event file of a run's `tensorboard/`.
