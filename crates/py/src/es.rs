@@ -16,18 +16,112 @@ use crate::errors::{es_err, value_err};
 /// Stopping rules (pycma's option names where pycma has one).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-struct StopOptions {
+pub(crate) struct StopOptions {
     /// Stop once a fitness at or below this was told (pycma `ftarget`).
     #[serde(default, with = "rpsa_es::nonfinite::option")]
-    ftarget: Option<f64>,
+    pub(crate) ftarget: Option<f64>,
     /// Stop after this many evaluations (pycma `maxfevals`).
-    maxfevals: Option<u64>,
+    pub(crate) maxfevals: Option<u64>,
     /// Stop after this many generations (pycma `maxiter`).
-    maxiter: Option<u64>,
+    pub(crate) maxiter: Option<u64>,
     /// Stop when σ falls below this (PyPop7's `sigma_threshold`, `rpsa es
     /// --min-sigma`). Default 1e-12.
     #[serde(default, with = "rpsa_es::nonfinite::option")]
-    tolsigma: Option<f64>,
+    pub(crate) tolsigma: Option<f64>,
+}
+
+/// What pycma's `CMAEvolutionStrategy` keeps beside its strategy, shared by
+/// `R1ES` and `ES`: the stopping rules, the evaluations told and the best
+/// solution seen.
+#[derive(Debug, Clone)]
+pub(crate) struct Progress {
+    pub(crate) stop: StopOptions,
+    pub(crate) evaluations: u64,
+    pub(crate) best_f: f64,
+    pub(crate) best_x: Vec<f64>,
+}
+
+impl Progress {
+    pub(crate) fn new(stop: StopOptions) -> Self {
+        Self {
+            stop,
+            evaluations: 0,
+            best_f: f64::INFINITY,
+            best_x: Vec::new(),
+        }
+    }
+
+    /// Counts an evaluation `f` of `x`, kept when it is the best so far.
+    pub(crate) fn record(&mut self, f: f64, x: &[f64]) {
+        self.evaluations += 1;
+        if f < self.best_f || self.best_x.is_empty() && !f.is_nan() {
+            self.best_f = f;
+            self.best_x.clear();
+            self.best_x.extend_from_slice(x);
+        }
+    }
+
+    /// The stopping criteria met, as a dict name -> value (empty: go on).
+    pub(crate) fn stop_dict<'py>(
+        &self,
+        py: Python<'py>,
+        generation: u64,
+        sigma: f64,
+    ) -> PyResult<Bound<'py, PyDict>> {
+        let d = PyDict::new(py);
+        let s = &self.stop;
+        if let Some(t) = s.ftarget
+            && self.best_f <= t
+        {
+            d.set_item("ftarget", t)?;
+        }
+        if let Some(m) = s.maxfevals
+            && self.evaluations >= m
+        {
+            d.set_item("maxfevals", m)?;
+        }
+        if let Some(m) = s.maxiter
+            && generation >= m
+        {
+            d.set_item("maxiter", m)?;
+        }
+        if !(sigma.is_finite() && sigma > 0.0) {
+            d.set_item("sigma_not_finite", sigma)?;
+        } else if let Some(t) = s.tolsigma
+            && sigma < t
+        {
+            d.set_item("tolsigma", t)?;
+        }
+        Ok(d)
+    }
+
+    /// (xbest, fbest, evaluations, iterations, xfavorite, sigma, popsize).
+    pub(crate) fn result_tuple<'py>(
+        &self,
+        py: Python<'py>,
+        es: &dyn DynStrategy,
+    ) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
+        let (xbest, fbest) = if self.best_x.is_empty() {
+            (py.None().into_bound(py), py.None().into_bound(py))
+        } else {
+            (
+                to_array(py, &self.best_x).into_any(),
+                self.best_f.into_pyobject(py)?.into_any(),
+            )
+        };
+        pyo3::types::PyTuple::new(
+            py,
+            [
+                xbest,
+                fbest,
+                self.evaluations.into_pyobject(py)?.into_any(),
+                es.generation().into_pyobject(py)?.into_any(),
+                to_array(py, es.mean()).into_any(),
+                es.sigma().into_pyobject(py)?.into_any(),
+                es.lambda().into_pyobject(py)?.into_any(),
+            ],
+        )
+    }
 }
 
 /// The options `R1ES(..., options={...})` takes besides the stopping rules.
@@ -174,7 +268,7 @@ const SAVE_FORMAT: u32 = 2;
 
 /// Populations of at least this many coordinates (λ n) are sampled and told
 /// with the GIL released.
-const PARALLEL_COORDS: usize = 1 << 16;
+pub(crate) const PARALLEL_COORDS: usize = 1 << 16;
 
 /// R1-ES (Li & Zhang 2018) with optional RPSA population-size control, ask/tell
 /// in pycma's style. See `rpsa/__init__.py` for the user-facing docstring.
@@ -183,15 +277,12 @@ pub struct PyR1es {
     es: Es,
     x0: Vec<f64>,
     sigma0: f64,
-    stop: StopOptions,
     threads: Option<usize>,
-    evaluations: u64,
-    best_f: f64,
-    best_x: Vec<f64>,
+    progress: Progress,
     asked: bool,
 }
 
-fn rpsa_config(rpsa: &Bound<'_, PyAny>) -> PyResult<Option<RpsaConfig>> {
+pub(crate) fn rpsa_config(rpsa: &Bound<'_, PyAny>) -> PyResult<Option<RpsaConfig>> {
     if rpsa.is_none() {
         return Ok(None);
     }
@@ -211,15 +302,6 @@ fn rpsa_config(rpsa: &Bound<'_, PyAny>) -> PyResult<Option<RpsaConfig>> {
 }
 
 impl PyR1es {
-    fn record(&mut self, f: f64, x: &[f64]) {
-        self.evaluations += 1;
-        if f < self.best_f || self.best_x.is_empty() && !f.is_nan() {
-            self.best_f = f;
-            self.best_x.clear();
-            self.best_x.extend_from_slice(x);
-        }
-    }
-
     fn saved(&self) -> PyResult<Saved> {
         Ok(Saved {
             format: SAVE_FORMAT,
@@ -228,11 +310,11 @@ impl PyR1es {
             x0: self.x0.clone(),
             sigma0: self.sigma0,
             state: self.es.state().map_err(es_err)?,
-            stop: self.stop.clone(),
+            stop: self.progress.stop.clone(),
             threads: self.threads,
-            evaluations: self.evaluations,
-            best_f: self.best_f,
-            best_x: self.best_x.clone(),
+            evaluations: self.progress.evaluations,
+            best_f: self.progress.best_f,
+            best_x: self.progress.best_x.clone(),
             asked: self.asked,
         })
     }
@@ -251,11 +333,13 @@ impl PyR1es {
             es,
             x0: s.x0,
             sigma0: s.sigma0,
-            stop: s.stop,
             threads: s.threads,
-            evaluations: s.evaluations,
-            best_f: s.best_f,
-            best_x: s.best_x,
+            progress: Progress {
+                stop: s.stop,
+                evaluations: s.evaluations,
+                best_f: s.best_f,
+                best_x: s.best_x,
+            },
             asked: s.asked,
         })
     }
@@ -317,11 +401,8 @@ impl PyR1es {
             es,
             x0: x0.clone(),
             sigma0,
-            stop,
             threads: opts.threads,
-            evaluations: 0,
-            best_f: f64::INFINITY,
-            best_x: Vec::new(),
+            progress: Progress::new(stop),
             asked: false,
         };
         if let Some(f) = f0 {
@@ -331,7 +412,7 @@ impl PyR1es {
                 ));
             }
             me.es.tell_initial_fitness(f);
-            me.record(f, &x0);
+            me.progress.record(f, &x0);
         }
         Ok(me)
     }
@@ -422,66 +503,21 @@ impl PyR1es {
         }
         self.asked = false;
         for (i, &f) in fitness.iter().enumerate() {
-            self.record(f, &x[i * n..(i + 1) * n]);
+            self.progress.record(f, &x[i * n..(i + 1) * n]);
         }
         Ok(())
     }
 
     /// The stopping criteria met, as a dict name -> value (empty: go on).
     fn stop<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
-        let d = PyDict::new(py);
-        let s = &self.stop;
-        if let Some(t) = s.ftarget
-            && self.best_f <= t
-        {
-            d.set_item("ftarget", t)?;
-        }
-        if let Some(m) = s.maxfevals
-            && self.evaluations >= m
-        {
-            d.set_item("maxfevals", m)?;
-        }
-        if let Some(m) = s.maxiter
-            && self.es.generation() >= m
-        {
-            d.set_item("maxiter", m)?;
-        }
-        let sigma = self.es.sigma();
-        if !(sigma.is_finite() && sigma > 0.0) {
-            d.set_item("sigma_not_finite", sigma)?;
-        } else if let Some(t) = s.tolsigma
-            && sigma < t
-        {
-            d.set_item("tolsigma", t)?;
-        }
-        Ok(d)
+        self.progress
+            .stop_dict(py, self.es.generation(), self.es.sigma())
     }
 
     /// (xbest, fbest, evaluations, iterations, xfavorite, sigma, popsize).
     #[getter]
     fn result_tuple<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, pyo3::types::PyTuple>> {
-        let xbest = if self.best_x.is_empty() {
-            py.None().into_bound(py)
-        } else {
-            to_array(py, &self.best_x).into_any()
-        };
-        let fbest = if self.best_x.is_empty() {
-            py.None().into_bound(py)
-        } else {
-            self.best_f.into_pyobject(py)?.into_any()
-        };
-        pyo3::types::PyTuple::new(
-            py,
-            [
-                xbest,
-                fbest,
-                self.evaluations.into_pyobject(py)?.into_any(),
-                self.es.generation().into_pyobject(py)?.into_any(),
-                to_array(py, self.es.mean()).into_any(),
-                self.es.sigma().into_pyobject(py)?.into_any(),
-                self.es.lambda().into_pyobject(py)?.into_any(),
-            ],
-        )
+        self.progress.result_tuple(py, self.es.dyn_ref())
     }
 
     /// The mean m of the search distribution (a copy).
@@ -524,7 +560,7 @@ impl PyR1es {
     /// Evaluations told, f0 included (pycma's `countevals`).
     #[getter]
     fn countevals(&self) -> u64 {
-        self.evaluations
+        self.progress.evaluations
     }
 
     /// The evolution path p (the principal search direction; a copy).
@@ -569,7 +605,7 @@ impl PyR1es {
             self.es.lambda(),
             self.es.sigma(),
             self.es.generation(),
-            self.evaluations,
+            self.progress.evaluations,
             self.es.rpsa().is_some()
         )
     }

@@ -1,6 +1,8 @@
 //! `rpsa._core`: the Rust side of the `rpsa` Python package.
 //!
 //! - [`es`]: R1-ES / RPSA with pycma's ask/tell from NumPy (`rpsa.R1ES`).
+//! - [`es_any`]: any registered ES, with or without RPSA, the same way
+//!   (`rpsa.ES` and a class per kind).
 //! - [`env`]: the environments of `rpsa-envs` (wrapped as `gymnasium.Env` by
 //!   `rpsa/envs.py`).
 //! - [`train`]: the trainer (`rpsa.train`, `rpsa.resume`), with the GIL
@@ -17,6 +19,7 @@ mod convert;
 mod env;
 mod errors;
 mod es;
+mod es_any;
 mod foreign;
 mod policy;
 mod train;
@@ -59,6 +62,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(check_install, m)?)?;
     m.add_function(wrap_pyfunction!(cli_main, m)?)?;
     es::register(m)?;
+    es_any::register(m)?;
     env::register(m)?;
     train::register(m)?;
     policy::register(m)?;

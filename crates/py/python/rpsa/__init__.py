@@ -1,7 +1,9 @@
 """rpsa: R1-ES / RPSA evolution strategies, Gymnasium's MuJoCo tasks and the
 RPSA-RL trainer, in Rust, from Python.
 
-- ``R1ES`` and ``fmin``: ask/tell from NumPy, pycma-style (``rpsa.es``).
+- ``R1ES`` and ``fmin``: ask/tell from NumPy, pycma-style (``rpsa.es``);
+  ``ES(kind, ...)`` any registered ES the same way, and a class per kind
+  (``SepCMAES``, ``LMMAES``, ``RmES``, ``OpenAIES``, ``CEM``).
 - ``make``: a built-in task as a ``gymnasium.Env`` (``rpsa.envs``).
 - ``train``, ``resume``, ``load_run``: the trainer of ``rpsa train``, on a
   built-in task or on any ``gymnasium.Env`` (``rpsa.train``).
@@ -22,7 +24,7 @@ from . import _core  # noqa: E402
 _install.check(_core)
 
 from .envs import RustEnv, env_ids, make  # noqa: E402
-from .es import R1ES, fmin, test_function  # noqa: E402
+from .es import CEM, ES, LMMAES, R1ES, OpenAIES, RmES, SepCMAES, es_kinds, fmin, test_function  # noqa: E402
 from .policy import Policy, load_policy  # noqa: E402
 from .train import load_run, resume, train  # noqa: E402
 
@@ -30,6 +32,13 @@ __version__ = _core.__version__
 
 __all__ = [
     "R1ES",
+    "ES",
+    "SepCMAES",
+    "LMMAES",
+    "RmES",
+    "OpenAIES",
+    "CEM",
+    "es_kinds",
     "fmin",
     "test_function",
     "make",

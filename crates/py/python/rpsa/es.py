@@ -1,4 +1,6 @@
-"""R1-ES with optional RPSA population-size control, ask/tell from NumPy."""
+"""Evolution strategies, ask/tell from NumPy: ``R1ES`` (R1-ES with optional RPSA
+population-size control, pycma's options), and ``ES`` (any registered kind, with or
+without RPSA) with a class per kind."""
 
 from __future__ import annotations
 
@@ -213,6 +215,106 @@ class R1ES(_core.R1ES):
     def result(self) -> Result:
         t = self.result_tuple
         return Result._make((*t, dict(self.stop()), self.seed))
+
+
+class ES(_core.ES):
+    """Any evolution strategy of the registry, optionally with RPSA's λ control
+    over it, minimising, with pycma's ask/tell::
+
+        es = rpsa.ES("lmmaes", x0, sigma0, popsize=None, rpsa=False, seed=0)
+        while not es.stop():
+            X = es.ask()                      # (popsize, n) float64, a new array
+            es.tell(X, [f(x) for x in X])     # smaller is better
+        es.result.xbest, es.result.fbest
+
+    ``kind`` is a registered name: ``"r1es"``, ``"sepcmaes"`` (Ros & Hansen 2008),
+    ``"lmmaes"`` (Loshchilov, Glasmachers & Beyer 2019), ``"rmes"`` (Li & Zhang
+    2018), ``"openai-es"`` (Salimans et al. 2017), ``"cem"`` (CEM-RL's diagonal
+    CEM), or one a Rust crate registered; ``rpsa es --es KIND`` runs the same
+    strategy, and the same seed and options give the same numbers, bit for bit.
+    The classes ``SepCMAES``, ``LMMAES``, ``RmES``, ``OpenAIES`` and ``CEM`` are
+    this class with their kind fixed (``rpsa.LMMAES(x0, sigma0, ...)``).
+
+    Arguments, as ``R1ES``'s: ``x0`` (1-D, the initial mean), ``sigma0`` (> 0),
+    ``popsize`` (λ; default the kind's), ``rpsa`` (``False``, ``True`` or a dict of
+    RPSA parameters), ``seed`` (``None`` draws one from OS entropy; ``es.seed``
+    says which), ``f0`` (the fitness of ``x0`` if known: one evaluation, the
+    generation before the first, as ``rpsa es`` evaluates it), and ``options``: the
+    stopping rules ``ftarget``, ``maxfevals``, ``maxiter``, ``tolsigma`` (default
+    1e-12), ``threads`` (sampling threads; the samples do not depend on it), and
+    any key of the kind's own config section (``[es.<kind>]``, as ``rpsa es --opt
+    KEY=VALUE`` takes them); an unknown key is a ValueError naming it.
+
+    Unlike ``R1ES``, ``tell(X, f)`` takes the rows ``ask()`` returned, unchanged:
+    a changed row is a ValueError naming it. ``es.state()`` is the strategy's
+    whole state as its checkpoint holds it; ``pickle`` round-trips everything,
+    between generations and between ask and tell, and the kind-fixed classes stay
+    themselves.
+    """
+
+    def __new__(
+        cls,
+        kind: str,
+        x0,
+        sigma0: float,
+        *,
+        popsize: int | None = None,
+        rpsa=None,
+        seed: int | None | _Default = _SEED_DEFAULT,
+        f0: float | None = None,
+        options: dict | None = None,
+    ):
+        value = seed.value if isinstance(seed, _Default) else seed
+        chosen: int = entropy_seed() if value is None else int(value)
+        return super().__new__(
+            cls, kind, x0, sigma0, popsize=popsize, rpsa=rpsa, seed=chosen, f0=f0, options=options
+        )
+
+    @property
+    def result(self) -> Result:
+        t = self.result_tuple
+        return Result._make((*t, dict(self.stop()), self.seed))
+
+
+def es_kinds() -> list[str]:
+    """The registered ES kinds, sorted: what ``ES(kind, ...)`` and ``rpsa es --es``
+    take."""
+    return list(_core.es_kinds())
+
+
+def _of_kind(name: str, kind: str, paper: str) -> type[ES]:
+    """``ES`` with ``kind`` fixed, as the class ``name`` of this module."""
+
+    def __new__(
+        cls,
+        x0,
+        sigma0: float,
+        *,
+        popsize: int | None = None,
+        rpsa=None,
+        seed: int | None | _Default = _SEED_DEFAULT,
+        f0: float | None = None,
+        options: dict | None = None,
+    ):
+        return ES.__new__(
+            cls, kind, x0, sigma0, popsize=popsize, rpsa=rpsa, seed=seed, f0=f0, options=options
+        )
+
+    def __getnewargs__(self):
+        # Unpickling calls cls.__new__(cls, x0, sigma0): the kind is the class's.
+        return tuple(ES.__getnewargs__(self)[1:])
+
+    doc = (f"{paper}: ``rpsa.ES({kind!r}, x0, sigma0, ...)`` as a class of its own "
+           f"(``rpsa es --es {kind}``); see ``ES`` for the arguments.")
+    return type(name, (ES,), {"__new__": __new__, "__getnewargs__": __getnewargs__,
+                              "__doc__": doc, "__module__": __name__, "kind_name": kind})
+
+
+SepCMAES = _of_kind("SepCMAES", "sepcmaes", "sep-CMA-ES (Ros & Hansen 2008)")
+LMMAES = _of_kind("LMMAES", "lmmaes", "LM-MA-ES (Loshchilov, Glasmachers & Beyer 2019)")
+RmES = _of_kind("RmES", "rmes", "Rm-ES (Li & Zhang 2018)")
+OpenAIES = _of_kind("OpenAIES", "openai-es", "OpenAI-ES (Salimans et al. 2017)")
+CEM = _of_kind("CEM", "cem", "CEM-RL's diagonal CEM (Pourchot & Sigaud 2019)")
 
 
 def fmin(
