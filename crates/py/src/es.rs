@@ -124,6 +124,59 @@ impl Progress {
     }
 }
 
+/// The arguments of `tell(solutions, function_values)`, checked against λ
+/// and n: the fitness, and the rows, read in place from a C-contiguous
+/// float64 array and copied from anything else.
+pub(crate) struct Told<'py> {
+    pub(crate) fitness: Vec<f64>,
+    rows: Rows<'py>,
+}
+
+enum Rows<'py> {
+    InPlace(PyReadonlyArray2<'py, f64>),
+    Copied(Vec<f64>),
+}
+
+impl<'py> Told<'py> {
+    pub(crate) fn check(
+        solutions: &Bound<'py, PyAny>,
+        function_values: &Bound<'py, PyAny>,
+        lambda: usize,
+        n: usize,
+    ) -> PyResult<Self> {
+        let fshape = shape_of(function_values)?;
+        if fshape != [lambda] {
+            return Err(value_err(format!(
+                "function_values has shape {fshape:?}; expected ({lambda},): one value per \
+                 solution asked"
+            )));
+        }
+        let fitness = to_vec(function_values, "function_values")?;
+        if let Some(i) = fitness.iter().position(|f| f.is_nan()) {
+            return Err(es_err(rpsa_es::EsError::NanFitness { index: i }));
+        }
+        let sshape = shape_of(solutions)?;
+        if sshape != [lambda, n] {
+            return Err(value_err(format!(
+                "solutions has shape {sshape:?}; expected ({lambda}, {n}), the array ask() returned"
+            )));
+        }
+        let rows = match solutions.extract::<PyReadonlyArray2<'py, f64>>() {
+            Ok(a) if a.is_c_contiguous() => Rows::InPlace(a),
+            _ => Rows::Copied(to_vec(solutions, "solutions")?),
+        };
+        Ok(Self { fitness, rows })
+    }
+
+    /// The λ rows, row-major.
+    pub(crate) fn rows(&self) -> PyResult<&[f64]> {
+        match &self.rows {
+            Rows::InPlace(a) => Ok(a.as_slice()?),
+            Rows::Copied(v) => Ok(v),
+        }
+    }
+}
+
 /// The options `R1ES(..., options={...})` takes besides the stopping rules.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -463,43 +516,16 @@ impl PyR1es {
         }
         let lambda = self.es.lambda();
         let n = self.es.dim();
-        let fshape = shape_of(function_values)?;
-        if fshape != [lambda] {
-            return Err(value_err(format!(
-                "function_values has shape {fshape:?}; expected ({lambda},): one value per \
-                 solution asked"
-            )));
-        }
-        let fitness = to_vec(function_values, "function_values")?;
-        if let Some(i) = fitness.iter().position(|f| f.is_nan()) {
-            return Err(es_err(rpsa_es::EsError::NanFitness { index: i }));
-        }
-        let sshape = shape_of(solutions)?;
-        if sshape != [lambda, n] {
-            return Err(value_err(format!(
-                "solutions has shape {sshape:?}; expected ({lambda}, {n}), the array ask() returned"
-            )));
-        }
         // The rows are used as given (pycma's tell(solutions, f)): an
         // unchanged array is the population asked, a changed row enters as it is.
-        let contiguous;
-        let copied;
-        let x: &[f64] = match solutions.extract::<PyReadonlyArray2<'_, f64>>() {
-            Ok(a) if a.is_c_contiguous() => {
-                contiguous = a;
-                contiguous.as_slice()?
-            }
-            _ => {
-                copied = to_vec(solutions, "solutions")?;
-                &copied
-            }
-        };
+        let told = Told::check(solutions, function_values, lambda, n)?;
+        let (x, fitness) = (told.rows()?, &told.fitness);
         let es = &mut self.es;
         if lambda * n >= PARALLEL_COORDS {
-            py.allow_threads(|| es.tell_population(x, &fitness))
+            py.allow_threads(|| es.tell_population(x, fitness))
                 .map_err(es_err)?;
         } else {
-            es.tell_population(x, &fitness).map_err(es_err)?;
+            es.tell_population(x, fitness).map_err(es_err)?;
         }
         self.asked = false;
         for (i, &f) in fitness.iter().enumerate() {

@@ -7,7 +7,7 @@
 //! `rpsa.R1ES` (`es.rs`) stays R1-ES's own class, with its pycma options and
 //! rows changed by the caller; this class tells the rows it asked.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyReadonlyArray2, PyUntypedArrayMethods};
+use numpy::{PyArray1, PyArray2, PyArrayMethods};
 use pyo3::prelude::*;
 use pyo3::types::{PyBytes, PyDict};
 use rpsa_es::registry::{self, EsConfig};
@@ -18,7 +18,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::convert::{shape_of, to_array, to_json, to_vec};
 use crate::errors::{es_err, value_err};
-use crate::es::{PARALLEL_COORDS, Progress, StopOptions, rpsa_config};
+use crate::es::{PARALLEL_COORDS, Progress, StopOptions, Told, rpsa_config};
 
 /// The keys of `options` that are this class's, not the strategy's.
 const OWN_KEYS: [&str; 5] = ["ftarget", "maxfevals", "maxiter", "tolsigma", "threads"];
@@ -272,35 +272,8 @@ impl PyEs {
             )));
         };
         let (lambda, n) = (es.lambda(), es.dim());
-        let fshape = shape_of(function_values)?;
-        if fshape != [lambda] {
-            return Err(value_err(format!(
-                "function_values has shape {fshape:?}; expected ({lambda},): one value per \
-                 solution asked"
-            )));
-        }
-        let fitness = to_vec(function_values, "function_values")?;
-        if let Some(i) = fitness.iter().position(|f| f.is_nan()) {
-            return Err(es_err(rpsa_es::EsError::NanFitness { index: i }));
-        }
-        let sshape = shape_of(solutions)?;
-        if sshape != [lambda, n] {
-            return Err(value_err(format!(
-                "solutions has shape {sshape:?}; expected ({lambda}, {n}), the array ask() returned"
-            )));
-        }
-        let copied;
-        let contiguous;
-        let x: &[f64] = match solutions.extract::<PyReadonlyArray2<'_, f64>>() {
-            Ok(a) if a.is_c_contiguous() => {
-                contiguous = a;
-                contiguous.as_slice()?
-            }
-            _ => {
-                copied = to_vec(solutions, "solutions")?;
-                &copied
-            }
-        };
+        let told = Told::check(solutions, function_values, lambda, n)?;
+        let (x, fitness) = (told.rows()?, &told.fitness);
         if let Some(i) = (0..lambda).find(|&i| {
             x[i * n..(i + 1) * n]
                 .iter()
@@ -314,9 +287,9 @@ impl PyEs {
             )));
         }
         if lambda * n >= PARALLEL_COORDS {
-            py.allow_threads(|| es.tell(&fitness)).map_err(es_err)?;
+            py.allow_threads(|| es.tell(fitness)).map_err(es_err)?;
         } else {
-            es.tell(&fitness).map_err(es_err)?;
+            es.tell(fitness).map_err(es_err)?;
         }
         self.asked = None;
         for (i, &f) in fitness.iter().enumerate() {

@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import json
 import os
 import pathlib
 import shutil
+import subprocess
 
 import pytest
 
@@ -29,6 +31,17 @@ def rpsa_bin() -> str:
         "the rpsa CLI is not built: run `cargo build -p rpsa-rl` (or scripts/test.sh), "
         "or set RPSA_BIN to its path"
     )
+
+
+def cli_es_checkpoint(tmp_path, generations: int, args: list[str]) -> dict:
+    """The checkpoint of `rpsa es ARGS` after `generations` generations (no target)."""
+    ck = tmp_path / f"ck{generations}.json"
+    subprocess.run(
+        [rpsa_bin(), "es", *args, "--no-target", "--max-generations", str(generations),
+         "--checkpoint", str(ck), "--checkpoint-every", "1", "--quiet"],
+        check=True, capture_output=True, text=True,
+    )
+    return json.loads(ck.read_text())
 
 
 def pytest_configure(config):

@@ -2,27 +2,13 @@
 
 from __future__ import annotations
 
-import json
 import pickle
-import subprocess
 
 import numpy as np
 import pytest
 
 import rpsa
-from conftest import rpsa_bin
-
-
-def cli_state(tmp_path, generations: int, args: list[str]) -> dict:
-    """The `rpsa es` checkpoint after `generations` generations."""
-    ck = tmp_path / f"ck{generations}.json"
-    subprocess.run(
-        [rpsa_bin(), "es", *args, "--no-target", "--max-generations", str(generations),
-         "--checkpoint", str(ck), "--checkpoint-every", "1", "--quiet"],
-        check=True, capture_output=True, text=True,
-    )
-    return json.loads(ck.read_text())
-
+from conftest import cli_es_checkpoint
 
 CASES = {
     "sphere": (["--fn", "sphere", "--dim", "12", "--seed", "5", "--x0=0.7", "--sigma0", "0.3"],
@@ -39,7 +25,7 @@ CASES = {
 def test_ask_tell_matches_the_cli(tmp_path, case):
     args, py = CASES[case]
     checkpoints = [1, 2, 3, 5, 12, 40]
-    want = {g: cli_state(tmp_path, g, args) for g in checkpoints}
+    want = {g: cli_es_checkpoint(tmp_path, g, args) for g in checkpoints}
     fn = py["fn"]
     es = rpsa.R1ES(py["x0"], py["sigma0"], popsize=py.get("popsize"), rpsa=py.get("rpsa", False),
                    seed=py["seed"], f0=rpsa.test_function(fn, py["x0"]), options=py.get("options"))

@@ -3,30 +3,17 @@ bad input."""
 
 from __future__ import annotations
 
-import json
 import pickle
-import subprocess
 
 import numpy as np
 import pytest
 
 import rpsa
-from conftest import rpsa_bin
+from conftest import cli_es_checkpoint
 
 KINDS = ["r1es", "sepcmaes", "lmmaes", "rmes", "openai-es", "cem"]
 CLASSES = {"sepcmaes": rpsa.SepCMAES, "lmmaes": rpsa.LMMAES, "rmes": rpsa.RmES,
            "openai-es": rpsa.OpenAIES, "cem": rpsa.CEM}
-
-
-def cli_checkpoint(tmp_path, generations: int, args: list[str]) -> dict:
-    """The `rpsa es` checkpoint after `generations` generations."""
-    ck = tmp_path / f"ck{generations}.json"
-    subprocess.run(
-        [rpsa_bin(), "es", *args, "--no-target", "--max-generations", str(generations),
-         "--checkpoint", str(ck), "--checkpoint-every", "1", "--quiet"],
-        check=True, capture_output=True, text=True,
-    )
-    return json.loads(ck.read_text())
 
 
 def test_the_registered_kinds_are_listed():
@@ -41,7 +28,7 @@ def test_ask_tell_gives_the_cli_numbers_bit_for_bit(tmp_path, kind, rpsa_on):
     args = ["--es", kind, "--fn", fn, "--dim", str(n), "--seed", "5", "--x0=0.7",
             "--sigma0", "0.3"] + (["--rpsa"] if rpsa_on else [])
     checkpoints = [1, 3, 8]
-    want = {g: cli_checkpoint(tmp_path, g, args) for g in checkpoints}
+    want = {g: cli_es_checkpoint(tmp_path, g, args) for g in checkpoints}
     x0 = np.full(n, 0.7)
     es = rpsa.ES(kind, x0, 0.3, rpsa=rpsa_on, seed=5, f0=rpsa.test_function(fn, x0))
     assert (es.kind, es.rpsa) == (kind, rpsa_on)

@@ -285,20 +285,9 @@ def es_kinds() -> list[str]:
 def _of_kind(name: str, kind: str, paper: str) -> type[ES]:
     """``ES`` with ``kind`` fixed, as the class ``name`` of this module."""
 
-    def __new__(
-        cls,
-        x0,
-        sigma0: float,
-        *,
-        popsize: int | None = None,
-        rpsa=None,
-        seed: int | None | _Default = _SEED_DEFAULT,
-        f0: float | None = None,
-        options: dict | None = None,
-    ):
-        return ES.__new__(
-            cls, kind, x0, sigma0, popsize=popsize, rpsa=rpsa, seed=seed, f0=f0, options=options
-        )
+    def __new__(cls, x0, sigma0: float, **kw):
+        # ES's keywords (popsize, rpsa, seed, f0, options), the kind the class's.
+        return ES.__new__(cls, kind, x0, sigma0, **kw)
 
     def __getnewargs__(self):
         # Unpickling calls cls.__new__(cls, x0, sigma0): the kind is the class's.
