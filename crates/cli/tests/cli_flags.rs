@@ -616,6 +616,41 @@ fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     out
 }
 
+/// `--pause-at 0` leaves a run directory without a checkpoint: `resume` says
+/// so and gives the command that starts it afresh in place, which ends with
+/// the files of a run trained straight.
+#[test]
+fn a_run_paused_at_step_zero_is_no_dead_end() {
+    let tmp = tempfile::tempdir().unwrap();
+    let (dir, straight) = (tmp.path().join("run"), tmp.path().join("straight"));
+    let args = ["--algo", "r1es", "--steps", "1600", "--seed", "2"];
+    let out = ok(train(&dir, &[&args[..], &["--pause-at", "0"]].concat()));
+    assert!(out.contains("nothing to do"), "{out}");
+    assert!(!dir.join("checkpoint.bin").exists());
+    let d = dir.to_str().unwrap();
+    let e = fails(rpsa(&["resume", d]));
+    let cfg = dir.join("config.toml");
+    let hint = format!("rpsa train --config {} --out {d} --restart", cfg.display());
+    assert!(
+        e.contains("has no checkpoint yet") && e.contains(&hint),
+        "{e}"
+    );
+    let cfg = cfg.to_str().unwrap();
+    ok(rpsa(&[
+        "train",
+        "--config",
+        cfg,
+        "--out",
+        d,
+        "--restart",
+        "--quiet",
+    ]));
+    ok(train(&straight, &args));
+    for f in LOGS {
+        assert_eq!(read(&dir, f), read(&straight, f), "{f}");
+    }
+}
+
 /// A run without a checkpoint is no dead end: `resume` says how to start it
 /// afresh, that command restarts it in place with its own config (the files
 /// of a run trained straight), and `--restart` refuses, changing nothing, a
@@ -695,10 +730,11 @@ fn report_warns_of_a_cut_last_line_and_names_a_bad_middle_line() {
     let last = lines[lines.len() - 1];
     let kept = lines[..lines.len() - 1].join("\n");
     std::fs::write(&cut, format!("{kept}\n{}", &last[..last.len() / 2])).unwrap();
-    let report = |partial: bool| {
-        let dest = tmp.path().join(format!("report{partial}"));
+    // `rpsa report` and `rpsa plot` read runs alike.
+    let run_cmd = |cmd: &str, partial: bool| {
+        let dest = tmp.path().join(format!("{cmd}{partial}"));
         let mut args = vec![
-            "report".to_string(),
+            cmd.to_string(),
             runs.display().to_string(),
             "--out".into(),
             dest.display().to_string(),
@@ -709,26 +745,30 @@ fn report_warns_of_a_cut_last_line_and_names_a_bad_middle_line() {
         let args: Vec<&str> = args.iter().map(String::as_str).collect();
         (rpsa(&args), dest)
     };
-    for (partial, seeds) in [(false, 1), (true, 2)] {
-        let (out, dest) = report(partial);
-        let err = String::from_utf8_lossy(&out.stderr).into_owned();
-        ok(out);
-        let warning = format!(
-            "warning: {} ends in a cut line {}",
-            cut.display(),
-            lines.len()
-        );
-        assert!(err.contains(&warning), "{err}");
-        assert!(
-            err.contains(&format!("r1es on Pendulum-v1 keeps {seeds} seed(s)")),
-            "{err}"
-        );
-        assert!(dest.join("report.md").exists(), "{err}");
+    for (cmd, written) in [("report", "report.md"), ("plot", "figure2.png")] {
+        for (partial, seeds) in [(false, 1), (true, 2)] {
+            let (out, dest) = run_cmd(cmd, partial);
+            let err = String::from_utf8_lossy(&out.stderr).into_owned();
+            ok(out);
+            let warning = format!(
+                "warning: {} ends in a cut line {}",
+                cut.display(),
+                lines.len()
+            );
+            assert!(err.contains(&warning), "{cmd}: {err}");
+            assert!(
+                err.contains(&format!("r1es on Pendulum-v1 keeps {seeds} seed(s)")),
+                "{cmd}: {err}"
+            );
+            assert!(dest.join(written).exists(), "{cmd}: {err}");
+        }
     }
     std::fs::write(&cut, format!("{}\nnot json\n{last}\n", lines[0])).unwrap();
-    let err = fails(report(true).0);
-    assert!(
-        err.contains(&cut.display().to_string()) && err.contains("line 2"),
-        "{err}"
-    );
+    for cmd in ["report", "plot"] {
+        let err = fails(run_cmd(cmd, true).0);
+        assert!(
+            err.contains(&cut.display().to_string()) && err.contains("line 2"),
+            "{cmd}: {err}"
+        );
+    }
 }

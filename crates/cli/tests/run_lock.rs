@@ -114,3 +114,42 @@ fn a_dead_process_lock_is_taken_over_and_a_live_one_refuses_train() {
         "train wrote into a locked run"
     );
 }
+
+/// A lock holding garbage (older than the grace period) or naming a live
+/// process that is not an rpsa one (a `sleep`) is taken over by `rpsa
+/// resume`, which says so on stderr and goes on.
+#[test]
+fn a_garbage_lock_or_one_naming_another_program_is_taken_over_and_said() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path().join("run");
+    paused_run(&dir);
+    let garbage = dir.join(LOCK);
+    std::fs::write(&garbage, "\u{0}\u{1}not a lock\n").unwrap();
+    let old = std::time::SystemTime::now() - Duration::from_secs(3600);
+    std::fs::File::options()
+        .write(true)
+        .open(&garbage)
+        .unwrap()
+        .set_modified(old)
+        .unwrap();
+    let o = resume(&dir, &["--pause-at", "600"]).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("took over") && stderr(&o).contains("named no process"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.join(LOCK).exists(), "resume left its lock behind");
+
+    let mut sleep = Command::new("sleep").arg("60").spawn().unwrap();
+    std::fs::write(dir.join(LOCK), format!("{}\n", sleep.id())).unwrap();
+    let o = resume(&dir, &["--pause-at", "800"]).output().unwrap();
+    let _ = sleep.kill();
+    let _ = sleep.wait();
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("took over") && stderr(&o).contains(&format!("process {}", sleep.id())),
+        "{}",
+        stderr(&o)
+    );
+}
