@@ -46,7 +46,8 @@ pub struct TrainArgs {
     /// Override one key, e.g. --set sac.batch_size=256 --set es.sigma0=0.1 (repeatable; overrides --config, not the flags)
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub sets: Vec<String>,
-    /// Run directory (default runs/<algo>/<env>/seed<seed>)
+    /// Run directory (default runs/<algo>/<env>/seed<seed>; `<algo>+<learner>` for a
+    /// learner other than the preset's)
     #[arg(long)]
     pub out: Option<PathBuf>,
     /// Rollout worker threads (0: all cores); results do not depend on it
@@ -286,7 +287,7 @@ pub fn train(args: &TrainArgs, ranks: &Ranks) -> Result<()> {
         let cfg = resolve_config(args)?;
         let out = args.out.clone().unwrap_or_else(|| {
             Path::new("runs")
-                .join(cfg.algo.name())
+                .join(cfg.label())
                 .join(&cfg.env)
                 .join(format!("seed{}", cfg.seed))
         });

@@ -102,6 +102,36 @@ impl Algo {
         }
     }
 
+    /// The preset that differs from this one only in its learner, the one
+    /// of registry name `kind`: `rpsa-rl` and `rpsa-td3`, `sac` and `td3`
+    /// (itself when `kind` is its own learner). `None` where no preset
+    /// names that pairing (`r1es-rl` or `cem-rl` with another learner,
+    /// R1-ES alone with any).
+    pub fn with_learner(self, kind: &str) -> Option<Algo> {
+        if self.learner() == Some(kind) {
+            return Some(self);
+        }
+        match (self, kind) {
+            (Algo::RpsaRl, "td3") => Some(Algo::RpsaTd3),
+            (Algo::RpsaTd3, "sac") => Some(Algo::RpsaRl),
+            (Algo::Sac, "td3") => Some(Algo::Td3),
+            (Algo::Td3, "sac") => Some(Algo::Sac),
+            _ => None,
+        }
+    }
+
+    /// The name a run of this preset with learner `kind` goes by in run
+    /// paths and reports: the preset's name where `kind` is its own learner
+    /// (or `"none"` for R1-ES alone), `<name>+<kind>` otherwise
+    /// (`cem-rl+sac`), so that runs of two learners never share a name.
+    pub fn label(self, kind: &str) -> String {
+        match self.learner() {
+            Some(own) if own != kind => format!("{}+{kind}", self.name()),
+            None if kind != "none" => format!("{}+{kind}", self.name()),
+            _ => self.name().to_string(),
+        }
+    }
+
     /// Whether it is a hybrid that deploys either its ES mean or its
     /// learner's actor, chosen on held-out selection episodes.
     pub const fn is_hybrid(self) -> bool {
@@ -198,5 +228,32 @@ mod tests {
         assert_eq!(Algo::PAPER, Algo::ALL[..4]);
         assert!(Algo::CemRl.uses_es() && Algo::CemRl.uses_rl() && !Algo::CemRl.is_hybrid());
         assert_eq!(Algo::parse("cem-rl"), Ok(Algo::CemRl));
+    }
+
+    #[test]
+    fn with_learner_pairs_presets_that_differ_only_in_their_learner() {
+        assert_eq!(Algo::RpsaRl.with_learner("td3"), Some(Algo::RpsaTd3));
+        assert_eq!(Algo::RpsaTd3.with_learner("sac"), Some(Algo::RpsaRl));
+        assert_eq!(Algo::Sac.with_learner("td3"), Some(Algo::Td3));
+        assert_eq!(Algo::Td3.with_learner("sac"), Some(Algo::Sac));
+        assert_eq!(Algo::CemRl.with_learner("sac"), None);
+        assert_eq!(Algo::R1esRl.with_learner("td3"), None);
+        assert_eq!(Algo::R1es.with_learner("sac"), None);
+        assert_eq!(Algo::CemRl.label("sac"), "cem-rl+sac");
+        assert_eq!(Algo::CemRl.label("td3"), "cem-rl");
+        assert_eq!(Algo::R1es.label("none"), "r1es");
+        assert_eq!(Algo::RpsaRl.label("sac"), "rpsa-rl");
+        for a in Algo::ALL {
+            if let Some(kind) = a.learner() {
+                assert_eq!(a.with_learner(kind), Some(a));
+                for other in ["sac", "td3"] {
+                    if let Some(b) = a.with_learner(other) {
+                        assert_eq!(b.learner(), Some(other));
+                        assert_eq!(b.with_learner(kind), Some(a));
+                        assert_eq!((a.uses_es(), a.uses_rpsa()), (b.uses_es(), b.uses_rpsa()));
+                    }
+                }
+            }
+        }
     }
 }

@@ -4,7 +4,7 @@
 
 use std::collections::BTreeMap;
 
-use rpsa_agents::{LearnerConfig, SacConfig, Td3Config};
+use rpsa_agents::{LearnerConfig, SacConfig, Td3Config, learner};
 use rpsa_es::registry::{self, EsConfig};
 use rpsa_es::{LambdaControl, R1esConfig, RpsaConfig};
 use serde::{Deserialize, Serialize};
@@ -129,6 +129,61 @@ impl EsSection {
             sigma0: self.sigma0,
             maximize: true,
         })
+    }
+}
+
+/// The `[learner]` kind of a run without an off-policy learner (R1-ES alone).
+pub const NO_LEARNER: &str = "none";
+
+/// `[learner]`: which off-policy learner the run trains, by its registry name
+/// ([`rpsa_agents::learner::KINDS`]); its settings are the section of that
+/// name (`[sac]`, `[td3]`). Each preset sets it (SAC for `rpsa-rl`,
+/// `r1es-rl`, `sac`; TD3 for `td3`, `rpsa-td3`, `cem-rl`; `"none"` for
+/// `r1es`, the one preset without a learner, and only there).
+///
+/// A config without the section (written before it existed) means its
+/// preset's learner. A pairing that another preset names is recorded under
+/// that preset's name: `algo = "rpsa-rl"` with `kind = "td3"` is `rpsa-td3`
+/// (and `sac` with TD3 is `td3`, and back), so that one pairing has one name
+/// in run paths and reports.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LearnerSection {
+    /// `"sac"`, `"td3"` (a registered learner), or `"none"` for `algo = "r1es"`.
+    pub kind: String,
+}
+
+impl LearnerSection {
+    /// The learner of preset `algo`.
+    pub fn of(algo: Algo) -> Self {
+        Self {
+            kind: algo.learner().unwrap_or(NO_LEARNER).to_string(),
+        }
+    }
+
+    /// Whether it names a learner (not `"none"`).
+    pub fn is_some(&self) -> bool {
+        self.kind != NO_LEARNER
+    }
+
+    /// Checks the kind against the registry and against `algo`, which has a
+    /// learner or not.
+    fn validate(&self, algo: Algo) -> Result<(), ErlError> {
+        let registered = learner::KINDS.contains(&self.kind.as_str());
+        let allowed = match algo.learner() {
+            None => format!("\"{NO_LEARNER}\" for algo {algo} (it trains no learner)"),
+            Some(_) => format!(
+                "a registered learner for algo {algo}: {}",
+                learner::KINDS.join(", ")
+            ),
+        };
+        if registered != algo.learner().is_some() || !(registered || self.kind == NO_LEARNER) {
+            return Err(ErlError::Config(format!(
+                "learner.kind = {:?}; allowed: {allowed}",
+                self.kind
+            )));
+        }
+        Ok(())
     }
 }
 
@@ -319,12 +374,13 @@ pub struct TrainConfig {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub reward_noise_std: f64,
     pub es: EsSection,
+    /// `[learner] kind`: the off-policy learner ([`LearnerSection`]).
+    pub learner: LearnerSection,
     /// SAC's settings: read by the SAC-using presets, and by R1-ES alone for
     /// its initial network (the SAC actor's deterministic part, so that all
     /// presets start from the same network).
     pub sac: SacConfig,
-    /// TD3's settings, present in the TD3 presets (`td3`, `rpsa-td3`) and
-    /// only there.
+    /// TD3's settings, present when `learner.kind = "td3"` and only then.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub td3: Option<Td3Config>,
     pub hybrid: HybridSection,
@@ -370,6 +426,7 @@ impl TrainConfig {
                 },
                 sections: BTreeMap::new(),
             },
+            learner: LearnerSection::of(algo),
             sac: SacConfig::paper(),
             td3: (algo.learner() == Some("td3")).then(Td3Config::sb3_zoo),
             hybrid: HybridSection {
@@ -483,32 +540,57 @@ impl TrainConfig {
         let algo = set_algo.or(file_algo).unwrap_or(base.algo);
         let mut b = base;
         if algo != b.algo {
-            b.algo = algo;
-            b.es.lambda = EsSection::lambda_of(algo);
-            b.td3 = match algo.learner() {
-                Some("td3") => b.td3.or_else(|| Some(Td3Config::sb3_zoo())),
-                _ => None,
-            };
+            // The tagged sections of the new algorithm's preset.
             let preset = TrainConfig::preset(algo, &b.env, b.steps, b.seed);
-            if algo.is_cem_rl() != b.hybrid.scheme.eq(&Scheme::CemRl) {
+            b.algo = algo;
+            b.es.lambda = preset.es.lambda;
+            b.learner = preset.learner;
+            if preset.hybrid.scheme != b.hybrid.scheme {
                 b.hybrid.scheme = preset.hybrid.scheme;
                 b.es.kind = preset.es.kind;
                 b.es.sigma0 = preset.es.sigma0;
             }
         }
+        // The learner is settled next, as the algorithm was: the last
+        // `learner.kind=` of `sets`, else the file's (when the file's
+        // algorithm is the final one), else the preset's.
+        let file_own = file_algo.is_none_or(|fa| fa == algo);
+        let file_kind = overlay
+            .as_ref()
+            .and_then(|t| t.get("learner"))
+            .and_then(|l| l.get("kind"))
+            .and_then(|k| k.as_str())
+            .map(str::to_string);
+        let set_kind = parsed
+            .iter()
+            .rev()
+            .find(|(k, _)| *k == "learner.kind")
+            .and_then(|(_, v)| v.as_str().map(str::to_string));
+        let kind = set_kind
+            .or(file_kind.clone().filter(|_| file_own))
+            .unwrap_or_else(|| b.learner.kind.clone());
+        b.learner.kind = kind.clone();
+        b.td3 = if kind == "td3" {
+            b.td3.or_else(|| Some(Td3Config::sb3_zoo()))
+        } else {
+            None
+        };
         if let Some(t) = overlay.as_mut() {
             migrate_lambda(t);
-            // The file's λ rule belongs to the file's algorithm, and so does
-            // its [td3] section when the other algorithm has no TD3.
-            if let Some(fa) = file_algo
-                && fa != algo
-            {
+            // The file's λ rule and learner belong to the file's algorithm.
+            if !file_own {
                 if let Some(es) = t.get_mut("es").and_then(|es| es.as_table_mut()) {
                     es.remove("lambda");
                 }
-                if algo.learner() != Some("td3") {
-                    t.remove("td3");
-                }
+                t.remove("learner");
+            }
+            // Its [td3] section belongs to its own learner, TD3 (named, or
+            // its algorithm's), and goes when the run's learner is another.
+            let file_learner = file_kind
+                .filter(|_| file_own)
+                .or_else(|| file_algo.and_then(|fa| fa.learner().map(str::to_string)));
+            if kind != "td3" && file_learner.as_deref() == Some("td3") {
+                t.remove("td3");
             }
         }
         let mut value = to_value(&b)?;
@@ -549,6 +631,7 @@ impl TrainConfig {
     fn from_value(mut value: toml::Value) -> Result<Self, ErlError> {
         if let Some(t) = value.as_table_mut() {
             migrate_lambda(t);
+            name_the_pairing(t);
         }
         let text = toml::to_string(&value).map_err(|e| ErlError::Config(e.to_string()))?;
         let cfg: TrainConfig = toml::from_str(&text).map_err(|e| {
@@ -715,34 +798,39 @@ impl TrainConfig {
         self.sac
             .validate()
             .map_err(|e| ErlError::Config(format!("sac: {e}")))?;
-        match (self.algo.learner(), &self.td3) {
-            (Some("td3"), None) => {
+        self.learner.validate(self.algo)?;
+        match (self.learner.kind == "td3", &self.td3) {
+            (true, None) => {
                 return bad(
                     "td3",
                     "absent".into(),
-                    &format!("a [td3] section for algo {}", self.algo),
+                    "a [td3] section for learner.kind = \"td3\"",
                 );
             }
-            (Some("td3"), Some(t)) => t
+            (true, Some(t)) => t
                 .validate()
                 .map_err(|e| ErlError::Config(format!("td3: {e}")))?,
-            (_, Some(_)) => {
+            (false, Some(_)) => {
                 return bad(
                     "td3",
                     "a [td3] section".into(),
-                    &format!("none for algo {} (it has no TD3)", self.algo),
+                    &format!(
+                        "none for learner.kind = {:?} (set learner.kind = \"td3\" to train TD3)",
+                        self.learner.kind
+                    ),
                 );
             }
-            _ => {}
+            (false, None) => {}
         }
         Ok(())
     }
 
     /// The settings of the run's off-policy learner (`None`: R1-ES alone).
     pub fn learner_config(&self) -> Option<LearnerConfig> {
-        match (self.algo.learner()?, &self.td3) {
+        match (self.learner.kind.as_str(), &self.td3) {
             ("td3", Some(t)) => Some(LearnerConfig::Td3(t.clone())),
-            _ => Some(LearnerConfig::Sac(self.sac.clone())),
+            ("sac", _) => Some(LearnerConfig::Sac(self.sac.clone())),
+            _ => None,
         }
     }
 
@@ -751,6 +839,12 @@ impl TrainConfig {
     pub fn actor_config(&self) -> LearnerConfig {
         self.learner_config()
             .unwrap_or_else(|| LearnerConfig::Sac(self.sac.clone()))
+    }
+
+    /// The run's name in run paths and reports ([`Algo::label`]): its
+    /// algorithm's, with `+<kind>` for a learner no preset of that name has.
+    pub fn label(&self) -> String {
+        self.algo.label(&self.learner.kind)
     }
 
     pub fn to_toml(&self) -> Result<String, ErlError> {
@@ -781,6 +875,31 @@ fn migrate_lambda(root: &mut toml::Table) {
     {
         t.insert("kind".into(), toml::Value::String("rpsa".into()));
         es.insert("lambda".into(), toml::Value::Table(t));
+    }
+}
+
+/// Reads `[learner]` of configs that predate it as their preset's learner,
+/// and records a pairing that another preset names under that preset's name
+/// (`rpsa-rl` with TD3 is `rpsa-td3`; see [`LearnerSection`]).
+fn name_the_pairing(root: &mut toml::Table) {
+    let Some(algo) = root
+        .get("algo")
+        .and_then(|v| v.as_str())
+        .and_then(|s| Algo::parse(s).ok())
+    else {
+        return;
+    };
+    let learner = root
+        .entry("learner")
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()));
+    let Some(learner) = learner.as_table_mut() else {
+        return;
+    };
+    let kind = learner
+        .entry("kind")
+        .or_insert_with(|| toml::Value::String(LearnerSection::of(algo).kind));
+    if let Some(paired) = kind.as_str().and_then(|k| algo.with_learner(k)) {
+        root.insert("algo".into(), toml::Value::String(paired.name().into()));
     }
 }
 

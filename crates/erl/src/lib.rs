@@ -13,7 +13,10 @@ pub mod rollout;
 pub mod trainer;
 pub mod workers;
 
-pub use config::{Algo, Budget, InjectionMode, LogSection, RunArgs, Scheme, TrainConfig};
+pub use config::{
+    Algo, Budget, InjectionMode, LearnerSection, LogSection, NO_LEARNER, RunArgs, Scheme,
+    TrainConfig,
+};
 pub use error::ErlError;
 pub use trainer::{
     EnvFactory, EpisodeRecord, GenerationReport, IsaChange, RunEnd, Trainer, Trajectory,

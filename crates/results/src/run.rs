@@ -16,7 +16,7 @@ use serde_json::{Map, Value};
 
 use crate::error::{Result, ResultsError};
 
-use rpsa_core::RunDir;
+use rpsa_core::{Algo, RunDir};
 
 // The run directory's file names, from the one place that defines them.
 pub const CONFIG_FILE: &str = RunDir::CONFIG;
@@ -282,8 +282,18 @@ impl RunConfig {
                     ResultsError::data(&path, format!("missing or negative integer key {key:?}"))
                 })
         };
+        // A learner other than its preset's (`[learner] kind`, absent from
+        // configs that predate it) is part of the run's name.
+        let mut algo = s("algo")?;
+        let kind = table
+            .get("learner")
+            .and_then(|l| l.get("kind"))
+            .and_then(|k| k.as_str());
+        if let (Ok(a), Some(kind)) = (Algo::parse(&algo), kind) {
+            algo = a.label(kind);
+        }
         Ok(Self {
-            algo: s("algo")?,
+            algo,
             env: s("env")?,
             seed: u("seed")?,
             steps: u("steps")?,
@@ -587,6 +597,24 @@ mod tests {
         assert_eq!(cut_line_of(b"{}\n{}\n"), None);
         assert_eq!(cut_line_of(b"{}\n  "), None);
         assert_eq!(cut_line_of(b""), None);
+    }
+
+    #[test]
+    fn a_learner_other_than_the_presets_is_part_of_the_name() {
+        let dir = tempfile::tempdir().unwrap();
+        let head = "env = \"Pendulum-v1\"\nseed = 1\nsteps = 10\n";
+        for (text, want) in [
+            (
+                "algo = \"cem-rl\"\n[learner]\nkind = \"sac\"\n",
+                "cem-rl+sac",
+            ),
+            ("algo = \"cem-rl\"\n[learner]\nkind = \"td3\"\n", "cem-rl"),
+            ("algo = \"rpsa-rl\"\n", "rpsa-rl"),
+            ("algo = \"r1es\"\n[learner]\nkind = \"none\"\n", "r1es"),
+        ] {
+            std::fs::write(dir.path().join(CONFIG_FILE), format!("{head}{text}")).unwrap();
+            assert_eq!(RunConfig::load(dir.path()).unwrap().algo, want, "{text}");
+        }
     }
 
     #[test]
