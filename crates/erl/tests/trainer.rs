@@ -154,6 +154,86 @@ fn resume_after_interruption_is_bit_exact() {
     }
 }
 
+/// CEM-RL with SAC's critic in TD3's place (`learner.kind = "sac"`).
+fn cem_rl_sac(steps: u64, threads: usize) -> TrainConfig {
+    let sets: Vec<String> = [
+        "learner.kind=sac",
+        "sac.hidden=[16, 16]",
+        "sac.batch_size=32",
+        "sac.learning_starts=200",
+        "sac.buffer_size=5000",
+        "es.cem={lambda = 4}",
+        "eval.every_steps=1000",
+        "eval.episodes=2",
+        "checkpoint_every_steps=1000",
+    ]
+    .iter()
+    .map(|s| s.to_string())
+    .chain([
+        format!("threads={threads}"),
+        format!("grad_threads={threads}"),
+    ])
+    .collect();
+    TrainConfig::resolve(
+        TrainConfig::preset(Algo::CemRl, "Pendulum-v1", steps, 7),
+        None,
+        &sets,
+    )
+    .unwrap()
+}
+
+#[test]
+fn cem_rl_with_sac_trains_resumes_bit_exactly_and_ignores_threads() {
+    let cfg = cem_rl_sac(3000, 2);
+    assert_eq!((cfg.algo, cfg.learner.kind.as_str()), (Algo::CemRl, "sac"));
+    assert!(cfg.td3.is_none());
+    let full = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(cfg, full.path()).unwrap();
+    t.run(|_| {}).unwrap();
+    assert!(t.total_steps() >= 3000);
+    let metrics = read(full.path(), "metrics.jsonl");
+    assert!(
+        metrics.contains("\"charts/trained_members\":2.0"),
+        "{metrics}"
+    );
+    assert!(metrics.contains("losses/critic") && metrics.contains("losses/alpha"));
+    let eval = read(full.path(), "eval.jsonl");
+    assert!(!eval.contains("\"eval/sac\""), "{eval}");
+    for line in eval.lines() {
+        let v: serde_json::Value = serde_json::from_str(line).unwrap();
+        assert!(v["eval/return"].as_f64().unwrap().is_finite());
+    }
+    assert!(read(full.path(), "config.toml").contains("[learner]\nkind = \"sac\""));
+
+    let cut = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(cem_rl_sac(3000, 2), cut.path()).unwrap();
+    t.stop_after_checkpoint_at = Some(1500);
+    t.run(|_| {}).unwrap();
+    assert!(t.total_steps() < 3000);
+    drop(t);
+    let mut t = Trainer::resume(cut.path()).unwrap();
+    assert_eq!(t.config().learner.kind, "sac");
+    t.run(|_| {}).unwrap();
+    for f in ["metrics.jsonl", "eval.jsonl", "metrics.csv", "eval.csv"] {
+        assert_eq!(
+            read(full.path(), f),
+            read(cut.path(), f),
+            "{f} differs after resume"
+        );
+    }
+
+    let one = tempfile::tempdir().unwrap();
+    let mut t = Trainer::create(cem_rl_sac(3000, 1), one.path()).unwrap();
+    t.run(|_| {}).unwrap();
+    for f in ["metrics.jsonl", "eval.jsonl"] {
+        assert_eq!(
+            read(full.path(), f),
+            read(one.path(), f),
+            "{f}: 1 thread vs 2"
+        );
+    }
+}
+
 #[test]
 fn corrupt_or_foreign_checkpoint_is_refused() {
     let tmp = tempfile::tempdir().unwrap();

@@ -76,7 +76,8 @@ pub trait OffPolicyLearner: Send {
     /// [`actor_flat_f64`](Self::actor_flat_f64)'s length) by the shared
     /// critic: `critic_steps` critic steps with `x` as the policy, then
     /// `actor_steps` actor steps from `x`; returns the trained actor and the
-    /// mean losses. Learners that do not implement it say so.
+    /// mean losses. Learners that do not implement it say so (SAC and TD3
+    /// do).
     fn train_member(
         &mut self,
         x: &[f64],
@@ -214,6 +215,18 @@ impl OffPolicyLearner for Sac {
         m.set("charts/alpha", self.alpha());
         m
     }
+    fn train_member(
+        &mut self,
+        x: &[f64],
+        critic_steps: usize,
+        actor_steps: usize,
+        buffer: &ReplayBuffer,
+        rng: &mut Rng,
+    ) -> Result<(Vec<f64>, Metrics), RlError> {
+        let x = to_f32("population member", x)?;
+        let (out, m) = Sac::train_member(self, &x, critic_steps, actor_steps, buffer, rng)?;
+        Ok((out.iter().map(|&v| v as f64).collect(), m))
+    }
 }
 
 impl OffPolicyLearner for Td3 {
@@ -241,6 +254,60 @@ impl OffPolicyLearner for Td3 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn every_kind_trains_a_member_from_the_vector_it_is_handed() {
+        use rpsa_core::rng::derive_rng;
+        let mut buffer = ReplayBuffer::new(200, 3, 2).unwrap();
+        let mut r = derive_rng(1, &[2]);
+        for i in 0..100 {
+            let f = i as f64 / 100.0;
+            let obs = [f, -f, 0.5];
+            let act = [
+                rand_distr::Distribution::<f64>::sample(&rand_distr::StandardNormal, &mut r).tanh(),
+                f - 0.5,
+            ];
+            buffer
+                .push(&obs, &act, f, &[f, f, -0.5], i % 37 == 0)
+                .unwrap();
+        }
+        for cfg in [
+            LearnerConfig::Sac(SacConfig {
+                hidden: vec![8],
+                batch_size: 16,
+                ..SacConfig::sb3()
+            }),
+            LearnerConfig::Td3(Td3Config {
+                hidden: vec![8],
+                batch_size: 16,
+                ..Td3Config::sb3_zoo()
+            }),
+        ] {
+            let mut l = build(&cfg, 3, &[-1.0, -2.0], &[1.0, 2.0], 5).unwrap();
+            let before = l.save_state().unwrap();
+            // A member other than the learner's actor.
+            let mut x = l.actor_flat_f64();
+            for (i, v) in x.iter_mut().enumerate() {
+                *v += 0.01 * ((i % 7) as f64 - 3.0);
+            }
+            let mut rng = derive_rng(3, &[4]);
+            let (out, m) = l.train_member(&x, 5, 4, &buffer, &mut rng).unwrap();
+            assert_eq!(out.len(), x.len(), "{}", cfg.kind());
+            assert_ne!(out, x, "{}: the member was not trained", cfg.kind());
+            assert_eq!(l.actor_flat_f64(), out, "{}", cfg.kind());
+            assert_eq!(l.updates(), 5, "{}: one update per critic step", cfg.kind());
+            assert!(m.get("losses/critic").is_some_and(f64::is_finite));
+            assert!(m.get("losses/actor").is_some_and(f64::is_finite));
+            // The same state, member and draws give the same bits.
+            let mut again = load(cfg.kind(), &before).unwrap();
+            let mut rng = derive_rng(3, &[4]);
+            let (out2, _) = again.train_member(&x, 5, 4, &buffer, &mut rng).unwrap();
+            assert_eq!(out2, out, "{}", cfg.kind());
+            // A member of the wrong length changes nothing.
+            assert!(l.train_member(&x[1..], 1, 1, &buffer, &mut rng).is_err());
+            assert_eq!(l.actor_flat_f64(), out, "{}", cfg.kind());
+        }
+    }
 
     #[test]
     fn every_kind_builds_saves_and_loads_under_its_name() {

@@ -240,6 +240,94 @@ impl Sac {
 
     /// The engine's critic half on the prepared batch with temperature
     /// `alpha`, the gradient into `core.g_critic`.
+    /// CEM-RL's training of one population member by the shared critic
+    /// (Pourchot & Sigaud 2019, Algorithm 1, as [`crate::Td3::train_member`]
+    /// does it for TD3): the actor := `x` (a vector of
+    /// [`actor_flat_f64`](Self::actor_flat_f64)'s length) with fresh Adam
+    /// moments; `critic_steps` critic steps with `x` as the policy, each
+    /// the first half of [`update`](Self::update) (the temperature step and
+    /// the critic step, the target critics' Polyak update at their interval);
+    /// then `actor_steps` actor steps (eq. 8) at the temperature the critic
+    /// steps left. Returns the trained actor and the mean losses
+    /// (`losses/critic`, `losses/alpha`, `losses/actor`).
+    ///
+    /// The CEM searches the deterministic part of the actor (trunk and mean
+    /// head), the policy its episodes play; the log-std head and α are not
+    /// searched and stay the learner's: a member is trained with the log-std
+    /// head the caller hands in (the learner's, as the last training left
+    /// it), and its trained head stays in the learner for the next. SAC's
+    /// critic target and actor loss need the policy's entropy, and a head
+    /// and a temperature that followed the trained members keep that term
+    /// the one the shared critic has been learning with; a member's own
+    /// head would be a random draw from the CEM's distribution of a part
+    /// no episode plays.
+    ///
+    /// Draws from `rng`: per step a batch and its reparameterisation noise
+    /// (as [`update`](Self::update)).
+    pub fn train_member(
+        &mut self,
+        x: &[f32],
+        critic_steps: usize,
+        actor_steps: usize,
+        buffer: &ReplayBuffer,
+        rng: &mut Rng,
+    ) -> Result<(Vec<f32>, Metrics), RlError> {
+        self.core.check_update(buffer)?;
+        self.core.set_actor("population member", x)?;
+        self.reset_actor_optimizer();
+        let (mut closs, mut aloss, mut alpha_sum) = (0.0f64, 0.0f64, 0.0f64);
+        for _ in 0..critic_steps {
+            let update = self.core.updates + 1;
+            self.sample_step(buffer, rng)?;
+            let alpha = self.log_alpha.exp();
+            let c = self.critic_grads(alpha)?;
+            let (new_log_alpha, alpha_opt, alpha_loss) = self.temperature(c.logp_mean, update)?;
+            self.core.check_critic(c.loss, update)?;
+            self.log_alpha = new_log_alpha;
+            self.alpha_opt = alpha_opt;
+            self.core.step_critic(self.config.critic_lr, update)?;
+            if update.is_multiple_of(self.config.target_update_interval as u64) {
+                polyak(&mut self.target, &self.core.critic, self.config.tau);
+            }
+            self.core.updates = update;
+            closs += c.loss as f64;
+            alpha_sum += alpha_loss as f64;
+        }
+        let alpha = self.log_alpha.exp();
+        for _ in 0..actor_steps {
+            self.sample_step(buffer, rng)?;
+            let loss = match self.actor_grads(alpha) {
+                Ok(l) => l,
+                Err(e) => return Err(self.core.poison(e)),
+            };
+            self.core
+                .commit_actor(loss, self.config.actor_lr, self.core.updates)?;
+            aloss += loss as f64;
+        }
+        let mut m = Metrics::new();
+        if critic_steps > 0 {
+            m.set("losses/critic", closs / critic_steps as f64)
+                .set("losses/alpha", alpha_sum / critic_steps as f64);
+        }
+        if actor_steps > 0 {
+            m.set("losses/actor", aloss / actor_steps as f64);
+        }
+        Ok((self.core.actor.data.clone(), m))
+    }
+
+    /// A batch from `buffer` and its reparameterisation noise (for `s` and
+    /// `s'`) from `rng`, prepared for a step.
+    fn sample_step(&mut self, buffer: &ReplayBuffer, rng: &mut Rng) -> Result<(), RlError> {
+        let (bs, a) = (self.config.batch_size, self.core.act_dim());
+        buffer.sample_into(bs, rng, &mut self.core.batch)?;
+        self.core.noise.clear();
+        for _ in 0..2 * bs * a {
+            self.core.noise.push(StandardNormal.sample(rng));
+        }
+        self.core.prepare_batch(self.config.gamma);
+        Ok(())
+    }
+
     fn critic_grads(&mut self, alpha: f32) -> Result<engine::CriticHalf, RlError> {
         let bounds = self.ls_bounds();
         let c = &mut self.core;
