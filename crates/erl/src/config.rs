@@ -146,19 +146,60 @@ pub const NO_LEARNER: &str = "none";
 /// that preset's name: `algo = "rpsa-rl"` with `kind = "td3"` is `rpsa-td3`
 /// (and `sac` with TD3 is `td3`, and back), so that one pairing has one name
 /// in run paths and reports.
+///
+/// It also holds the collection rules every learner shares (SB3's names;
+/// [`rpsa_agents::Collection`]): uniformly random actions while the step
+/// count j ≤ `learning_starts`, then after each step j > `learning_starts`
+/// that is a multiple of `train_freq`, `gradient_steps` updates. A config
+/// that predates them has them in the learner's own section
+/// (`sac.learning_starts`, `td3.learning_starts`, ...), which is read, and
+/// `--set` takes those keys too, as the `[learner]` ones when the section is
+/// the run's learner's (a section of another learner never collected; its
+/// keys are dropped).
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LearnerSection {
     /// `"sac"`, `"td3"` (a registered learner), or `"none"` for `algo = "r1es"`.
     pub kind: String,
+    /// Environment steps with uniformly random actions before the first
+    /// gradient step (the presets: 100, SB3's).
+    pub learning_starts: usize,
+    /// Environment steps between rounds of gradient steps (>= 1).
+    pub train_freq: usize,
+    /// Gradient steps per round.
+    pub gradient_steps: usize,
 }
 
+/// The keys of [`LearnerSection`]'s collection rules, which configs before
+/// it held in `[sac]` and `[td3]`.
+pub const COLLECTION_KEYS: [&str; 3] = ["learning_starts", "train_freq", "gradient_steps"];
+
 impl LearnerSection {
-    /// The learner of preset `algo`.
+    /// The learner of preset `algo`, with its collection rules.
     pub fn of(algo: Algo) -> Self {
+        let c = match algo.learner() {
+            Some("td3") => {
+                let t = Td3Config::sb3_zoo();
+                (t.learning_starts, t.train_freq, t.gradient_steps)
+            }
+            _ => {
+                let s = SacConfig::paper();
+                (s.learning_starts, s.train_freq, s.gradient_steps)
+            }
+        };
         Self {
             kind: algo.learner().unwrap_or(NO_LEARNER).to_string(),
+            learning_starts: c.0,
+            train_freq: c.1,
+            gradient_steps: c.2,
         }
+    }
+
+    /// The section (`sac`, `td3`) whose collection keys are the learner's
+    /// in configs that predate `[learner]`: the learner's own, SAC's for
+    /// R1-ES alone.
+    fn legacy_section(kind: &str) -> &str {
+        if kind == "td3" { "td3" } else { "sac" }
     }
 
     /// Whether it names a learner (not `"none"`).
@@ -182,6 +223,11 @@ impl LearnerSection {
                 "learner.kind = {:?}; allowed: {allowed}",
                 self.kind
             )));
+        }
+        if self.train_freq == 0 {
+            return Err(ErlError::Config(
+                "learner.train_freq = 0; allowed: >= 1".into(),
+            ));
         }
         Ok(())
     }
@@ -374,14 +420,22 @@ pub struct TrainConfig {
     #[serde(default, skip_serializing_if = "is_zero")]
     pub reward_noise_std: f64,
     pub es: EsSection,
-    /// `[learner] kind`: the off-policy learner ([`LearnerSection`]).
+    /// `[learner]`: the off-policy learner and its collection rules
+    /// ([`LearnerSection`]).
     pub learner: LearnerSection,
     /// SAC's settings: read by the SAC-using presets, and by R1-ES alone for
     /// its initial network (the SAC actor's deterministic part, so that all
-    /// presets start from the same network).
+    /// presets start from the same network). Its collection rules are
+    /// `[learner]`'s, kept equal to them and not written here.
+    #[serde(serialize_with = "without_collection")]
     pub sac: SacConfig,
-    /// TD3's settings, present when `learner.kind = "td3"` and only then.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    /// TD3's settings, present when `learner.kind = "td3"` and only then
+    /// (the collection rules as in `sac`).
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        serialize_with = "without_collection"
+    )]
     pub td3: Option<Td3Config>,
     pub hybrid: HybridSection,
     pub eval: EvalSection,
@@ -582,7 +636,9 @@ impl TrainConfig {
                 if let Some(es) = t.get_mut("es").and_then(|es| es.as_table_mut()) {
                     es.remove("lambda");
                 }
-                t.remove("learner");
+                if let Some(l) = t.get_mut("learner").and_then(|l| l.as_table_mut()) {
+                    l.remove("kind");
+                }
             }
             // Its [td3] section belongs to its own learner, TD3 (named, or
             // its algorithm's), and goes when the run's learner is another.
@@ -591,6 +647,27 @@ impl TrainConfig {
                 .or_else(|| file_algo.and_then(|fa| fa.learner().map(str::to_string)));
             if kind != "td3" && file_learner.as_deref() == Some("td3") {
                 t.remove("td3");
+            }
+            // Collection rules in the learner's own section (configs that
+            // predate [learner]) are [learner]'s, unless it names them.
+            let own = LearnerSection::legacy_section(&kind);
+            let moved: Vec<(String, toml::Value)> =
+                match t.get_mut(own).and_then(|v| v.as_table_mut()) {
+                    Some(sec) => COLLECTION_KEYS
+                        .iter()
+                        .filter_map(|k| sec.remove(*k).map(|v| (k.to_string(), v)))
+                        .collect(),
+                    None => Vec::new(),
+                };
+            if !moved.is_empty()
+                && let Some(l) = t
+                    .entry("learner")
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                    .as_table_mut()
+            {
+                for (k, v) in moved {
+                    l.entry(k).or_insert(v);
+                }
             }
         }
         let mut value = to_value(&b)?;
@@ -602,7 +679,17 @@ impl TrainConfig {
         if let Some(t) = overlay {
             merge(&mut value, toml::Value::Table(t));
         }
+        let own = LearnerSection::legacy_section(&kind);
         for (key, v) in parsed {
+            // A collection key under the learner's own section is
+            // [learner]'s (the key of configs that predate it).
+            if let Some((section, k)) = key.split_once('.')
+                && section == own
+                && COLLECTION_KEYS.contains(&k)
+            {
+                set_path(&mut value, &format!("learner.{k}"), v)?;
+                continue;
+            }
             if key == "es.r1es.rpsa" || key.starts_with("es.r1es.rpsa.") {
                 // The key of configs that predate `[es.lambda]`.
                 let rest = key.trim_start_matches("es.r1es.rpsa");
@@ -632,9 +719,10 @@ impl TrainConfig {
         if let Some(t) = value.as_table_mut() {
             migrate_lambda(t);
             name_the_pairing(t);
+            collection_into_learner(t);
         }
         let text = toml::to_string(&value).map_err(|e| ErlError::Config(e.to_string()))?;
-        let cfg: TrainConfig = toml::from_str(&text).map_err(|e| {
+        let mut cfg: TrainConfig = toml::from_str(&text).map_err(|e| {
             // The text is generated here, so its line numbers mean nothing to
             // whoever wrote the config: the error names the dotted key instead.
             let key = e.span().and_then(|s| key_at(&text, s.start));
@@ -643,8 +731,24 @@ impl TrainConfig {
                 None => e.message().trim_end().to_string(),
             })
         })?;
+        cfg.sync_collection();
         cfg.validate()?;
         Ok(cfg)
+    }
+
+    /// Writes `[learner]`'s collection rules into the learner settings
+    /// (`sac`, `td3`) that carry them for the learners' own use.
+    fn sync_collection(&mut self) {
+        let l = &self.learner;
+        let rules = (l.learning_starts, l.train_freq, l.gradient_steps);
+        (
+            self.sac.learning_starts,
+            self.sac.train_freq,
+            self.sac.gradient_steps,
+        ) = rules;
+        if let Some(t) = self.td3.as_mut() {
+            (t.learning_starts, t.train_freq, t.gradient_steps) = rules;
+        }
     }
 
     /// Range checks, each naming the key and its allowed values.
@@ -795,10 +899,10 @@ impl TrainConfig {
                     .map_err(|e| ErlError::Config(format!("es.lambda: {e}")))?;
             }
         }
+        self.learner.validate(self.algo)?;
         self.sac
             .validate()
             .map_err(|e| ErlError::Config(format!("sac: {e}")))?;
-        self.learner.validate(self.algo)?;
         match (self.learner.kind == "td3", &self.td3) {
             (true, None) => {
                 return bad(
@@ -826,10 +930,23 @@ impl TrainConfig {
     }
 
     /// The settings of the run's off-policy learner (`None`: R1-ES alone).
+    /// Its collection rules are `[learner]`'s, whatever the learner's own
+    /// settings say.
     pub fn learner_config(&self) -> Option<LearnerConfig> {
-        match (self.learner.kind.as_str(), &self.td3) {
-            ("td3", Some(t)) => Some(LearnerConfig::Td3(t.clone())),
-            ("sac", _) => Some(LearnerConfig::Sac(self.sac.clone())),
+        let l = &self.learner;
+        match (l.kind.as_str(), &self.td3) {
+            ("td3", Some(t)) => {
+                let mut t = t.clone();
+                (t.learning_starts, t.train_freq, t.gradient_steps) =
+                    (l.learning_starts, l.train_freq, l.gradient_steps);
+                Some(LearnerConfig::Td3(t))
+            }
+            ("sac", _) => {
+                let mut s = self.sac.clone();
+                (s.learning_starts, s.train_freq, s.gradient_steps) =
+                    (l.learning_starts, l.train_freq, l.gradient_steps);
+                Some(LearnerConfig::Sac(s))
+            }
             _ => None,
         }
     }
@@ -875,6 +992,67 @@ fn migrate_lambda(root: &mut toml::Table) {
     {
         t.insert("kind".into(), toml::Value::String("rpsa".into()));
         es.insert("lambda".into(), toml::Value::Table(t));
+    }
+}
+
+/// Serialises a learner's settings without the collection rules, which
+/// `[learner]` holds (through `serde_json`, whose maps keep the fields'
+/// order; an absent optional field is left out, as TOML leaves it).
+fn without_collection<T: Serialize, S: serde::Serializer>(c: &T, s: S) -> Result<S::Ok, S::Error> {
+    use serde::ser::Error;
+    let mut v = serde_json::to_value(c).map_err(S::Error::custom)?;
+    if let Some(m) = v.as_object_mut() {
+        // `retain` keeps the order of the rest (`remove` would not).
+        m.retain(|k, x| !x.is_null() && !COLLECTION_KEYS.contains(&k.as_str()));
+    }
+    v.serialize(s)
+}
+
+/// Puts the collection rules of a config tree in `[learner]`: a key
+/// `[learner]` lacks is taken from the learner's own section (configs that
+/// predate it, `[sac]` for R1-ES alone); the sections' keys are then
+/// dropped, and the learners' settings take `[learner]`'s values after
+/// deserialisation.
+fn collection_into_learner(root: &mut toml::Table) {
+    let kind = root
+        .get("learner")
+        .and_then(|l| l.get("kind"))
+        .and_then(|k| k.as_str())
+        .unwrap_or(NO_LEARNER)
+        .to_string();
+    let own = LearnerSection::legacy_section(&kind);
+    let mut found: Vec<(&str, toml::Value)> = Vec::new();
+    for section in ["sac", "td3"] {
+        if let Some(t) = root.get_mut(section).and_then(|v| v.as_table_mut()) {
+            for k in COLLECTION_KEYS {
+                if let Some(v) = t.remove(k)
+                    && section == own
+                {
+                    found.push((k, v));
+                }
+            }
+        }
+    }
+    if let Some(l) = root.get_mut("learner").and_then(|v| v.as_table_mut()) {
+        for (k, v) in found {
+            l.entry(k).or_insert(v);
+        }
+    }
+    // The learners' sections need the keys to deserialise; their values are
+    // replaced by [learner]'s.
+    let rules: Vec<(&str, toml::Value)> = COLLECTION_KEYS
+        .iter()
+        .filter_map(|k| {
+            let v = root.get("learner")?.get(*k)?.clone();
+            Some((*k, v))
+        })
+        .collect();
+    for section in ["sac", "td3"] {
+        if let Some(t) = root.get_mut(section).and_then(|v| v.as_table_mut()) {
+            for (k, v) in &rules {
+                t.insert(k.to_string(), v.clone());
+            }
+        }
     }
 }
 

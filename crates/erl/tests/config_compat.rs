@@ -29,11 +29,14 @@ fn every_preset_is_its_old_toml_plus_its_learner() {
         let now = TrainConfig::preset(algo, "Hopper-v5", 100_000, 3);
         let text = now.to_toml().unwrap();
         let kind = algo.learner().unwrap_or("none");
+        let rules = "learning_starts = 100\ntrain_freq = 1\ngradient_steps = 1\n";
         assert!(
-            text.contains(&format!("[learner]\nkind = \"{kind}\"\n")),
+            text.contains(&format!("[learner]\nkind = \"{kind}\"\n{rules}\n")),
             "{algo}: {text}"
         );
-        assert_eq!(without_learner(&text), old, "{algo}");
+        // The collection rules moved from the learners' sections to [learner].
+        assert_eq!(without_learner(&text), old.replace(rules, ""), "{algo}");
+        assert!(old.contains(rules), "{algo}");
         // The old text means the preset.
         assert_eq!(TrainConfig::from_toml(&old).unwrap(), now, "{algo}");
         let resolved = TrainConfig::resolve(
@@ -101,7 +104,80 @@ fn committed_runs_without_a_learner_section_load_as_before() {
         .unwrap(),
     )
     .unwrap();
+    assert_eq!(cfg.learner.learning_starts, 10_000);
     assert_eq!(cfg.td3.as_ref().map(|t| t.learning_starts), Some(10_000));
+    match cfg.learner_config() {
+        Some(rpsa_agents::LearnerConfig::Td3(t)) => assert_eq!(t.learning_starts, 10_000),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn the_collection_rules_are_one_section_and_the_old_keys_mean_them() {
+    let preset = |algo| TrainConfig::preset(algo, "Pendulum-v1", 10, 0);
+    for (algo, old) in [(Algo::Sac, "sac"), (Algo::Td3, "td3"), (Algo::CemRl, "td3")] {
+        let sets = [
+            format!("{old}.learning_starts=500"),
+            format!("{old}.train_freq=4"),
+            format!("{old}.gradient_steps=2"),
+        ];
+        let a = TrainConfig::resolve(preset(algo), None, &sets).unwrap();
+        let l = &a.learner;
+        assert_eq!(
+            (l.learning_starts, l.train_freq, l.gradient_steps),
+            (500, 4, 2),
+            "{algo}"
+        );
+        let b = TrainConfig::resolve(
+            preset(algo),
+            None,
+            &[
+                "learner.learning_starts=500".into(),
+                "learner.train_freq=4".into(),
+                "learner.gradient_steps=2".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(a, b, "{algo}");
+        let text = a.to_toml().unwrap();
+        assert!(!text.contains("learning_starts = 100"), "{algo}: {text}");
+        assert_eq!(text.matches("learning_starts").count(), 1, "{algo}: {text}");
+        assert_eq!(TrainConfig::from_toml(&text).unwrap(), a, "{algo}");
+        // A file in the old layout means the same.
+        let old_file = format!(
+            "algo = \"{algo}\"\n[{old}]\nlearning_starts = 500\ntrain_freq = 4\ngradient_steps = 2\n"
+        );
+        let c = TrainConfig::resolve(preset(Algo::RpsaRl), Some(&old_file), &[]).unwrap();
+        assert_eq!(c, a, "{algo}");
+        // The later layer wins, whichever key it uses.
+        let d = TrainConfig::resolve(
+            preset(algo),
+            Some(&old_file),
+            &["learner.learning_starts=7".into()],
+        )
+        .unwrap();
+        assert_eq!(d.learner.learning_starts, 7, "{algo}");
+        let e = TrainConfig::resolve(
+            preset(algo),
+            Some("[learner]\nlearning_starts = 9\n"),
+            &[format!("{old}.learning_starts=8")],
+        )
+        .unwrap();
+        assert_eq!(e.learner.learning_starts, 8, "{algo}");
+        let rl = a.learner_config().unwrap();
+        assert_eq!(rl.kind(), if old == "td3" { "td3" } else { "sac" });
+    }
+    // SAC's keys on a TD3 run were never used; they still are not.
+    let t =
+        TrainConfig::resolve(preset(Algo::Td3), None, &["sac.learning_starts=999".into()]).unwrap();
+    assert_eq!(t.learner.learning_starts, 100);
+    let e = TrainConfig::resolve(preset(Algo::Sac), None, &["learner.train_freq=0".into()])
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("learner.train_freq") && e.contains(">= 1"),
+        "{e}"
+    );
 }
 
 #[test]

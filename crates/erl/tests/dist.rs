@@ -34,8 +34,8 @@ fn small(algo: Algo, steps: u64, threads: usize, extra: &[&str]) -> TrainConfig 
     .unwrap();
     // TD3's networks and collection as small as SAC's.
     if let Some(t) = c.td3.as_mut() {
-        (t.hidden, t.batch_size) = (vec![16, 16], 32);
-        (t.learning_starts, t.buffer_size) = (200, 5000);
+        (t.hidden, t.batch_size, t.buffer_size) = (vec![16, 16], 32, 5000);
+        c.learner.learning_starts = 200;
     }
     c
 }

@@ -36,8 +36,8 @@ fn cfg(algo: Algo, steps: u64) -> TrainConfig {
     .unwrap();
     // TD3's networks and collection as small as SAC's.
     if let Some(t) = c.td3.as_mut() {
-        (t.hidden, t.batch_size) = (vec![16, 16], 32);
-        (t.learning_starts, t.buffer_size) = (100, 10_000);
+        (t.hidden, t.batch_size, t.buffer_size) = (vec![16, 16], 32, 10_000);
+        c.learner.learning_starts = 100;
     }
     c
 }

@@ -323,7 +323,7 @@ impl Trainer {
     }
 
     /// Lines 24-27 for the ES episodes' environment steps, taken in the order
-    /// the steps are counted: after step j (j > `sac.learning_starts`),
+    /// the steps are counted: after step j (j > `learner.learning_starts`),
     /// `hybrid.updates_per_env_step` gradient steps are owed (fractions
     /// carried over), and they sample only the transitions of steps up to j.
     /// Evaluations that fall on the step grid are made in between, so an
@@ -403,11 +403,11 @@ impl Trainer {
     /// buffer, with SAC's own gradient steps. This is the one SAC collection
     /// loop of the project, and it follows Stable-Baselines3's `SAC`:
     /// - step j's action is uniform in `[low, high)` while j ≤
-    ///   `sac.learning_starts` (SB3: `num_timesteps < learning_starts`, counted
+    ///   `learner.learning_starts` (SB3: `num_timesteps < learning_starts`, counted
     ///   before the step), from its own stream (SB3: the action space's
     ///   generator), else the stochastic policy's (stream `POLICY`);
-    /// - after step j, when j > `sac.learning_starts` and j is a multiple of
-    ///   `sac.train_freq`, `sac.gradient_steps` updates; batches are drawn
+    /// - after step j, when j > `learner.learning_starts` and j is a multiple of
+    ///   `learner.train_freq`, `learner.gradient_steps` updates; batches are drawn
     ///   with replacement from what the buffer holds (SB3 samples before the
     ///   buffer holds a batch too), from the update stream (SB3: NumPy's
     ///   generator for batches, torch's for the reparameterisation noise;
