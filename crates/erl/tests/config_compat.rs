@@ -1,6 +1,9 @@
-//! Configs written before `[learner]` existed: the presets' TOML as it was
-//! (`tests/data/presets/`, written by the presets before the section was
-//! added) and committed runs' `config.toml` load and mean what they meant.
+//! `[learner]` (the learner's kind and the collection rules every learner
+//! shares) and the configs written before it existed: the presets' TOML as
+//! it was (`tests/data/presets/`, as the presets wrote it before the
+//! section) and committed runs' `config.toml` load and mean what they
+//! meant; the old keys (`sac.learning_starts`, `td3.learning_starts`, ...)
+//! mean the new ones.
 
 use std::path::{Path, PathBuf};
 
