@@ -248,7 +248,8 @@ impl Sac {
     /// the first half of [`update`](Self::update) (the temperature step and
     /// the critic step, the target critics' Polyak update at their interval);
     /// then `actor_steps` actor steps (eq. 8) at the temperature the critic
-    /// steps left. Returns the trained actor and the mean losses
+    /// steps left, each on its own batch (the engine's critic half runs for
+    /// the actor's sample on it; the critic is not stepped). Returns the trained actor and the mean losses
     /// (`losses/critic`, `losses/alpha`, `losses/actor`).
     ///
     /// The CEM searches the deterministic part of the actor (trunk and mean
@@ -296,6 +297,9 @@ impl Sac {
         let alpha = self.log_alpha.exp();
         for _ in 0..actor_steps {
             self.sample_step(buffer, rng)?;
+            // The engine's actor half uses the actor's sample on `s` that
+            // its critic half takes; the critic gradient is not applied.
+            self.critic_grads(alpha)?;
             let loss = match self.actor_grads(alpha) {
                 Ok(l) => l,
                 Err(e) => return Err(self.core.poison(e)),
