@@ -2,43 +2,20 @@
 //! the ERL scheme; the cut does not depend on the thread count, a cut run
 //! resumes bit-exactly and can be extended; the default rule is unchanged.
 
+mod common;
+
 use std::path::Path;
 
 use rpsa_erl::{Algo, Budget, TrainConfig, Trainer};
 
 fn small(algo: Algo, steps: u64, threads: usize, budget: &str) -> TrainConfig {
-    let mut sets: Vec<String> = [
-        "sac.hidden=[16, 16]",
-        "sac.batch_size=32",
-        "sac.learning_starts=200",
-        "sac.buffer_size=5000",
-        "eval.every_steps=1000",
-        "eval.episodes=2",
-        "eval.select_episodes=2",
-        "checkpoint_every_steps=1000",
-        "es.r1es.lambda=4",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .collect();
-    sets.push(format!("threads={threads}"));
-    sets.push(format!("budget={budget}"));
-    if algo.learner() == Some("td3") {
-        for s in [
-            "td3.hidden=[16, 16]",
-            "td3.batch_size=32",
-            "td3.learning_starts=200",
-            "td3.buffer_size=5000",
-        ] {
-            sets.push(s.to_string());
-        }
-    }
-    TrainConfig::resolve(
-        TrainConfig::preset(algo, "Pendulum-v1", steps, 5),
-        None,
-        &sets,
-    )
-    .unwrap()
+    let extra = [
+        "eval.select_episodes=2".to_string(),
+        "checkpoint_every_steps=1000".into(),
+        format!("threads={threads}"),
+        format!("budget={budget}"),
+    ];
+    common::pendulum(algo, steps, 5, &common::small_sets(algo, &extra))
 }
 
 fn lines(dir: &Path, name: &str) -> Vec<serde_json::Value> {

@@ -5,6 +5,8 @@
 //! learner, the network and the update. The checkpoint before either stays
 //! byte for byte as it was.
 
+mod common;
+
 use std::path::Path;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -96,37 +98,11 @@ fn factory(which: usize, fault: Fault, n: usize) -> EnvFactory {
 }
 
 fn cfg(algo: Algo, every: u64) -> TrainConfig {
-    let sets: Vec<String> = [
-        "sac.hidden=[16, 16]",
-        "sac.batch_size=32",
-        "sac.learning_starts=200",
-        "sac.buffer_size=5000",
-        "eval.every_steps=1000",
-        "eval.episodes=2",
-        "es.r1es.lambda=4",
-        "threads=1",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .chain([format!("checkpoint_every_steps={every}")])
-    .chain(
-        [
-            "td3.hidden=[16, 16]",
-            "td3.batch_size=32",
-            "td3.learning_starts=200",
-            "td3.buffer_size=5000",
-        ]
-        .iter()
-        .filter(|_| algo.learner() == Some("td3"))
-        .map(|s| s.to_string()),
-    )
-    .collect();
-    TrainConfig::resolve(
-        TrainConfig::preset(algo, "Pendulum-v1", 4000, 3),
-        None,
-        &sets,
-    )
-    .unwrap()
+    let extra = [
+        "threads=1".to_string(),
+        format!("checkpoint_every_steps={every}"),
+    ];
+    common::pendulum(algo, 4000, 3, &common::small_sets(algo, &extra))
 }
 
 /// Trains to the first checkpoint at `every` steps, then on until the fault;

@@ -3,6 +3,8 @@
 //! and resumed, ends with the event file of an uninterrupted run (up to the
 //! wall-clock times); a run without it writes none and the same logs.
 
+mod common;
+
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
@@ -10,29 +12,19 @@ use rpsa_core::tensorboard::{FILE_VERSION, read_events};
 use rpsa_erl::{Algo, TrainConfig, Trainer};
 
 fn small(steps: u64, tensorboard: bool) -> TrainConfig {
-    let sets: Vec<String> = [
-        "sac.hidden=[16, 16]",
-        "sac.batch_size=32",
-        "sac.learning_starts=200",
-        "sac.buffer_size=5000",
-        "eval.every_steps=1000",
-        "eval.episodes=2",
-        "eval.select_episodes=1",
-        "checkpoint_every_steps=1000",
-        "es.r1es.lambda=4",
-        "threads=2",
-        "grad_threads=2",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .chain([format!("log.tensorboard={tensorboard}")])
-    .collect();
-    TrainConfig::resolve(
-        TrainConfig::preset(Algo::RpsaRl, "Pendulum-v1", steps, 3),
-        None,
-        &sets,
+    let extra = [
+        "eval.select_episodes=1".to_string(),
+        "checkpoint_every_steps=1000".into(),
+        "threads=2".into(),
+        "grad_threads=2".into(),
+        format!("log.tensorboard={tensorboard}"),
+    ];
+    common::pendulum(
+        Algo::RpsaRl,
+        steps,
+        3,
+        &common::small_sets(Algo::RpsaRl, &extra),
     )
-    .unwrap()
 }
 
 /// tag -> [(step, value)] in file order.

@@ -2,51 +2,22 @@
 //! runs; results do not depend on the thread count; a run interrupted after a
 //! checkpoint and resumed ends with exactly the metrics of an uninterrupted run.
 
+mod common;
+
 use std::path::Path;
 
 use rpsa_erl::{Algo, TrainConfig, Trainer};
 
 fn small(algo: Algo, steps: u64, threads: usize) -> TrainConfig {
-    let sets: Vec<String> = [
-        "sac.hidden=[16, 16]",
-        "sac.batch_size=32",
-        "sac.learning_starts=200",
-        "sac.buffer_size=5000",
-        "eval.every_steps=1000",
-        "eval.episodes=2",
-        "checkpoint_every_steps=1000",
-        "es.r1es.lambda=4",
-    ]
-    .iter()
-    .map(|s| s.to_string())
-    .chain([
+    let mut extra = vec![
+        "checkpoint_every_steps=1000".to_string(),
         format!("threads={threads}"),
         format!("grad_threads={threads}"),
-    ])
-    .chain(
-        [
-            "td3.hidden=[16, 16]",
-            "td3.batch_size=32",
-            "td3.learning_starts=200",
-            "td3.buffer_size=5000",
-        ]
-        .iter()
-        .filter(|_| algo.learner() == Some("td3"))
-        .map(|s| s.to_string()),
-    )
-    .chain(
-        ["es.cem={lambda = 4}"]
-            .iter()
-            .filter(|_| algo.is_cem_rl())
-            .map(|s| s.to_string()),
-    )
-    .collect();
-    TrainConfig::resolve(
-        TrainConfig::preset(algo, "Pendulum-v1", steps, 7),
-        None,
-        &sets,
-    )
-    .unwrap()
+    ];
+    if algo.is_cem_rl() {
+        extra.push("es.cem={lambda = 4}".into());
+    }
+    common::pendulum(algo, steps, 7, &common::small_sets(algo, &extra))
 }
 
 fn read(dir: &Path, name: &str) -> String {
