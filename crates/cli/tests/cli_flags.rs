@@ -616,6 +616,20 @@ fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     out
 }
 
+/// `rpsa resume DIR` of a run without a checkpoint fails saying so and
+/// giving the command that restarts it in place; the run's config.toml.
+fn resume_gives_the_restart_command(dir: &Path) -> PathBuf {
+    let d = dir.to_str().unwrap();
+    let e = fails(rpsa(&["resume", d]));
+    let cfg = dir.join("config.toml");
+    let hint = format!("rpsa train --config {} --out {d} --restart", cfg.display());
+    assert!(
+        e.contains("has no checkpoint yet") && e.contains(&hint),
+        "{e}"
+    );
+    cfg
+}
+
 /// `--pause-at 0` leaves a run directory without a checkpoint: `resume` says
 /// so and gives the command that starts it afresh in place, which ends with
 /// the files of a run trained straight.
@@ -628,13 +642,7 @@ fn a_run_paused_at_step_zero_is_no_dead_end() {
     assert!(out.contains("nothing to do"), "{out}");
     assert!(!dir.join("checkpoint.bin").exists());
     let d = dir.to_str().unwrap();
-    let e = fails(rpsa(&["resume", d]));
-    let cfg = dir.join("config.toml");
-    let hint = format!("rpsa train --config {} --out {d} --restart", cfg.display());
-    assert!(
-        e.contains("has no checkpoint yet") && e.contains(&hint),
-        "{e}"
-    );
+    let cfg = resume_gives_the_restart_command(&dir);
     let cfg = cfg.to_str().unwrap();
     ok(rpsa(&[
         "train",
@@ -666,13 +674,7 @@ fn a_run_without_a_checkpoint_restarts_in_place() {
     std::fs::remove_file(dir.join("checkpoint.bin")).unwrap();
     std::fs::write(dir.join("notes.txt"), "mine").unwrap();
     let d = dir.to_str().unwrap();
-    let e = fails(rpsa(&["resume", d]));
-    let cfg = dir.join("config.toml");
-    let hint = format!("rpsa train --config {} --out {d} --restart", cfg.display());
-    assert!(
-        e.contains("has no checkpoint yet") && e.contains(&hint),
-        "{e}"
-    );
+    let cfg = resume_gives_the_restart_command(&dir);
     let e = fails(train(&dir, &args));
     assert!(e.contains("already holds a run"), "{e}");
     // The command the message gives.

@@ -36,6 +36,7 @@ from pypop7.optimizers.es.rmes import RMES
 from pypop7.optimizers.es.sepcmaes import SEPCMAES
 
 import rpsa
+from bench_es import time_block  # the same timing loop as the R1ES benchmark
 
 LAM = 10
 PYPOP7 = {"r1es": R1ES, "rmes": RMES, "lmmaes": LMMAES, "sepcmaes": SEPCMAES}
@@ -103,17 +104,6 @@ def make_fitness_only(_kind, n):
 
 
 MAKERS = {"rpsa": make_rpsa, "pypop7": make_pypop7, "fitness_only": make_fitness_only}
-
-
-def time_block(gen, seconds):
-    gen()  # warm
-    k, t0 = 0, time.perf_counter()
-    while True:
-        gen()
-        k += 1
-        dt = time.perf_counter() - t0
-        if dt >= seconds and k >= 3:
-            return dt / k, k
 
 
 def main():

@@ -202,6 +202,18 @@ macro_rules! by_inherent_methods {
         fn save_state(&self) -> Result<Vec<u8>, RlError> {
             <$t>::save_state(self)
         }
+        fn train_member(
+            &mut self,
+            x: &[f64],
+            critic_steps: usize,
+            actor_steps: usize,
+            buffer: &ReplayBuffer,
+            rng: &mut Rng,
+        ) -> Result<(Vec<f64>, Metrics), RlError> {
+            let x = to_f32("population member", x)?;
+            let (out, m) = <$t>::train_member(self, &x, critic_steps, actor_steps, buffer, rng)?;
+            Ok((out.iter().map(|&v| v as f64).collect(), m))
+        }
     };
 }
 
@@ -215,18 +227,6 @@ impl OffPolicyLearner for Sac {
         m.set("charts/alpha", self.alpha());
         m
     }
-    fn train_member(
-        &mut self,
-        x: &[f64],
-        critic_steps: usize,
-        actor_steps: usize,
-        buffer: &ReplayBuffer,
-        rng: &mut Rng,
-    ) -> Result<(Vec<f64>, Metrics), RlError> {
-        let x = to_f32("population member", x)?;
-        let (out, m) = Sac::train_member(self, &x, critic_steps, actor_steps, buffer, rng)?;
-        Ok((out.iter().map(|&v| v as f64).collect(), m))
-    }
 }
 
 impl OffPolicyLearner for Td3 {
@@ -236,18 +236,6 @@ impl OffPolicyLearner for Td3 {
     by_inherent_methods!(Td3);
     fn episode_metrics(&self) -> Metrics {
         Metrics::new()
-    }
-    fn train_member(
-        &mut self,
-        x: &[f64],
-        critic_steps: usize,
-        actor_steps: usize,
-        buffer: &ReplayBuffer,
-        rng: &mut Rng,
-    ) -> Result<(Vec<f64>, Metrics), RlError> {
-        let x = to_f32("population member", x)?;
-        let (out, m) = Td3::train_member(self, &x, critic_steps, actor_steps, buffer, rng)?;
-        Ok((out.iter().map(|&v| v as f64).collect(), m))
     }
 }
 
