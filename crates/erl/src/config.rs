@@ -761,6 +761,22 @@ impl TrainConfig {
         if self.steps == 0 {
             return bad("steps", self.steps.to_string(), ">= 1");
         }
+        // A NaN or an infinity given to a task reads as JSON null (JSON has
+        // no such numbers), which config.toml could not hold either.
+        fn holds_null(v: &serde_json::Value) -> bool {
+            match v {
+                serde_json::Value::Null => true,
+                serde_json::Value::Array(a) => a.iter().any(holds_null),
+                serde_json::Value::Object(o) => o.values().any(holds_null),
+                _ => false,
+            }
+        }
+        if let Some((k, _)) = self.env_kwargs.iter().find(|(_, v)| holds_null(v)) {
+            return Err(ErlError::Config(format!(
+                "env_kwargs.{k}: NaN and infinite numbers are not task settings; give a finite \
+                 number"
+            )));
+        }
         if !(self.es.sigma0.is_finite() && self.es.sigma0 > 0.0) {
             return bad(
                 "es.sigma0",
@@ -1312,6 +1328,21 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("line break") && e.contains("seed=3"), "{e}");
+    }
+
+    #[test]
+    fn a_non_finite_task_setting_is_refused_by_name() {
+        for v in ["nan", "inf", "-inf", "[1.0, nan]"] {
+            let e = TrainConfig::resolve(base(), None, &[format!("env_kwargs.a={v}")])
+                .unwrap_err()
+                .to_string();
+            assert!(
+                e.contains("env_kwargs.a") && e.contains("finite"),
+                "{v}: {e}"
+            );
+        }
+        let c = TrainConfig::resolve(base(), None, &["env_kwargs.a=0.5".into()]).unwrap();
+        assert!(toml::to_string(&c).unwrap().contains("a = 0.5"));
     }
 
     #[test]
