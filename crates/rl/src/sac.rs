@@ -206,20 +206,8 @@ impl Sac {
     pub fn update(&mut self, buffer: &ReplayBuffer, rng: &mut Rng) -> Result<Metrics, RlError> {
         self.core.check_update(buffer)?;
         let update = self.core.updates + 1;
-        let (bs, a) = (self.config.batch_size, self.core.act_dim());
-        buffer.sample_into(bs, rng, &mut self.core.batch)?;
-        self.core.noise.clear();
-        for _ in 0..2 * bs * a {
-            self.core.noise.push(StandardNormal.sample(rng));
-        }
-        self.core.prepare_batch(self.config.gamma);
-        let alpha = self.log_alpha.exp();
-        let c = self.critic_grads(alpha)?;
-        let (new_log_alpha, alpha_opt, alpha_loss) = self.temperature(c.logp_mean, update)?;
-        self.core.check_critic(c.loss, update)?;
-        self.log_alpha = new_log_alpha;
-        self.alpha_opt = alpha_opt;
-        self.core.step_critic(self.config.critic_lr, update)?;
+        self.sample_step(buffer, rng)?;
+        let (c, alpha, alpha_loss) = self.critic_step(update)?;
         let actor_loss = match self.actor_grads(alpha) {
             Ok(l) => l,
             // After the critic step: an error here leaves a half-done update.
@@ -280,13 +268,7 @@ impl Sac {
         for _ in 0..critic_steps {
             let update = self.core.updates + 1;
             self.sample_step(buffer, rng)?;
-            let alpha = self.log_alpha.exp();
-            let c = self.critic_grads(alpha)?;
-            let (new_log_alpha, alpha_opt, alpha_loss) = self.temperature(c.logp_mean, update)?;
-            self.core.check_critic(c.loss, update)?;
-            self.log_alpha = new_log_alpha;
-            self.alpha_opt = alpha_opt;
-            self.core.step_critic(self.config.critic_lr, update)?;
+            let (c, _, alpha_loss) = self.critic_step(update)?;
             if update.is_multiple_of(self.config.target_update_interval as u64) {
                 polyak(&mut self.target, &self.core.critic, self.config.tau);
             }
@@ -317,6 +299,21 @@ impl Sac {
             m.set("losses/actor", aloss / actor_steps as f64);
         }
         Ok((self.core.actor.data.clone(), m))
+    }
+
+    /// The first half of update `update` on the prepared batch, at the
+    /// current temperature α: the critic's gradient, the temperature step and
+    /// the critic step (both checked before either is applied). Returns the
+    /// critic half, that α and the temperature's loss.
+    fn critic_step(&mut self, update: u64) -> Result<(engine::CriticHalf, f32, f32), RlError> {
+        let alpha = self.log_alpha.exp();
+        let c = self.critic_grads(alpha)?;
+        let (new_log_alpha, alpha_opt, alpha_loss) = self.temperature(c.logp_mean, update)?;
+        self.core.check_critic(c.loss, update)?;
+        self.log_alpha = new_log_alpha;
+        self.alpha_opt = alpha_opt;
+        self.core.step_critic(self.config.critic_lr, update)?;
+        Ok((c, alpha, alpha_loss))
     }
 
     /// A batch from `buffer` and its reparameterisation noise (for `s` and

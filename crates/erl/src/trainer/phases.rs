@@ -287,11 +287,7 @@ impl Trainer {
                 injection: r.injected.clone().map(|x| (x, r.episodes[r.lambda].ret)),
             })?;
         }
-        let (mean_ret, _) = mean_std(&returns);
-        let best = returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-        g.metrics
-            .set("charts/best_return", best)
-            .set("charts/mean_return", mean_ret);
+        return_charts(&mut g.metrics, &returns);
         g.metrics
             .set("es/lambda", r.lambda as f64)
             .set("es/sigma", es.sigma());
@@ -308,11 +304,7 @@ impl Trainer {
         })?;
         let whole = &r.returns()[..r.complete.min(r.lambda)];
         if !whole.is_empty() {
-            let (mean_ret, _) = mean_std(whole);
-            let best = whole.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-            g.metrics
-                .set("charts/best_return", best)
-                .set("charts/mean_return", mean_ret);
+            return_charts(&mut g.metrics, whole);
         }
         g.metrics
             .set("es/lambda", r.lambda as f64)
@@ -768,6 +760,14 @@ impl Trainer {
 /// A learner's error, with the learner's kind in front where it is a
 /// numerical fault of an update (a non-finite loss, gradient or parameter,
 /// each naming its network and the update).
+/// `charts/best_return` and `charts/mean_return` of a generation's returns.
+fn return_charts(m: &mut Metrics, returns: &[f64]) {
+    let (mean_ret, _) = mean_std(returns);
+    let best = returns.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    m.set("charts/best_return", best)
+        .set("charts/mean_return", mean_ret);
+}
+
 fn learner_error(kind: &str, e: rpsa_agents::RlError) -> ErlError {
     use rpsa_agents::RlError as E;
     match e {
