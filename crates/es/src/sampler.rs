@@ -108,6 +108,90 @@ fn box_muller(a: u64, b: u64) -> (f64, f64) {
     (radius * cos, radius * sin)
 }
 
+/// The generators' step of every lane: one implementation per instruction set where the
+/// compiler's own vectorisation falls short. Each is the same integer
+/// arithmetic, so every one gives the same words.
+trait Words {
+    /// Whether blocks go two at a time through the transform ([`NormalStream::block2`]).
+    const PAIRED: bool;
+    /// One xoshiro256++ step of every lane of `s` (`s[w][l]`: word w of lane l).
+    fn next(s: &mut [[u64; LANES]; 4]) -> [u64; LANES];
+}
+
+/// Plain lane loops: SSE2 and AVX-512 (whose `vprolq` the compiler uses)
+/// vectorise them.
+struct Portable;
+
+impl Words for Portable {
+    const PAIRED: bool = false;
+
+    #[inline(always)]
+    fn next(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
+        let [s0, s1, s2, s3] = s;
+        let mut out = [0u64; LANES];
+        for l in 0..LANES {
+            out[l] = s0[l]
+                .wrapping_add(s3[l])
+                .rotate_left(23)
+                .wrapping_add(s0[l]);
+            let t = s1[l] << 17;
+            s2[l] ^= s0[l];
+            s3[l] ^= s1[l];
+            s1[l] ^= s2[l];
+            s0[l] ^= s3[l];
+            s2[l] ^= t;
+            s3[l] = s3[l].rotate_left(45);
+        }
+        out
+    }
+}
+
+/// AVX2 has no 64-bit rotate, and for the plain loops the compiler steps the
+/// eight generators one by one in scalar registers; here they go four to a
+/// register, a rotate being two shifts and an or.
+/// `cargo bench -p rpsa-es --bench normal`.
+#[cfg(target_arch = "x86_64")]
+struct Avx2Words;
+
+#[cfg(target_arch = "x86_64")]
+impl Words for Avx2Words {
+    const PAIRED: bool = true;
+
+    #[inline(always)]
+    fn next(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
+        use std::arch::x86_64::{
+            __m256i, _mm256_add_epi64, _mm256_loadu_si256, _mm256_or_si256, _mm256_slli_epi64,
+            _mm256_srli_epi64, _mm256_storeu_si256, _mm256_xor_si256,
+        };
+        let mut out = [0u64; LANES];
+        // SAFETY: `Avx2Words` runs only in `run_on_avx2` for `Isa::Avx2`,
+        // which `isa_dispatch!` checked the CPU has; every load and store is
+        // of 4 u64 inside an array of 8 (offsets 0 and 4).
+        unsafe {
+            for h in [0, 4] {
+                let ld = |w: &[u64; LANES]| _mm256_loadu_si256(w.as_ptr().add(h).cast::<__m256i>());
+                let (s0, s1, s2, s3) = (ld(&s[0]), ld(&s[1]), ld(&s[2]), ld(&s[3]));
+                let sum = _mm256_add_epi64(s0, s3);
+                let rot23 =
+                    _mm256_or_si256(_mm256_slli_epi64::<23>(sum), _mm256_srli_epi64::<41>(sum));
+                let word = _mm256_add_epi64(rot23, s0);
+                let t = _mm256_slli_epi64::<17>(s1);
+                let s2 = _mm256_xor_si256(s2, s0);
+                let s3 = _mm256_xor_si256(s3, s1);
+                let s1 = _mm256_xor_si256(s1, s2);
+                let s0 = _mm256_xor_si256(s0, s3);
+                let s2 = _mm256_xor_si256(s2, t);
+                let s3 = _mm256_or_si256(_mm256_slli_epi64::<45>(s3), _mm256_srli_epi64::<19>(s3));
+                for (w, v) in s.iter_mut().zip([s0, s1, s2, s3]) {
+                    _mm256_storeu_si256(w.as_mut_ptr().add(h).cast::<__m256i>(), v);
+                }
+                _mm256_storeu_si256(out.as_mut_ptr().add(h).cast::<__m256i>(), word);
+            }
+        }
+        out
+    }
+}
+
 /// A stream of standard normals; see the module docs.
 #[derive(Debug, Clone)]
 pub struct NormalStream {
@@ -148,32 +232,11 @@ impl NormalStream {
         }
     }
 
-    /// One xoshiro256++ step of every lane.
-    #[inline(always)]
-    fn next_words(&mut self) -> [u64; LANES] {
-        let [s0, s1, s2, s3] = &mut self.s;
-        let mut out = [0u64; LANES];
-        for l in 0..LANES {
-            out[l] = s0[l]
-                .wrapping_add(s3[l])
-                .rotate_left(23)
-                .wrapping_add(s0[l]);
-            let t = s1[l] << 17;
-            s2[l] ^= s0[l];
-            s3[l] ^= s1[l];
-            s1[l] ^= s2[l];
-            s0[l] ^= s3[l];
-            s2[l] ^= t;
-            s3[l] = s3[l].rotate_left(45);
-        }
-        out
-    }
-
     /// The next 16 normals: lane l's pair goes to `out[l]` and `out[8 + l]`.
     #[inline(always)]
-    fn block(&mut self, out: &mut [f64]) {
-        let a = self.next_words();
-        let b = self.next_words();
+    fn block<W: Words>(&mut self, out: &mut [f64]) {
+        let a = W::next(&mut self.s);
+        let b = W::next(&mut self.s);
         let (lo, hi) = out[..BLOCK].split_at_mut(LANES);
         for l in 0..LANES {
             let (z1, z2) = box_muller(a[l], b[l]);
@@ -182,22 +245,54 @@ impl NormalStream {
         }
     }
 
+    /// The next two blocks (32 normals) in one pass of 16 lanes: the same
+    /// values as two [`block`](Self::block) calls (lanes are independent),
+    /// with twice the independent work in flight for the polynomials'
+    /// dependency chains.
     #[inline(always)]
-    fn fill_generic(&mut self, out: &mut [f64]) {
+    fn block2<W: Words>(&mut self, out: &mut [f64]) {
+        const K: usize = 2;
+        let mut a = [0u64; K * LANES];
+        let mut b = [0u64; K * LANES];
+        for k in 0..K {
+            a[k * LANES..(k + 1) * LANES].copy_from_slice(&W::next(&mut self.s));
+            b[k * LANES..(k + 1) * LANES].copy_from_slice(&W::next(&mut self.s));
+        }
+        let mut c = [0.0; K * LANES];
+        let mut s = [0.0; K * LANES];
+        for l in 0..K * LANES {
+            (c[l], s[l]) = box_muller(a[l], b[l]);
+        }
+        for k in 0..K {
+            let o = &mut out[k * BLOCK..(k + 1) * BLOCK];
+            o[..LANES].copy_from_slice(&c[k * LANES..(k + 1) * LANES]);
+            o[LANES..].copy_from_slice(&s[k * LANES..(k + 1) * LANES]);
+        }
+    }
+
+    #[inline(always)]
+    fn fill_generic<W: Words>(&mut self, out: &mut [f64]) {
         let mut out = out;
         // Leftovers of the last block first.
         let take = (BLOCK - self.pos).min(out.len());
         out[..take].copy_from_slice(&self.buf[self.pos..self.pos + take]);
         self.pos += take;
         out = &mut out[take..];
+        if W::PAIRED {
+            let mut pairs = out.chunks_exact_mut(2 * BLOCK);
+            for c in &mut pairs {
+                self.block2::<W>(c);
+            }
+            out = pairs.into_remainder();
+        }
         let mut chunks = out.chunks_exact_mut(BLOCK);
         for c in &mut chunks {
-            self.block(c);
+            self.block::<W>(c);
         }
         let rest = chunks.into_remainder();
         if !rest.is_empty() {
             let mut buf = [0.0; BLOCK];
-            self.block(&mut buf);
+            self.block::<W>(&mut buf);
             self.buf = buf;
             rest.copy_from_slice(&self.buf[..rest.len()]);
             self.pos = rest.len();
@@ -207,11 +302,11 @@ impl NormalStream {
     /// `out[j] = m[j] + a z_j + b p[j]` with z the next `out.len()` normals
     /// (Algorithm 1 line 8 with `a = σ√(1−c_cov)`, `b = σ√c_cov r`).
     #[inline(always)]
-    fn affine_generic(&mut self, out: &mut [f64], m: &[f64], p: &[f64], a: f64, b: f64) {
+    fn affine_generic<W: Words>(&mut self, out: &mut [f64], m: &[f64], p: &[f64], a: f64, b: f64) {
         assert!(m.len() == out.len() && p.len() == out.len());
         // In L1-sized pieces: normals first, then the affine map while hot.
         for ((o, m), p) in out.chunks_mut(512).zip(m.chunks(512)).zip(p.chunks(512)) {
-            self.fill_generic(o);
+            self.fill_generic::<W>(o);
             for ((o, &m), &p) in o.iter_mut().zip(m).zip(p) {
                 *o = m + a * *o + b * p;
             }
@@ -231,7 +326,7 @@ impl NormalStream {
     /// The next normal.
     pub fn next_normal(&mut self) -> f64 {
         let mut z = [0.0];
-        self.fill_generic(&mut z);
+        self.fill_generic::<Portable>(&mut z);
         z[0]
     }
 }
@@ -249,10 +344,10 @@ enum Kernel<'a> {
 }
 
 #[inline(always)]
-fn run_kernel(k: Kernel<'_>) {
+fn run_kernel<W: Words>(k: Kernel<'_>) {
     match k {
-        Kernel::Fill(st, out) => st.fill_generic(out),
-        Kernel::Affine(st, out, m, p, a, b) => st.affine_generic(out, m, p, a, b),
+        Kernel::Fill(st, out) => st.fill_generic::<W>(out),
+        Kernel::Affine(st, out, m, p, a, b) => st.affine_generic::<W>(out, m, p, a, b),
     }
 }
 
@@ -261,8 +356,24 @@ fn run_kernel(k: Kernel<'_>) {
 pub use rpsa_core::Isa;
 
 rpsa_core::isa_dispatch! {
-    /// [`run_kernel`] compiled for `isa` (panics if the CPU lacks it).
-    fn run_on(k: Kernel<'_>) => run_kernel;
+    /// [`run_kernel`] with the portable generator step, compiled for `isa`
+    /// (panics if the CPU lacks it).
+    fn run_on_portable(k: Kernel<'_>) => run_kernel::<Portable>;
+}
+
+#[cfg(target_arch = "x86_64")]
+rpsa_core::isa_dispatch! {
+    /// [`run_kernel`] with the AVX2 generator step; called for [`Isa::Avx2`]
+    /// only (its other copies are never run).
+    fn run_on_avx2(k: Kernel<'_>) => run_kernel::<Avx2Words>;
+}
+
+fn run_on(isa: Isa, k: Kernel<'_>) {
+    match isa {
+        #[cfg(target_arch = "x86_64")]
+        Isa::Avx2 => run_on_avx2(isa, k),
+        _ => run_on_portable(isa, k),
+    }
 }
 
 fn dispatch(k: Kernel<'_>) {
