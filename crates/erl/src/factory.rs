@@ -12,11 +12,14 @@ use crate::ErlError;
 use crate::config::TrainConfig;
 
 /// Builds the ES of a run through the strategy registry: the kind and λ rule
-/// of `[es]`, its seed from the run's, maximising. The trainer and the MPI
-/// replicas build it here, so that both hold the same strategy.
+/// of `[es]`, its seed from the run's, maximising, sampling on the run's
+/// thread count (the population does not depend on it). The trainer and the
+/// MPI replicas build it here, so that both hold the same strategy.
 pub(crate) fn build_es(cfg: &TrainConfig, m0: Vec<f64>) -> Result<Box<dyn DynStrategy>, ErlError> {
     let es_cfg = cfg.es.es_config(sub_seed(cfg.seed, streams::ES), m0)?;
-    Ok(rpsa_es::registry::build(&es_cfg)?)
+    let mut es = rpsa_es::registry::build(&es_cfg)?;
+    es.set_threads(Some(rollout_threads(cfg)));
+    Ok(es)
 }
 
 /// Rollout worker threads of a run (`threads = 0`: all cores).

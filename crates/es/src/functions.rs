@@ -11,19 +11,27 @@ use serde::{Deserialize, Serialize};
 
 use crate::EsError;
 
-/// `Σ x_i²` (in eight interleaved partial sums, which the compiler
-/// vectorises, added pairwise at the end; as accurate as the plain sum or
-/// better).
+/// `Σ x_i²`, as [`dot`]`(x, x)`.
 pub fn sphere(x: &[f64]) -> f64 {
+    dot(x, x)
+}
+
+/// `Σ x_i y_i` over the shorter of the two, in eight interleaved partial sums
+/// (which the compiler vectorises; a plain sum is one dependent add per
+/// element) added pairwise at the end; as accurate as the plain sum or better.
+pub fn dot(x: &[f64], y: &[f64]) -> f64 {
+    let n = x.len().min(y.len());
+    let (x, y) = (&x[..n], &y[..n]);
     let mut acc = [0.0f64; 8];
-    let mut chunks = x.chunks_exact(8);
-    for c in &mut chunks {
-        for (a, v) in acc.iter_mut().zip(c) {
-            *a += v * v;
+    let mut xs = x.chunks_exact(8);
+    let mut ys = y.chunks_exact(8);
+    for (cx, cy) in (&mut xs).zip(&mut ys) {
+        for ((a, u), v) in acc.iter_mut().zip(cx).zip(cy) {
+            *a += u * v;
         }
     }
-    for (a, v) in acc.iter_mut().zip(chunks.remainder()) {
-        *a += v * v;
+    for ((a, u), v) in acc.iter_mut().zip(xs.remainder()).zip(ys.remainder()) {
+        *a += u * v;
     }
     ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]))
 }

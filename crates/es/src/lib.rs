@@ -24,6 +24,7 @@ pub mod lambda;
 pub mod lmmaes;
 pub mod nonfinite;
 pub mod openai_es;
+pub mod parallel;
 pub mod r1es;
 pub mod ranking;
 pub mod registry;

@@ -37,7 +37,9 @@ use serde::{Deserialize, Serialize};
 use crate::EsError;
 use crate::error::bad;
 use crate::error::check_vectors;
+use crate::functions::dot;
 use crate::lambda::Resizable;
+use crate::parallel::{for_each_candidate, sampling_threads};
 use crate::r1es::default_lambda;
 use crate::ranking::{WeightScheme, argsort, recombination_weights};
 use crate::sampler::NormalStream;
@@ -112,6 +114,7 @@ pub struct Lmmaes {
     d: Vec<f64>,
     asked: bool,
     idx: Vec<usize>,
+    threads: Option<usize>,
 }
 
 /// PyPop7's guard: `1 − c` when it is ≥ 0, else 0.5; `√(μ_eff c (2 − c))`
@@ -169,6 +172,7 @@ impl Lmmaes {
             d: Vec::new(),
             asked: false,
             idx: Vec::new(),
+            threads: None,
         })
     }
 
@@ -205,7 +209,7 @@ impl Lmmaes {
     fn transform(paths: &[f64], c_d: &[f64], n: usize, k: usize, d: &mut [f64]) {
         for j in 0..k {
             let mj = &paths[j * n..(j + 1) * n];
-            let dot: f64 = mj.iter().zip(d.iter()).map(|(a, b)| a * b).sum();
+            let dot = dot(mj, d);
             let c = c_d[j];
             for (di, &mi) in d.iter_mut().zip(mj) {
                 *di = (1.0 - c) * *di + c * mi * dot;
@@ -225,24 +229,18 @@ impl Strategy for Lmmaes {
             self.pop.resize(lambda);
             self.z.resize(lambda * n, 0.0);
             self.d.resize(lambda * n, 0.0);
-            let t = self.state.generation;
-            let sigma = self.state.sigma;
-            for i in 0..lambda {
-                let z = &mut self.z[i * n..(i + 1) * n];
-                NormalStream::new(self.cfg.seed, &[streams::ES, t, i as u64]).fill(z);
-                let d = &mut self.d[i * n..(i + 1) * n];
+            let (t, sigma, seed) = (self.state.generation, self.state.sigma, self.cfg.seed);
+            let (paths, c_d, mean) = (&self.state.paths[..], &self.c_d[..], &self.state.mean[..]);
+            let threads = sampling_threads(self.threads, lambda, n);
+            let bufs = [&mut self.z[..], &mut self.d[..], self.pop.as_flat_mut()];
+            for_each_candidate(threads, lambda, bufs, |i, [z, d, x]| {
+                NormalStream::new(seed, &[streams::ES, t, i as u64]).fill(z);
                 d.copy_from_slice(z);
-                Self::transform(&self.state.paths, &self.c_d, n, k, d);
-                for ((x, &di), &mi) in self
-                    .pop
-                    .get_mut(i)
-                    .iter_mut()
-                    .zip(d.iter())
-                    .zip(&self.state.mean)
-                {
+                Self::transform(paths, c_d, n, k, d);
+                for ((x, &di), &mi) in x.iter_mut().zip(d.iter()).zip(mean) {
                     *x = mi + sigma * di;
                 }
-            }
+            });
             self.asked = true;
         }
         &self.pop
@@ -262,8 +260,8 @@ impl Strategy for Lmmaes {
         for j in (0..k).rev() {
             let mj = &self.state.paths[j * n..(j + 1) * n];
             let c = self.c_d[j];
-            let mm: f64 = mj.iter().map(|v| v * v).sum();
-            let dot: f64 = mj.iter().zip(&z).map(|(a, b)| a * b).sum();
+            let mm = dot(mj, mj);
+            let dot = dot(mj, &z);
             let g = c * dot / ((1.0 - c) + c * mm);
             for (zi, &mi) in z.iter_mut().zip(mj) {
                 *zi = (*zi - g * mi) / (1.0 - c);
@@ -345,6 +343,9 @@ impl Strategy for Lmmaes {
     }
     fn state(&self) -> LmmaesState {
         self.state.clone()
+    }
+    fn set_threads(&mut self, threads: Option<usize>) {
+        self.threads = threads.map(|t| t.max(1));
     }
 
     fn set_state(&mut self, state: LmmaesState) -> Result<(), EsError> {

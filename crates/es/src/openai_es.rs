@@ -53,6 +53,7 @@ use serde::{Deserialize, Serialize};
 use crate::EsError;
 use crate::error::{bad, check_vectors};
 use crate::lambda::Resizable;
+use crate::parallel::{for_each_candidate, sampling_threads};
 use crate::r1es::default_lambda;
 use crate::ranking::argsort;
 use crate::sampler::NormalStream;
@@ -129,6 +130,7 @@ pub struct OpenAiEs {
     injected: Vec<bool>,
     asked: bool,
     idx: Vec<usize>,
+    threads: Option<usize>,
 }
 
 /// The centred ranks `rank(R_i)/(λ − 1) − ½` of the returns `R = −f`, from
@@ -169,6 +171,7 @@ impl OpenAiEs {
             injected: Vec::new(),
             asked: false,
             idx: Vec::new(),
+            threads: None,
         })
     }
 
@@ -239,27 +242,29 @@ impl Strategy for OpenAiEs {
             self.eps.resize(lambda * n, 0.0);
             self.injected.clear();
             self.injected.resize(lambda, false);
-            let t = self.state.generation;
-            let (theta, sigma) = (&self.state.mean, self.state.sigma);
-            for k in 0..half {
-                let (lo, hi) = self.eps.split_at_mut(half * n);
-                let (plus, minus) = (&mut lo[k * n..(k + 1) * n], &mut hi[k * n..(k + 1) * n]);
-                NormalStream::new(self.cfg.seed, &[streams::ES, t, k as u64]).fill(plus);
+            let (t, seed) = (self.state.generation, self.cfg.seed);
+            let (theta, sigma) = (&self.state.mean[..], self.state.sigma);
+            let (eps_plus, eps_minus) = self.eps.split_at_mut(half * n);
+            let (x_plus, x_minus) = self.pop.as_flat_mut().split_at_mut(half * n);
+            let bufs = [
+                eps_plus,
+                &mut eps_minus[..half * n],
+                x_plus,
+                &mut x_minus[..half * n],
+            ];
+            let threads = sampling_threads(self.threads, lambda, n);
+            for_each_candidate(threads, half, bufs, |k, [plus, minus, xp, xm]| {
+                NormalStream::new(seed, &[streams::ES, t, k as u64]).fill(plus);
                 for (e, &p) in minus.iter_mut().zip(plus.iter()) {
                     *e = -p;
                 }
-                for (x, (&e, &m)) in self.pop.get_mut(k).iter_mut().zip(plus.iter().zip(theta)) {
+                for (x, (&e, &m)) in xp.iter_mut().zip(plus.iter().zip(theta)) {
                     *x = m + sigma * e;
                 }
-                for (x, (&e, &m)) in self
-                    .pop
-                    .get_mut(k + half)
-                    .iter_mut()
-                    .zip(minus.iter().zip(theta))
-                {
+                for (x, (&e, &m)) in xm.iter_mut().zip(minus.iter().zip(theta)) {
                     *x = m + sigma * e;
                 }
-            }
+            });
             self.asked = true;
         }
         &self.pop
@@ -345,6 +350,9 @@ impl Strategy for OpenAiEs {
         Ok(m)
     }
 
+    fn set_threads(&mut self, threads: Option<usize>) {
+        self.threads = threads.map(|t| t.max(1));
+    }
     fn mean(&self) -> &[f64] {
         &self.state.mean
     }

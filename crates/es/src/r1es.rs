@@ -26,6 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::EsError;
 use crate::error::check_finite;
 use crate::lambda::Resizable;
+use crate::parallel::{for_each_group, sampling_threads};
 use crate::ranking::{
     WeightScheme, argsort, parents, recombination_weights, success_rank_difference,
 };
@@ -84,9 +85,7 @@ impl Default for R1esConfig {
     }
 }
 
-/// With automatic threading (see [`R1es::set_threads`]), populations of at
-/// least this many coordinates (λ n) are sampled on several threads.
-pub const PARALLEL_MIN_COORDS: usize = 1 << 18;
+pub use crate::parallel::PARALLEL_MIN_COORDS;
 
 /// Coordinates per block when sampling (m and p of a block stay in L1/L2).
 const SAMPLE_BLOCK: usize = 2048;
@@ -259,18 +258,6 @@ impl R1es {
         self.threads = threads.map(|t| t.max(1));
     }
 
-    /// Threads `ask` uses for a population of `lambda` candidates.
-    fn sampling_threads(&self, lambda: usize) -> usize {
-        let t = match self.threads {
-            Some(t) => t,
-            None if lambda * self.dim >= PARALLEL_MIN_COORDS => {
-                std::thread::available_parallelism().map_or(1, |t| t.get())
-            }
-            None => 1,
-        };
-        t.clamp(1, lambda.max(1))
-    }
-
     /// Samples candidates `first..first + rows.len()/n` of generation `t` into
     /// `rows` (Algorithm 1 lines 7-8): `x = m + σ (√(1−c_cov) z + √c_cov r p)`,
     /// z ~ N(0, I), r ~ N(0, 1), all from the normal stream `(seed, ES, t, i)`
@@ -318,30 +305,10 @@ impl R1es {
         let a = self.state.sigma * (1.0 - self.c_cov).sqrt();
         let b0 = self.state.sigma * self.c_cov.sqrt();
         let (mean, path) = (&self.state.mean[..], &self.state.path[..]);
-        let threads = self.sampling_threads(lambda);
-        if threads == 1 {
-            Self::sample_rows(seed, t, 0, mean, path, a, b0, rows);
-        } else {
-            // Contiguous groups of candidates, one per thread.
-            std::thread::scope(|scope| {
-                let mut rest = rows;
-                let mut first = 0;
-                for k in 0..threads {
-                    let count = (lambda - first) / (threads - k);
-                    let (mine, tail) = rest.split_at_mut(count * n);
-                    rest = tail;
-                    let start = first;
-                    first += count;
-                    if k + 1 == threads {
-                        Self::sample_rows(seed, t, start, mean, path, a, b0, mine);
-                    } else {
-                        scope.spawn(move || {
-                            Self::sample_rows(seed, t, start, mean, path, a, b0, mine)
-                        });
-                    }
-                }
-            });
-        }
+        let threads = sampling_threads(self.threads, lambda, n);
+        for_each_group(threads, lambda, [rows], |first, [mine]| {
+            Self::sample_rows(seed, t, first, mean, path, a, b0, mine)
+        });
     }
 
     /// Eqs. (11)-(20) from the fitness of the population `pop` (λ rows of n,

@@ -50,6 +50,7 @@ use serde::{Deserialize, Serialize};
 use crate::EsError;
 use crate::error::{bad, check_finite};
 use crate::lambda::Resizable;
+use crate::parallel::{for_each_group, sampling_threads};
 use crate::r1es::{R1es, R1esConfig, R1esState};
 use crate::ranking::WeightScheme;
 use crate::sampler::NormalStream;
@@ -130,8 +131,7 @@ pub struct Rmes {
     recorded: Vec<u64>,
     pop: Population,
     asked: bool,
-    /// Σ_i σ b a^{m−i} r_i p̂_i of one candidate (reused).
-    low_rank: Vec<f64>,
+    threads: Option<usize>,
 }
 
 impl Rmes {
@@ -181,7 +181,7 @@ impl Rmes {
             recorded: vec![0; m],
             pop: Population::new(dim),
             asked: false,
-            low_rank: vec![0.0; dim],
+            threads: None,
             cfg,
         })
     }
@@ -312,26 +312,32 @@ impl Strategy for Rmes {
             let t = self.inner.generation();
             let st = self.inner.state_ref();
             let sigma = st.sigma;
-            let a_m = self.a.powi(m as i32);
-            for k in 0..lambda {
-                let mut stream = NormalStream::new(self.cfg.seed, &[streams::ES, t, k as u64]);
-                self.low_rank.iter_mut().for_each(|v| *v = 0.0);
-                for i in 1..=m {
-                    let r = stream.next_normal();
-                    let scale = sigma * self.b * self.a.powi((m - i) as i32) * r;
-                    let p = &self.paths[(i - 1) * n..i * n];
-                    for (v, &pj) in self.low_rank.iter_mut().zip(p) {
-                        *v += scale * pj;
+            let (a, b, seed) = (self.a, self.b, self.cfg.seed);
+            let a_m = a.powi(m as i32);
+            let (paths, mean) = (&self.paths[..], &st.mean[..]);
+            let threads = sampling_threads(self.threads, lambda, n);
+            for_each_group(
+                threads,
+                lambda,
+                [self.pop.as_flat_mut()],
+                |first, [rows]| {
+                    // Σ_i σ b a^{m−i} r_i p̂_i of one candidate.
+                    let mut low_rank = vec![0.0; n];
+                    for (k, row) in (first..).zip(rows.chunks_exact_mut(n)) {
+                        let mut stream = NormalStream::new(seed, &[streams::ES, t, k as u64]);
+                        low_rank.iter_mut().for_each(|v| *v = 0.0);
+                        for i in 1..=m {
+                            let r = stream.next_normal();
+                            let scale = sigma * b * a.powi((m - i) as i32) * r;
+                            let p = &paths[(i - 1) * n..i * n];
+                            for (v, &pj) in low_rank.iter_mut().zip(p) {
+                                *v += scale * pj;
+                            }
+                        }
+                        stream.fill_affine(row, mean, &low_rank, sigma * a_m, 1.0);
                     }
-                }
-                stream.fill_affine(
-                    self.pop.get_mut(k),
-                    &st.mean,
-                    &self.low_rank,
-                    sigma * a_m,
-                    1.0,
-                );
-            }
+                },
+            );
             self.asked = true;
         }
         &self.pop
@@ -390,6 +396,9 @@ impl Strategy for Rmes {
         Ok(metrics)
     }
 
+    fn set_threads(&mut self, threads: Option<usize>) {
+        self.threads = threads.map(|t| t.max(1));
+    }
     fn mean(&self) -> &[f64] {
         self.inner.mean()
     }

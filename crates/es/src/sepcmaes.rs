@@ -39,6 +39,7 @@ use crate::EsError;
 use crate::error::bad;
 use crate::error::check_vectors;
 use crate::lambda::Resizable;
+use crate::parallel::{for_each_candidate, sampling_threads};
 use crate::r1es::default_lambda;
 use crate::ranking::{WeightScheme, argsort, recombination_weights};
 use crate::sampler::NormalStream;
@@ -123,6 +124,7 @@ pub struct SepCmaes {
     z: Vec<f64>,
     asked: bool,
     idx: Vec<usize>,
+    threads: Option<usize>,
 }
 
 impl SepCmaes {
@@ -179,6 +181,7 @@ impl SepCmaes {
             z: Vec::new(),
             asked: false,
             idx: Vec::new(),
+            threads: None,
         })
     }
 
@@ -228,20 +231,16 @@ impl Strategy for SepCmaes {
             let (lambda, n) = (self.state.lambda, self.dim);
             self.pop.resize(lambda);
             self.z.resize(lambda * n, 0.0);
-            let t = self.state.generation;
-            let sigma = self.state.sigma;
-            for k in 0..lambda {
-                let z = &mut self.z[k * n..(k + 1) * n];
-                NormalStream::new(self.cfg.seed, &[streams::ES, t, k as u64]).fill(z);
-                let x = self.pop.get_mut(k);
-                for ((xi, (&zi, &di)), &mi) in x
-                    .iter_mut()
-                    .zip(z.iter().zip(&self.d))
-                    .zip(&self.state.mean)
-                {
+            let (t, sigma, seed) = (self.state.generation, self.state.sigma, self.cfg.seed);
+            let (d, mean) = (&self.d[..], &self.state.mean[..]);
+            let threads = sampling_threads(self.threads, lambda, n);
+            let bufs = [&mut self.z[..], self.pop.as_flat_mut()];
+            for_each_candidate(threads, lambda, bufs, |k, [z, x]| {
+                NormalStream::new(seed, &[streams::ES, t, k as u64]).fill(z);
+                for ((xi, (&zi, &di)), &mi) in x.iter_mut().zip(z.iter().zip(d)).zip(mean) {
                     *xi = mi + sigma * di * zi;
                 }
-            }
+            });
             self.asked = true;
         }
         &self.pop
@@ -333,6 +332,9 @@ impl Strategy for SepCmaes {
         Ok(m)
     }
 
+    fn set_threads(&mut self, threads: Option<usize>) {
+        self.threads = threads.map(|t| t.max(1));
+    }
     fn mean(&self) -> &[f64] {
         &self.state.mean
     }

@@ -17,8 +17,10 @@ median seconds per generation and the ratios to rpsa.
 """
 import argparse
 import json
+import sys
 import statistics
 import time
+from pathlib import Path
 
 import cma
 import numpy as np
@@ -26,6 +28,9 @@ from pypop7.benchmarks.base_functions import sphere
 from pypop7.optimizers.es.r1es import R1ES as PyPopR1ES
 
 import rpsa
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "scripts" / "reference" / "pypop7"))
+from generations import time_block  # noqa: E402  (shared with scripts/bench/es_vs_pypop7.py)
 
 LAM = 10
 
@@ -82,17 +87,6 @@ def make_fitness_only(n):
 MAKERS = {"rpsa": make_rpsa, "pypop7": make_pypop7, "pycma_diagonal": make_pycma,
           "fitness_only": make_fitness_only}
 LIBS = ["rpsa", "pypop7", "pycma_diagonal"]
-
-
-def time_block(gen, seconds):
-    gen()  # warm
-    k, t0 = 0, time.perf_counter()
-    while True:
-        gen()
-        k += 1
-        dt = time.perf_counter() - t0
-        if dt >= seconds and k >= 3:
-            return dt / k, k
 
 
 def main():

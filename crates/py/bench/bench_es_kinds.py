@@ -26,20 +26,15 @@ Run in the venv of `scripts/setup_py.sh --bench` with the package installed
 import argparse
 import json
 import statistics
-import time
 
 import numpy as np
 from pypop7.benchmarks.base_functions import sphere
-from pypop7.optimizers.es.lmmaes import LMMAES
-from pypop7.optimizers.es.r1es import R1ES
-from pypop7.optimizers.es.rmes import RMES
-from pypop7.optimizers.es.sepcmaes import SEPCMAES
 
 import rpsa
-from bench_es import time_block  # the same timing loop as the R1ES benchmark
+from bench_es import time_block  # (importing bench_es puts scripts/reference/pypop7 on the path)
+from generations import pypop7_generation  # noqa: E402
 
 LAM = 10
-PYPOP7 = {"r1es": R1ES, "rmes": RMES, "lmmaes": LMMAES, "sepcmaes": SEPCMAES}
 
 
 def make_rpsa(kind, n):
@@ -53,45 +48,7 @@ def make_rpsa(kind, n):
 
 
 def make_pypop7(kind, n):
-    problem = {"fitness_function": sphere, "ndim_problem": n,
-               "lower_boundary": -10.0 * np.ones(n), "upper_boundary": 10.0 * np.ones(n)}
-    options = {"max_function_evaluations": np.inf, "seed_rng": 0, "sigma": 0.5,
-               "n_individuals": LAM, "verbose": False}
-    es = PYPOP7[kind](problem, options)
-    es.start_time = time.time()
-    state = list(es.initialize())
-
-    # Each is the loop body of the class's own `optimize`, restarts left out.
-    def r1es():
-        x, mean, p, s, y = state
-        y_bak = np.copy(y)
-        x, y = es.iterate(x, mean, p, y)
-        mean, p, s = es._update_distribution(x, mean, p, s, y, y_bak)
-        state[:] = [x, mean, p, s, y]
-
-    def rmes():
-        x, mean, p, s, mp, t_hat, y = state
-        y_bak = np.copy(y)
-        x, y = es.iterate(x, mean, mp, y)
-        es._n_generations += 1
-        mean, p, s, mp, t_hat = es._update_distribution(x, mean, p, s, mp, t_hat, y, y_bak)
-        state[:] = [x, mean, p, s, mp, t_hat, y]
-
-    def lmmaes():
-        z, d, mean, s, tm, y = state
-        z, d, y = es.iterate(z, d, mean, tm, y)
-        es._n_generations += 1
-        mean, s, tm = es._update_distribution(z, d, mean, s, tm, y)
-        state[:] = [z, d, mean, s, tm, y]
-
-    def sepcmaes():
-        z, x, mean, s, p, c, d, y = state
-        z, x, y = es.iterate(z, x, mean, d, y)
-        mean, s, p, c, d = es._update_distribution(z, x, s, p, c, d, y)
-        es._n_generations += 1
-        state[:] = [z, x, mean, s, p, c, d, y]
-
-    return {"r1es": r1es, "rmes": rmes, "lmmaes": lmmaes, "sepcmaes": sepcmaes}[kind]
+    return pypop7_generation(kind, n, sigma=0.5, lam=LAM)
 
 
 def make_fitness_only(_kind, n):

@@ -1,0 +1,132 @@
+//! Sampling a population on several threads: contiguous groups of
+//! candidates, one group per thread. Every candidate draws from its own
+//! normal stream `(seed, ES, t, k)` and is computed alone, so the population
+//! is the same bits whatever the number of threads.
+
+/// With automatic threading (`set_threads(None)`), populations of at least
+/// this many coordinates (λ n) are sampled on several threads.
+pub const PARALLEL_MIN_COORDS: usize = 1 << 18;
+
+/// Threads to sample `lambda` candidates of `dim` coordinates: `threads` when
+/// set, else the machine's for populations of at least
+/// [`PARALLEL_MIN_COORDS`]; never more than the candidates.
+pub(crate) fn sampling_threads(threads: Option<usize>, lambda: usize, dim: usize) -> usize {
+    let t = match threads {
+        Some(t) => t,
+        None if lambda * dim >= PARALLEL_MIN_COORDS => {
+            std::thread::available_parallelism().map_or(1, |t| t.get())
+        }
+        None => 1,
+    };
+    t.clamp(1, lambda.max(1))
+}
+
+/// Splits each buffer (λ rows, row-major) of `bufs` into `threads` contiguous
+/// groups of candidates and calls `f(first, group)` for each, where `first` is
+/// the group's first candidate and `group[b]` its rows of buffer b; the last
+/// group on the calling thread.
+pub(crate) fn for_each_group<const B: usize, F>(
+    threads: usize,
+    lambda: usize,
+    bufs: [&mut [f64]; B],
+    f: F,
+) where
+    F: Fn(usize, [&mut [f64]; B]) + Sync,
+{
+    let threads = threads.clamp(1, lambda.max(1));
+    if threads == 1 {
+        f(0, bufs);
+        return;
+    }
+    let widths: [usize; B] = std::array::from_fn(|b| bufs[b].len() / lambda);
+    std::thread::scope(|scope| {
+        let f = &f;
+        let mut rest = bufs;
+        let mut first = 0;
+        for g in 0..threads {
+            let count = (lambda - first) / (threads - g);
+            let mine: [&mut [f64]; B] = std::array::from_fn(|b| {
+                let (head, tail) = std::mem::take(&mut rest[b]).split_at_mut(count * widths[b]);
+                rest[b] = tail;
+                head
+            });
+            let start = first;
+            first += count;
+            if g + 1 == threads {
+                f(start, mine);
+            } else {
+                scope.spawn(move || f(start, mine));
+            }
+        }
+    });
+}
+
+/// Calls `f(k, rows)` for each candidate k of `lambda`, `rows[b]` its row of
+/// buffer b, over [`for_each_group`]'s groups.
+pub(crate) fn for_each_candidate<const B: usize, F>(
+    threads: usize,
+    lambda: usize,
+    bufs: [&mut [f64]; B],
+    f: F,
+) where
+    F: Fn(usize, [&mut [f64]; B]) + Sync,
+{
+    if lambda == 0 {
+        return;
+    }
+    let widths: [usize; B] = std::array::from_fn(|b| bufs[b].len() / lambda);
+    for_each_group(threads, lambda, bufs, |first, group| {
+        let count = if B == 0 || widths[0] == 0 {
+            0
+        } else {
+            group[0].len() / widths[0]
+        };
+        let mut rest = group;
+        for k in first..first + count {
+            let rows: [&mut [f64]; B] = std::array::from_fn(|b| {
+                let (head, tail) = std::mem::take(&mut rest[b]).split_at_mut(widths[b]);
+                rest[b] = tail;
+                head
+            });
+            f(k, rows);
+        }
+    });
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Every candidate's rows are the ones of its index, for any thread
+    /// count, and each is visited once.
+    #[test]
+    fn candidates_get_their_own_rows_on_any_thread_count() {
+        let (lambda, n, m) = (7, 5, 3);
+        let fill = |threads: usize| {
+            let mut a = vec![0.0; lambda * n];
+            let mut b = vec![0.0; lambda * m];
+            for_each_candidate(threads, lambda, [&mut a[..], &mut b[..]], |k, [ra, rb]| {
+                assert_eq!((ra.len(), rb.len()), (n, m));
+                ra.iter_mut().for_each(|v| *v += k as f64);
+                rb.iter_mut().for_each(|v| *v += 10.0 * k as f64);
+            });
+            (a, b)
+        };
+        let (a, b) = fill(1);
+        for k in 0..lambda {
+            assert!(a[k * n..(k + 1) * n].iter().all(|&v| v == k as f64));
+            assert!(b[k * m..(k + 1) * m].iter().all(|&v| v == 10.0 * k as f64));
+        }
+        for threads in [2, 3, 7, 16] {
+            assert_eq!(fill(threads), (a.clone(), b.clone()), "{threads} threads");
+        }
+    }
+
+    #[test]
+    fn automatic_threads_start_at_the_size_bound() {
+        assert_eq!(sampling_threads(None, 10, 100), 1);
+        assert_eq!(sampling_threads(Some(4), 10, 100), 4);
+        assert_eq!(sampling_threads(Some(40), 10, 100), 10);
+        assert_eq!(sampling_threads(Some(0), 10, 100), 1);
+    }
+}
