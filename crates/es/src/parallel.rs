@@ -45,11 +45,7 @@ pub(crate) fn for_each_group<const B: usize, F>(
         let mut first = 0;
         for g in 0..threads {
             let count = (lambda - first) / (threads - g);
-            let mine: [&mut [f64]; B] = std::array::from_fn(|b| {
-                let (head, tail) = std::mem::take(&mut rest[b]).split_at_mut(count * widths[b]);
-                rest[b] = tail;
-                head
-            });
+            let mine = take_rows(&mut rest, &widths, count);
             let start = first;
             first += count;
             if g + 1 == threads {
@@ -59,6 +55,20 @@ pub(crate) fn for_each_group<const B: usize, F>(
             }
         }
     });
+}
+
+/// The first `count` rows of each buffer of `rest` (rows of `widths[b]`),
+/// which keeps the others.
+fn take_rows<'a, const B: usize>(
+    rest: &mut [&'a mut [f64]; B],
+    widths: &[usize; B],
+    count: usize,
+) -> [&'a mut [f64]; B] {
+    std::array::from_fn(|b| {
+        let (head, tail) = std::mem::take(&mut rest[b]).split_at_mut(count * widths[b]);
+        rest[b] = tail;
+        head
+    })
 }
 
 /// Calls `f(k, rows)` for each candidate k of `lambda`, `rows[b]` its row of
@@ -83,11 +93,7 @@ pub(crate) fn for_each_candidate<const B: usize, F>(
         };
         let mut rest = group;
         for k in first..first + count {
-            let rows: [&mut [f64]; B] = std::array::from_fn(|b| {
-                let (head, tail) = std::mem::take(&mut rest[b]).split_at_mut(widths[b]);
-                rest[b] = tail;
-                head
-            });
+            let rows = take_rows(&mut rest, &widths, 1);
             f(k, rows);
         }
     });

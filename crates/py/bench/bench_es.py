@@ -17,20 +17,18 @@ median seconds per generation and the ratios to rpsa.
 """
 import argparse
 import json
-import sys
 import statistics
-import time
+import sys
 from pathlib import Path
 
 import cma
 import numpy as np
 from pypop7.benchmarks.base_functions import sphere
-from pypop7.optimizers.es.r1es import R1ES as PyPopR1ES
 
 import rpsa
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[3] / "scripts" / "reference" / "pypop7"))
-from generations import time_block  # noqa: E402  (shared with scripts/bench/es_vs_pypop7.py)
+from generations import pypop7_generation, time_block  # noqa: E402  (shared with scripts/bench/es_vs_pypop7.py)
 
 LAM = 10
 
@@ -46,22 +44,7 @@ def make_rpsa(n):
 
 
 def make_pypop7(n):
-    problem = {"fitness_function": sphere, "ndim_problem": n,
-               "lower_boundary": -10.0 * np.ones(n), "upper_boundary": 10.0 * np.ones(n)}
-    options = {"max_function_evaluations": np.inf, "seed_rng": 0, "sigma": 0.5,
-               "n_individuals": LAM, "verbose": False}
-    es = PyPopR1ES(problem, options)
-    es.start_time = time.time()
-    state = list(es.initialize())  # x, mean, p, s, y
-
-    def gen():
-        x, mean, p, s, y = state
-        y_bak = np.copy(y)
-        x, y = es.iterate(x, mean, p, y)
-        mean, p, s = es._update_distribution(x, mean, p, s, y, y_bak)
-        state[:] = [x, mean, p, s, y]
-
-    return gen
+    return pypop7_generation("r1es", n, sigma=0.5, lam=LAM)
 
 
 def make_pycma(n):
