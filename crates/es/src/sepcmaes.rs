@@ -125,7 +125,13 @@ pub struct SepCmaes {
     asked: bool,
     idx: Vec<usize>,
     threads: Option<usize>,
+    /// Buffers of `tell` kept between generations (z_w, the new mean, the
+    /// weighted (d z)²), so that it allocates nothing.
+    work: [Vec<f64>; 3],
 }
+
+/// Coordinates per piece of `ask` and per block of `tell` (in L1).
+const CHUNK: usize = 512;
 
 impl SepCmaes {
     pub fn new(cfg: SepCmaesConfig, m0: Vec<f64>, sigma0: f64) -> Result<Self, EsError> {
@@ -182,6 +188,7 @@ impl SepCmaes {
             asked: false,
             idx: Vec::new(),
             threads: None,
+            work: Default::default(),
         })
     }
 
@@ -236,9 +243,18 @@ impl Strategy for SepCmaes {
             let threads = sampling_threads(self.threads, lambda, n);
             let bufs = [&mut self.z[..], self.pop.as_flat_mut()];
             for_each_candidate(threads, lambda, bufs, |k, [z, x]| {
-                NormalStream::new(seed, &[streams::ES, t, k as u64]).fill(z);
-                for ((xi, (&zi, &di)), &mi) in x.iter_mut().zip(z.iter().zip(d)).zip(mean) {
-                    *xi = mi + sigma * di * zi;
+                let mut stream = NormalStream::new(seed, &[streams::ES, t, k as u64]);
+                // In L1-sized pieces: the normals, then x while they are hot.
+                for (((z, x), d), m) in z
+                    .chunks_mut(CHUNK)
+                    .zip(x.chunks_mut(CHUNK))
+                    .zip(d.chunks(CHUNK))
+                    .zip(mean.chunks(CHUNK))
+                {
+                    stream.fill(z);
+                    for ((xi, (&zi, &di)), &mi) in x.iter_mut().zip(z.iter().zip(d)).zip(m) {
+                        *xi = mi + sigma * di * zi;
+                    }
                 }
             });
             self.asked = true;
@@ -281,18 +297,32 @@ impl Strategy for SepCmaes {
         let n = self.dim;
         let r = self.rates;
         argsort(fitness, &mut self.idx);
-        let mut z_w = vec![0.0; n];
-        let mut mean = vec![0.0; n];
-        let mut dz_w = vec![0.0; n];
-        for (k, &w) in self.weights.iter().enumerate() {
-            let i = self.idx[k];
-            let z = &self.z[i * n..(i + 1) * n];
-            let x = self.pop.get(i);
-            for j in 0..n {
-                z_w[j] += w * z[j];
-                mean[j] += w * x[j];
-                let dz = self.d[j] * z[j];
-                dz_w[j] += w * dz * dz;
+        let [mut z_w, mut mean, mut dz_w] = std::mem::take(&mut self.work);
+        for v in [&mut z_w, &mut mean, &mut dz_w] {
+            v.clear();
+            v.resize(n, 0.0);
+        }
+        // Coordinate blocks across the parents (the sums of the block stay
+        // in L1); each coordinate adds its parents in rank order.
+        for lo in (0..n).step_by(CHUNK) {
+            let hi = (lo + CHUNK).min(n);
+            let (zw, mw, dw) = (&mut z_w[lo..hi], &mut mean[lo..hi], &mut dz_w[lo..hi]);
+            let d = &self.d[lo..hi];
+            for (k, &w) in self.weights.iter().enumerate() {
+                let i = self.idx[k];
+                let z = &self.z[i * n + lo..i * n + hi];
+                let x = &self.pop.get(i)[lo..hi];
+                for (((zw, mw), dw), ((&zj, &xj), &dj)) in zw
+                    .iter_mut()
+                    .zip(mw.iter_mut())
+                    .zip(dw.iter_mut())
+                    .zip(z.iter().zip(x).zip(d))
+                {
+                    *zw += w * zj;
+                    *mw += w * xj;
+                    let dz = dj * zj;
+                    *dw += w * dz * dz;
+                }
             }
         }
         let s_2 = (r.mu_eff * r.c_s * (2.0 - r.c_s)).sqrt();
@@ -319,7 +349,8 @@ impl Strategy for SepCmaes {
                 + r.c_cov * (1.0 - 1.0 / r.mu_eff) * dz_w[j];
         }
         self.state.sigma *= ((r.c_s / r.d_sigma) * (s_norm / self.e_chi - 1.0)).exp();
-        self.state.mean = mean;
+        let old_mean = std::mem::replace(&mut self.state.mean, mean);
+        self.work = [z_w, old_mean, dz_w];
         self.refresh_d();
         self.state.ranked.clear();
         self.state
