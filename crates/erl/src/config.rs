@@ -711,6 +711,9 @@ impl TrainConfig {
             }
             set_path(&mut value, key, v)?;
         }
+        if let Some(t) = value.as_table_mut() {
+            carry_lambda0(t);
+        }
         Self::from_value(value)
     }
 
@@ -1072,6 +1075,44 @@ fn collection_into_learner(root: &mut toml::Table) {
     }
 }
 
+/// The built-in kinds other than R1-ES that default λ to 4 + ⌊3 ln n⌋ (the
+/// CEM's default is CEM-RL's population of 10, and CEM-RL's preset has no
+/// `[es.cem]` section to write).
+const KINDS_WITH_LAMBDA: [&str; 4] = ["rmes", "lmmaes", "sepcmaes", "openai-es"];
+
+/// A run that swaps the ES of a preset (`--algo rpsa-rl --set
+/// es.kind=lmmaes`) keeps the preset's population: `[es.r1es] lambda` (λ0 =
+/// 10 in the paper's framework) becomes the new kind's `lambda` unless its
+/// section names one. Without it the kind's own default applies (4 + ⌊3 ln n⌋,
+/// 37 for a 256-256 actor on Hopper), another algorithm's budget per
+/// generation. Only for new runs (`resolve`): a run's config.toml already says
+/// what it used.
+fn carry_lambda0(root: &mut toml::Table) {
+    let Some(es) = root.get_mut("es").and_then(|v| v.as_table_mut()) else {
+        return;
+    };
+    let Some(kind) = es.get("kind").and_then(|k| k.as_str()).map(str::to_string) else {
+        return;
+    };
+    if !KINDS_WITH_LAMBDA.contains(&kind.as_str()) {
+        return;
+    }
+    let Some(l0) = es
+        .get("r1es")
+        .and_then(|r| r.get("lambda"))
+        .and_then(|l| l.as_integer())
+    else {
+        return;
+    };
+    if let Some(sec) = es
+        .entry(kind)
+        .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+        .as_table_mut()
+    {
+        sec.entry("lambda").or_insert(toml::Value::Integer(l0));
+    }
+}
+
 /// Reads `[learner]` of configs that predate it as their preset's learner,
 /// and records a pairing that another preset names under that preset's name
 /// (`rpsa-rl` with TD3 is `rpsa-td3`; see [`LearnerSection`]).
@@ -1193,6 +1234,14 @@ fn set_path(root: &mut toml::Value, key: &str, value: toml::Value) -> Result<(),
             // table is deserialised; optional keys absent from the preset are fine.
             table.insert(part.to_string(), value);
             return Ok(());
+        }
+        if !table.contains_key(*part)
+            && depth == 1
+            && parts[0] == "es"
+            && registry::is_registered(part)
+        {
+            // A kind's own section, `[es.<kind>]`, exists once it has a key.
+            table.insert(part.to_string(), toml::Value::Table(toml::Table::new()));
         }
         if !table.contains_key(*part) {
             let here = if depth == 0 {
@@ -1404,6 +1453,39 @@ mod tests {
             .unwrap_err()
             .to_string();
         assert!(e.contains("es.sepcma") && e.contains("unknown"), "{e}");
+    }
+
+    /// Swapping the ES of a preset keeps its λ0; a λ the new kind's section
+    /// names wins; CEM-RL's preset is left as it is.
+    #[test]
+    fn another_es_kind_keeps_the_presets_lambda0() {
+        let rpsa = TrainConfig::preset(Algo::RpsaRl, "Hopper-v5", 100, 0);
+        assert_eq!(rpsa.es.r1es.lambda, Some(10));
+        for kind in ["rmes", "lmmaes", "sepcmaes", "openai-es"] {
+            let c = TrainConfig::resolve(rpsa.clone(), None, &[format!("es.kind={kind}")]).unwrap();
+            assert_eq!(
+                c.es.sections[kind]["lambda"].as_integer(),
+                Some(10),
+                "{kind}"
+            );
+            let opts = c.es.es_config(0, vec![0.0; 4]).unwrap().options;
+            assert_eq!(opts["lambda"], 10, "{kind}");
+            let c = TrainConfig::resolve(
+                rpsa.clone(),
+                None,
+                &[format!("es.kind={kind}"), format!("es.{kind}.lambda=24")],
+            )
+            .unwrap();
+            assert_eq!(
+                c.es.sections[kind]["lambda"].as_integer(),
+                Some(24),
+                "{kind}"
+            );
+        }
+        let cem = TrainConfig::preset(Algo::CemRl, "Hopper-v5", 100, 0);
+        let c = TrainConfig::resolve(cem.clone(), None, &[]).unwrap();
+        assert!(!c.es.sections.contains_key("cem"));
+        assert_eq!(c.to_toml().unwrap(), cem.to_toml().unwrap());
     }
 
     #[test]
