@@ -33,6 +33,12 @@ pub fn dot(x: &[f64], y: &[f64]) -> f64 {
     for ((a, u), v) in acc.iter_mut().zip(xs.remainder()).zip(ys.remainder()) {
         *a += u * v;
     }
+    sum8(&acc)
+}
+
+/// The pairwise sum of [`dot`]'s eight partial sums.
+#[inline(always)]
+pub(crate) fn sum8(acc: &[f64; 8]) -> f64 {
     ((acc[0] + acc[4]) + (acc[2] + acc[6])) + ((acc[1] + acc[5]) + (acc[3] + acc[7]))
 }
 

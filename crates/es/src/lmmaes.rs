@@ -37,7 +37,7 @@ use serde::{Deserialize, Serialize};
 use crate::EsError;
 use crate::error::bad;
 use crate::error::check_vectors;
-use crate::functions::dot;
+use crate::functions::{dot, sum8};
 use crate::lambda::Resizable;
 use crate::parallel::{for_each_candidate, sampling_threads};
 use crate::r1es::default_lambda;
@@ -206,16 +206,53 @@ impl Lmmaes {
     }
 
     /// d ← A_j d for j = 0..k (in place).
+    ///
+    /// One pass over d per path: the update by path j also sums the dot
+    /// product with path j + 1 (in [`dot`]'s order, so the same bits as a
+    /// separate pass).
     fn transform(paths: &[f64], c_d: &[f64], n: usize, k: usize, d: &mut [f64]) {
+        if k == 0 {
+            return;
+        }
+        let mut g = dot(&paths[..n], d);
         for j in 0..k {
             let mj = &paths[j * n..(j + 1) * n];
-            let dot = dot(mj, d);
-            let c = c_d[j];
-            for (di, &mi) in d.iter_mut().zip(mj) {
-                *di = (1.0 - c) * *di + c * mi * dot;
-            }
+            let next = (j + 1 < k).then(|| &paths[(j + 1) * n..(j + 2) * n]);
+            g = update_and_dot(d, mj, c_d[j], g, next);
         }
     }
+}
+
+/// `d ← (1 − c) d + c m g`, and then `dot(next, d)` of the new d (0 without
+/// `next`), summed as [`dot`] sums: eight partial sums by index mod 8, the
+/// tail after the last full eight, then [`sum8`].
+#[inline(always)]
+fn update_and_dot(d: &mut [f64], m: &[f64], c: f64, g: f64, next: Option<&[f64]>) -> f64 {
+    let update = |di: &mut f64, mi: f64| *di = (1.0 - c) * *di + c * mi * g;
+    let Some(next) = next else {
+        d.iter_mut().zip(m).for_each(|(di, &mi)| update(di, mi));
+        return 0.0;
+    };
+    let mut acc = [0.0f64; 8];
+    let mut dc = d.chunks_exact_mut(8);
+    let mut mc = m.chunks_exact(8);
+    let mut nc = next.chunks_exact(8);
+    for ((dch, mch), nch) in (&mut dc).zip(&mut mc).zip(&mut nc) {
+        for (((a, di), &mi), &ni) in acc.iter_mut().zip(dch.iter_mut()).zip(mch).zip(nch) {
+            update(di, mi);
+            *a += ni * *di;
+        }
+    }
+    let tails = dc
+        .into_remainder()
+        .iter_mut()
+        .zip(mc.remainder())
+        .zip(nc.remainder());
+    for (a, ((di, &mi), &ni)) in acc.iter_mut().zip(tails) {
+        update(di, mi);
+        *a += ni * *di;
+    }
+    sum8(&acc)
 }
 
 impl Strategy for Lmmaes {
