@@ -39,7 +39,7 @@ use crate::error::bad;
 use crate::error::check_vectors;
 use crate::functions::{dot, sum8};
 use crate::lambda::Resizable;
-use crate::parallel::{for_each_candidate, sampling_threads};
+use crate::parallel::{Rows, sampling_threads};
 use crate::r1es::default_lambda;
 use crate::ranking::{WeightScheme, argsort, recombination_weights};
 use crate::sampler::NormalStream;
@@ -270,7 +270,7 @@ impl Strategy for Lmmaes {
             let (paths, c_d, mean) = (&self.state.paths[..], &self.c_d[..], &self.state.mean[..]);
             let threads = sampling_threads(self.threads, lambda, n);
             let bufs = [&mut self.z[..], &mut self.d[..], self.pop.as_flat_mut()];
-            for_each_candidate(threads, lambda, bufs, |i, [z, d, x]| {
+            Rows::new(lambda, bufs).per_candidate(threads, |i, [z, d, x]| {
                 NormalStream::new(seed, &[streams::ES, t, i as u64]).fill(z);
                 d.copy_from_slice(z);
                 Self::transform(paths, c_d, n, k, d);

@@ -53,7 +53,7 @@ use serde::{Deserialize, Serialize};
 use crate::EsError;
 use crate::error::{bad, check_vectors};
 use crate::lambda::Resizable;
-use crate::parallel::{for_each_candidate, sampling_threads};
+use crate::parallel::{Rows, sampling_threads};
 use crate::r1es::default_lambda;
 use crate::ranking::argsort;
 use crate::sampler::NormalStream;
@@ -253,7 +253,7 @@ impl Strategy for OpenAiEs {
                 &mut x_minus[..half * n],
             ];
             let threads = sampling_threads(self.threads, lambda, n);
-            for_each_candidate(threads, half, bufs, |k, [plus, minus, xp, xm]| {
+            Rows::new(half, bufs).per_candidate(threads, |k, [plus, minus, xp, xm]| {
                 NormalStream::new(seed, &[streams::ES, t, k as u64]).fill(plus);
                 for (e, &p) in minus.iter_mut().zip(plus.iter()) {
                     *e = -p;

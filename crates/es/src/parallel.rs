@@ -21,40 +21,71 @@ pub(crate) fn sampling_threads(threads: Option<usize>, lambda: usize, dim: usize
     t.clamp(1, lambda.max(1))
 }
 
-/// Splits each buffer (λ rows, row-major) of `bufs` into `threads` contiguous
-/// groups of candidates and calls `f(first, group)` for each, where `first` is
-/// the group's first candidate and `group[b]` its rows of buffer b; the last
-/// group on the calling thread.
-pub(crate) fn for_each_group<const B: usize, F>(
-    threads: usize,
+/// The rows of λ candidates in `B` buffers, each λ rows of its own width
+/// (row-major), to be filled on threads.
+pub(crate) struct Rows<'a, const B: usize> {
     lambda: usize,
-    bufs: [&mut [f64]; B],
-    f: F,
-) where
-    F: Fn(usize, [&mut [f64]; B]) + Sync,
-{
-    let threads = threads.clamp(1, lambda.max(1));
-    if threads == 1 {
-        f(0, bufs);
-        return;
+    bufs: [&'a mut [f64]; B],
+}
+
+impl<'a, const B: usize> Rows<'a, B> {
+    pub(crate) fn new(lambda: usize, bufs: [&'a mut [f64]; B]) -> Self {
+        Self { lambda, bufs }
     }
-    let widths: [usize; B] = std::array::from_fn(|b| bufs[b].len() / lambda);
-    std::thread::scope(|scope| {
-        let f = &f;
-        let mut rest = bufs;
-        let mut first = 0;
-        for g in 0..threads {
-            let count = (lambda - first) / (threads - g);
-            let mine = take_rows(&mut rest, &widths, count);
-            let start = first;
-            first += count;
-            if g + 1 == threads {
-                f(start, mine);
-            } else {
-                scope.spawn(move || f(start, mine));
-            }
+
+    /// Each buffer's row width.
+    fn widths(&self) -> [usize; B] {
+        std::array::from_fn(|b| self.bufs[b].len() / self.lambda.max(1))
+    }
+
+    /// Splits the buffers into `threads` contiguous groups of candidates and
+    /// calls `f(first, group)` for each, where `first` is the group's first
+    /// candidate and `group[b]` its rows of buffer b; the last group on the
+    /// calling thread.
+    pub(crate) fn per_group(self, threads: usize, f: impl Fn(usize, [&mut [f64]; B]) + Sync) {
+        let (lambda, widths) = (self.lambda, self.widths());
+        let threads = threads.clamp(1, lambda.max(1));
+        if threads == 1 {
+            f(0, self.bufs);
+            return;
         }
-    });
+        std::thread::scope(|scope| {
+            let f = &f;
+            let mut rest = self.bufs;
+            let mut first = 0;
+            for g in 0..threads {
+                let count = (lambda - first) / (threads - g);
+                let mine = take_rows(&mut rest, &widths, count);
+                let start = first;
+                first += count;
+                if g + 1 == threads {
+                    f(start, mine);
+                } else {
+                    scope.spawn(move || f(start, mine));
+                }
+            }
+        });
+    }
+
+    /// Calls `f(k, rows)` for each candidate k, `rows[b]` its row of buffer
+    /// b, over [`per_group`](Self::per_group)'s groups.
+    pub(crate) fn per_candidate(self, threads: usize, f: impl Fn(usize, [&mut [f64]; B]) + Sync) {
+        if self.lambda == 0 {
+            return;
+        }
+        let widths = self.widths();
+        self.per_group(threads, |first, group| {
+            let count = if B == 0 || widths[0] == 0 {
+                0
+            } else {
+                group[0].len() / widths[0]
+            };
+            let mut rest = group;
+            for k in first..first + count {
+                f(k, take_rows(&mut rest, &widths, 1));
+            }
+        });
+    }
 }
 
 /// The first `count` rows of each buffer of `rest` (rows of `widths[b]`),
@@ -71,34 +102,6 @@ fn take_rows<'a, const B: usize>(
     })
 }
 
-/// Calls `f(k, rows)` for each candidate k of `lambda`, `rows[b]` its row of
-/// buffer b, over [`for_each_group`]'s groups.
-pub(crate) fn for_each_candidate<const B: usize, F>(
-    threads: usize,
-    lambda: usize,
-    bufs: [&mut [f64]; B],
-    f: F,
-) where
-    F: Fn(usize, [&mut [f64]; B]) + Sync,
-{
-    if lambda == 0 {
-        return;
-    }
-    let widths: [usize; B] = std::array::from_fn(|b| bufs[b].len() / lambda);
-    for_each_group(threads, lambda, bufs, |first, group| {
-        let count = if B == 0 || widths[0] == 0 {
-            0
-        } else {
-            group[0].len() / widths[0]
-        };
-        let mut rest = group;
-        for k in first..first + count {
-            let rows = take_rows(&mut rest, &widths, 1);
-            f(k, rows);
-        }
-    });
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -111,7 +114,7 @@ mod tests {
         let fill = |threads: usize| {
             let mut a = vec![0.0; lambda * n];
             let mut b = vec![0.0; lambda * m];
-            for_each_candidate(threads, lambda, [&mut a[..], &mut b[..]], |k, [ra, rb]| {
+            Rows::new(lambda, [&mut a[..], &mut b[..]]).per_candidate(threads, |k, [ra, rb]| {
                 assert_eq!((ra.len(), rb.len()), (n, m));
                 ra.iter_mut().for_each(|v| *v += k as f64);
                 rb.iter_mut().for_each(|v| *v += 10.0 * k as f64);

@@ -26,7 +26,7 @@ use serde::{Deserialize, Serialize};
 use crate::EsError;
 use crate::error::check_finite;
 use crate::lambda::Resizable;
-use crate::parallel::{for_each_group, sampling_threads};
+use crate::parallel::{Rows, sampling_threads};
 use crate::ranking::{
     WeightScheme, argsort, parents, recombination_weights, success_rank_difference,
 };
@@ -306,7 +306,7 @@ impl R1es {
         let b0 = self.state.sigma * self.c_cov.sqrt();
         let (mean, path) = (&self.state.mean[..], &self.state.path[..]);
         let threads = sampling_threads(self.threads, lambda, n);
-        for_each_group(threads, lambda, [rows], |first, [mine]| {
+        Rows::new(lambda, [rows]).per_group(threads, |first, [mine]| {
             Self::sample_rows(seed, t, first, mean, path, a, b0, mine)
         });
     }

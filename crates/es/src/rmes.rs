@@ -50,7 +50,7 @@ use serde::{Deserialize, Serialize};
 use crate::EsError;
 use crate::error::{bad, check_finite};
 use crate::lambda::Resizable;
-use crate::parallel::{for_each_group, sampling_threads};
+use crate::parallel::{Rows, sampling_threads};
 use crate::r1es::{R1es, R1esConfig, R1esState};
 use crate::ranking::WeightScheme;
 use crate::sampler::NormalStream;
@@ -316,28 +316,23 @@ impl Strategy for Rmes {
             let a_m = a.powi(m as i32);
             let (paths, mean) = (&self.paths[..], &st.mean[..]);
             let threads = sampling_threads(self.threads, lambda, n);
-            for_each_group(
-                threads,
-                lambda,
-                [self.pop.as_flat_mut()],
-                |first, [rows]| {
-                    // Σ_i σ b a^{m−i} r_i p̂_i of one candidate.
-                    let mut low_rank = vec![0.0; n];
-                    for (k, row) in (first..).zip(rows.chunks_exact_mut(n)) {
-                        let mut stream = NormalStream::new(seed, &[streams::ES, t, k as u64]);
-                        low_rank.iter_mut().for_each(|v| *v = 0.0);
-                        for i in 1..=m {
-                            let r = stream.next_normal();
-                            let scale = sigma * b * a.powi((m - i) as i32) * r;
-                            let p = &paths[(i - 1) * n..i * n];
-                            for (v, &pj) in low_rank.iter_mut().zip(p) {
-                                *v += scale * pj;
-                            }
+            Rows::new(lambda, [self.pop.as_flat_mut()]).per_group(threads, |first, [rows]| {
+                // Σ_i σ b a^{m−i} r_i p̂_i of one candidate.
+                let mut low_rank = vec![0.0; n];
+                for (k, row) in (first..).zip(rows.chunks_exact_mut(n)) {
+                    let mut stream = NormalStream::new(seed, &[streams::ES, t, k as u64]);
+                    low_rank.iter_mut().for_each(|v| *v = 0.0);
+                    for i in 1..=m {
+                        let r = stream.next_normal();
+                        let scale = sigma * b * a.powi((m - i) as i32) * r;
+                        let p = &paths[(i - 1) * n..i * n];
+                        for (v, &pj) in low_rank.iter_mut().zip(p) {
+                            *v += scale * pj;
                         }
-                        stream.fill_affine(row, mean, &low_rank, sigma * a_m, 1.0);
                     }
-                },
-            );
+                    stream.fill_affine(row, mean, &low_rank, sigma * a_m, 1.0);
+                }
+            });
             self.asked = true;
         }
         &self.pop

@@ -39,7 +39,7 @@ use crate::EsError;
 use crate::error::bad;
 use crate::error::check_vectors;
 use crate::lambda::Resizable;
-use crate::parallel::{for_each_candidate, sampling_threads};
+use crate::parallel::{Rows, sampling_threads};
 use crate::r1es::default_lambda;
 use crate::ranking::{WeightScheme, argsort, recombination_weights};
 use crate::sampler::NormalStream;
@@ -242,7 +242,7 @@ impl Strategy for SepCmaes {
             let (d, mean) = (&self.d[..], &self.state.mean[..]);
             let threads = sampling_threads(self.threads, lambda, n);
             let bufs = [&mut self.z[..], self.pop.as_flat_mut()];
-            for_each_candidate(threads, lambda, bufs, |k, [z, x]| {
+            Rows::new(lambda, bufs).per_candidate(threads, |k, [z, x]| {
                 let mut stream = NormalStream::new(seed, &[streams::ES, t, k as u64]);
                 // In L1-sized pieces: the normals, then x while they are hot.
                 for (((z, x), d), m) in z
