@@ -113,6 +113,17 @@ impl<R: Send> OrderedJobs<R> {
         })
     }
 
+    /// Plays the jobs on `workers`, one thread each, every one of them
+    /// running [`work`](Self::work) (the calling thread `workers[0]`'s).
+    pub fn run_all<W: Send>(
+        &self,
+        workers: &mut [W],
+        run: impl Fn(&mut W, usize) -> R + Sync,
+        stops: impl Fn(&R) -> bool + Sync,
+    ) {
+        self.run_on(workers, |w| self.work(w, &run, &stops), &run, &stops);
+    }
+
     /// Each job's result, in job order (`None`: never played).
     pub fn into_slots(self) -> Vec<Option<R>> {
         self.slots
@@ -151,7 +162,7 @@ where
     let queue = OrderedJobs::new(jobs.len());
     let run = |env: &mut E, i: usize| run(env, i, &jobs[i]);
     let stops = |r: &Result<R, EnvError>| r.is_err();
-    queue.run_on(&mut envs, |e| queue.work(e, &run, &stops), run, stops);
+    queue.run_all(&mut envs, run, stops);
     let mut out = Vec::with_capacity(jobs.len());
     for slot in queue.into_slots() {
         match slot {

@@ -34,10 +34,8 @@ use rpsa_es::registry::{self, EsConfig};
 /// Runs `step(env, i)` for i in 0..n on the environments, one worker each.
 fn pool(envs: &mut [Box<dyn Env>], n: usize, step: impl Fn(&mut dyn Env, usize) + Sync) -> f64 {
     let queue = OrderedJobs::<()>::new(n);
-    let run = |env: &mut Box<dyn Env>, i: usize| step(env.as_mut(), i);
-    let stops = |_: &()| false;
     let t0 = Instant::now();
-    queue.run_on(envs, |e| queue.work(e, &run, &stops), run, stops);
+    queue.run_all(envs, |env, i| step(env.as_mut(), i), |_| false);
     t0.elapsed().as_secs_f64()
 }
 

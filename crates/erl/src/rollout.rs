@@ -159,12 +159,7 @@ pub fn run_parallel(
     let queue = OrderedJobs::new(jobs.len());
     let run = |env: &mut Box<dyn Env>, i: usize| play_job(env.as_mut(), &jobs[i], record);
     let stops = |r: &Result<Episode, ErlError>| r.is_err();
-    queue.run_on(
-        &mut envs[..workers],
-        |e| queue.work(e, &run, &stops),
-        run,
-        stops,
-    );
+    queue.run_all(&mut envs[..workers], run, stops);
     in_job_order(queue.into_slots())
 }
 
