@@ -40,6 +40,41 @@ fn small(algo: Algo, steps: u64, threads: usize, extra: &[&str]) -> TrainConfig 
     c
 }
 
+/// Rank 0's transport, except that its first poll waits for a message:
+/// the first batch's first job then goes to the serving rank that asked for
+/// work first, so with one thread on rank 0 (nothing else there to take the
+/// job) the other ranks play at least one episode however the scheduler runs
+/// the threads. Every later poll is the plain one.
+struct FirstBatchWaits {
+    inner: Box<dyn Transport>,
+    waited: bool,
+}
+
+impl Transport for FirstBatchWaits {
+    fn rank(&self) -> usize {
+        self.inner.rank()
+    }
+    fn size(&self) -> usize {
+        self.inner.size()
+    }
+    fn send(&mut self, to: usize, bytes: &[u8]) -> Result<(), rpsa_erl::ErlError> {
+        self.inner.send(to, bytes)
+    }
+    fn try_recv(&mut self) -> Result<Option<(usize, Vec<u8>)>, rpsa_erl::ErlError> {
+        if std::mem::replace(&mut self.waited, true) {
+            return self.inner.try_recv();
+        }
+        let give_up = std::time::Instant::now() + std::time::Duration::from_secs(120);
+        while std::time::Instant::now() < give_up {
+            if let Some(m) = self.inner.try_recv()? {
+                return Ok(Some(m));
+            }
+            std::thread::sleep(std::time::Duration::from_micros(200));
+        }
+        Ok(None)
+    }
+}
+
 fn files(dir: &Path) -> (String, String) {
     let read = |n: &str| std::fs::read_to_string(dir.join(n)).unwrap();
     (read("metrics.jsonl"), read("eval.jsonl"))
@@ -57,7 +92,10 @@ fn run_ranked_stats(mut t: Trainer, ranks: usize) -> (RunEnd, Option<DistStats>)
     }
     let mut all = local_ranks(ranks);
     let servers: Vec<Box<dyn Transport>> = all.drain(1..).collect();
-    let rank0 = all.pop().unwrap();
+    let rank0: Box<dyn Transport> = Box::new(FirstBatchWaits {
+        inner: all.pop().unwrap(),
+        waited: false,
+    });
     std::thread::scope(|s| {
         let handles: Vec<_> = servers
             .into_iter()
@@ -100,8 +138,9 @@ fn the_files_do_not_depend_on_the_number_of_ranks() {
             let t = Trainer::create(small(algo, 2500, threads, &[]), tmp.path()).unwrap();
             let (end, stats) = run_ranked_stats(t, ranks);
             assert_eq!(end, RunEnd::Finished);
-            // SAC alone has only its evaluations to hand out.
-            if let Some(s) = stats.filter(|_| algo.uses_es()) {
+            // SAC alone has only its evaluations to hand out; with two
+            // threads on rank 0 its own helper may take every job.
+            if let Some(s) = stats.filter(|_| algo.uses_es() && threads == 1) {
                 assert!(
                     s.remote_episodes > 0,
                     "{algo:?}: the other ranks played nothing: {s:?}"
