@@ -1075,28 +1075,29 @@ fn collection_into_learner(root: &mut toml::Table) {
     }
 }
 
-/// The built-in kinds other than R1-ES that default λ to 4 + ⌊3 ln n⌋ (the
-/// CEM's default is CEM-RL's population of 10, and CEM-RL's preset has no
-/// `[es.cem]` section to write).
-const KINDS_WITH_LAMBDA: [&str; 4] = ["rmes", "lmmaes", "sepcmaes", "openai-es"];
-
-/// A run that swaps the ES of a preset (`--algo rpsa-rl --set
+/// A run that swaps the ES of an R1-ES preset (`--algo rpsa-rl --set
 /// es.kind=lmmaes`) keeps the preset's population: `[es.r1es] lambda` (λ0 =
 /// 10 in the paper's framework) becomes the new kind's `lambda` unless its
-/// section names one. Without it the kind's own default applies (4 + ⌊3 ln n⌋,
-/// 37 for a 256-256 actor on Hopper), another algorithm's budget per
-/// generation. Only for new runs (`resolve`): a run's config.toml already says
-/// what it used.
+/// section names one, for any registered kind that takes a `lambda`
+/// ([`registry::takes_option`]). Without it the kind's own default applies
+/// (4 + ⌊3 ln n⌋, 37 for a 256-256 actor on Hopper), another algorithm's
+/// budget per generation. CEM-RL's preset is left alone (its population is
+/// the CEM's own, and it has no `[es.cem]` section to write). Only for new
+/// runs (`resolve`): a run's config.toml already says what it used.
 fn carry_lambda0(root: &mut toml::Table) {
+    let algo = root
+        .get("algo")
+        .and_then(|v| v.as_str())
+        .and_then(|s| Algo::parse(s).ok());
+    if algo.is_none_or(|a| a.is_cem_rl()) {
+        return;
+    }
     let Some(es) = root.get_mut("es").and_then(|v| v.as_table_mut()) else {
         return;
     };
     let Some(kind) = es.get("kind").and_then(|k| k.as_str()).map(str::to_string) else {
         return;
     };
-    if !KINDS_WITH_LAMBDA.contains(&kind.as_str()) {
-        return;
-    }
     let Some(l0) = es
         .get("r1es")
         .and_then(|r| r.get("lambda"))
@@ -1104,6 +1105,12 @@ fn carry_lambda0(root: &mut toml::Table) {
     else {
         return;
     };
+    if kind == "r1es"
+        || es.get(&kind).and_then(|s| s.get("lambda")).is_some()
+        || !registry::takes_option(&kind, "lambda", serde_json::Value::from(l0))
+    {
+        return;
+    }
     if let Some(sec) = es
         .entry(kind)
         .or_insert_with(|| toml::Value::Table(toml::Table::new()))
@@ -1461,7 +1468,7 @@ mod tests {
     fn another_es_kind_keeps_the_presets_lambda0() {
         let rpsa = TrainConfig::preset(Algo::RpsaRl, "Hopper-v5", 100, 0);
         assert_eq!(rpsa.es.r1es.lambda, Some(10));
-        for kind in ["rmes", "lmmaes", "sepcmaes", "openai-es"] {
+        for kind in ["rmes", "lmmaes", "sepcmaes", "openai-es", "cem"] {
             let c = TrainConfig::resolve(rpsa.clone(), None, &[format!("es.kind={kind}")]).unwrap();
             assert_eq!(
                 c.es.sections[kind]["lambda"].as_integer(),

@@ -222,3 +222,46 @@ fn a_registered_kinds_section_is_checked_by_its_builder() {
     let err = config(&["es.kind=nope"]).unwrap_err().to_string();
     assert!(err.contains("es.kind") && err.contains("toy"), "{err}");
 }
+
+/// The toy's builder, except that its one option is named `mu` (no `lambda`):
+/// a kind with no population key.
+fn build_toy_mu(cfg: &EsConfig) -> Result<Box<dyn rpsa_es::DynStrategy>, EsError> {
+    #[derive(Deserialize)]
+    #[serde(deny_unknown_fields)]
+    struct MuOptions {
+        #[serde(default)]
+        #[allow(dead_code)]
+        mu: usize,
+    }
+    let _: MuOptions = registry::options(cfg)?;
+    let cfg = EsConfig {
+        options: serde_json::json!({ "lambda": 4 }),
+        ..cfg.clone()
+    };
+    build_toy(&cfg)
+}
+
+#[test]
+fn a_registered_kind_that_takes_lambda_keeps_the_presets_lambda0() {
+    register();
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    ONCE.call_once(|| registry::register("toy-mu", build_toy_mu).unwrap());
+    let preset = TrainConfig::preset(Algo::RpsaRl, "Pendulum-v1", 3000, 7);
+    assert_eq!(preset.es.r1es.lambda, Some(10));
+    // The toy takes `lambda`: the preset's λ0 goes to its section.
+    let c = TrainConfig::resolve(preset.clone(), None, &["es.kind=toy".into()]).unwrap();
+    assert_eq!(c.es.sections["toy"]["lambda"].as_integer(), Some(10));
+    // Its own value wins.
+    let c = TrainConfig::resolve(
+        preset.clone(),
+        None,
+        &["es.kind=toy".into(), "es.toy.lambda=7".into()],
+    )
+    .unwrap();
+    assert_eq!(c.es.sections["toy"]["lambda"].as_integer(), Some(7));
+    // A kind without the key gets no section (its builder would refuse it).
+    let c = TrainConfig::resolve(preset, None, &["es.kind=toy-mu".into()]).unwrap();
+    assert!(!c.es.sections.contains_key("toy-mu"), "{:?}", c.es.sections);
+    assert!(!registry::takes_option("toy-mu", "lambda", 10.into()));
+    assert!(registry::takes_option("toy", "lambda", 10.into()));
+}

@@ -87,6 +87,26 @@ pub fn is_registered(kind: &str) -> bool {
     r.contains_key(kind)
 }
 
+/// Whether `kind`'s section takes `key = value`: the kind is built on a
+/// two-dimensional problem with that option alone (its other settings at
+/// their defaults). A caller that moves a setting from one kind's section to
+/// another (the trainer carries a preset's λ0 to the kind that replaces
+/// R1-ES) asks the kind itself, so that no list of kinds has to be kept.
+pub fn takes_option(kind: &str, key: &str, value: serde_json::Value) -> bool {
+    let mut options = serde_json::Map::new();
+    options.insert(key.to_string(), value);
+    build(&EsConfig {
+        kind: kind.to_string(),
+        options: serde_json::Value::Object(options),
+        lambda: LambdaControl::Fixed,
+        seed: 0,
+        m0: vec![0.0; 2],
+        sigma0: 1.0,
+        maximize: false,
+    })
+    .is_ok()
+}
+
 /// Builds the strategy `cfg.kind` names.
 pub fn build(cfg: &EsConfig) -> Result<Box<dyn DynStrategy>, EsError> {
     let builder = {
