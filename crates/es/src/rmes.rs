@@ -56,6 +56,9 @@ use crate::ranking::WeightScheme;
 use crate::sampler::NormalStream;
 use crate::strategy::{Population, Strategy, check_inject};
 
+/// Coordinates of the low-rank sum computed at a time in `ask` (16 kB).
+const LOW_RANK_BLOCK: usize = 2048;
+
 /// Parameters of Rm-ES; `None`: PyPop7's default (module docs). Unknown keys
 /// are an error.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -317,20 +320,31 @@ impl Strategy for Rmes {
             let (paths, mean) = (&self.paths[..], &st.mean[..]);
             let threads = sampling_threads(self.threads, lambda, n);
             Rows::new(lambda, [self.pop.as_flat_mut()]).per_group(threads, |first, [rows]| {
-                // Σ_i σ b a^{m−i} r_i p̂_i of one candidate.
-                let mut low_rank = vec![0.0; n];
+                // Σ_i σ b a^{m−i} r_i p̂_i of one candidate, summed in the
+                // order of i for each coordinate, a block of coordinates at a
+                // time: the block's sum stays in L1 while the m paths pass,
+                // and the block of the candidate is made from it at once
+                // (the stream continues across blocks, `NormalStream`).
+                let mut low_rank = vec![0.0; LOW_RANK_BLOCK.min(n)];
+                let mut scales = vec![0.0; m];
                 for (k, row) in (first..).zip(rows.chunks_exact_mut(n)) {
                     let mut stream = NormalStream::new(seed, &[streams::ES, t, k as u64]);
-                    low_rank.iter_mut().for_each(|v| *v = 0.0);
-                    for i in 1..=m {
+                    for (i, s) in (1..=m).zip(scales.iter_mut()) {
                         let r = stream.next_normal();
-                        let scale = sigma * b * a.powi((m - i) as i32) * r;
-                        let p = &paths[(i - 1) * n..i * n];
-                        for (v, &pj) in low_rank.iter_mut().zip(p) {
-                            *v += scale * pj;
-                        }
+                        *s = sigma * b * a.powi((m - i) as i32) * r;
                     }
-                    stream.fill_affine(row, mean, &low_rank, sigma * a_m, 1.0);
+                    for (block, out) in row.chunks_mut(LOW_RANK_BLOCK).enumerate() {
+                        let (lo, len) = (block * LOW_RANK_BLOCK, out.len());
+                        let low = &mut low_rank[..len];
+                        low.iter_mut().for_each(|v| *v = 0.0);
+                        for (i, &scale) in scales.iter().enumerate() {
+                            let p = &paths[i * n + lo..i * n + lo + len];
+                            for (v, &pj) in low.iter_mut().zip(p) {
+                                *v += scale * pj;
+                            }
+                        }
+                        stream.fill_affine(out, &mean[lo..lo + len], low, sigma * a_m, 1.0);
+                    }
                 }
             });
             self.asked = true;
