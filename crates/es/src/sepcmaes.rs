@@ -340,18 +340,24 @@ impl Strategy for SepCmaes {
         } else {
             0.0
         };
-        for j in 0..n {
-            let p = &mut self.state.path_c[j];
-            *p = (1.0 - r.c_c) * *p + h * self.d[j] * z_w[j];
-            let c = &mut self.state.diag[j];
+        // The paths, the diagonal and its square roots (`refresh_d`) in one pass.
+        let st = &mut self.state;
+        for (((p, c), d), (&zw, &dzw)) in st
+            .path_c
+            .iter_mut()
+            .zip(st.diag.iter_mut())
+            .zip(self.d.iter_mut())
+            .zip(z_w.iter().zip(&dz_w))
+        {
+            *p = (1.0 - r.c_c) * *p + h * *d * zw;
             *c = (1.0 - r.c_cov) * *c
                 + (1.0 / r.mu_eff) * r.c_cov * *p * *p
-                + r.c_cov * (1.0 - 1.0 / r.mu_eff) * dz_w[j];
+                + r.c_cov * (1.0 - 1.0 / r.mu_eff) * dzw;
+            *d = if *c > 0.0 { c.sqrt() } else { 1.0 };
         }
         self.state.sigma *= ((r.c_s / r.d_sigma) * (s_norm / self.e_chi - 1.0)).exp();
         let old_mean = std::mem::replace(&mut self.state.mean, mean);
         self.work = [z_w, old_mean, dz_w];
-        self.refresh_d();
         self.state.ranked.clear();
         self.state
             .ranked
