@@ -223,6 +223,43 @@ impl Lmmaes {
     }
 }
 
+/// The dimension from which [`Lmmaes::transform_group`] goes path by path:
+/// a direction of 2¹⁵ f64 is 256 kB, half the L2 of the machines measured.
+/// Measured on a 2-vCPU AMD EPYC (512 kB L2), one sampling thread, λ = 10,
+/// `examples/speed` of both layouts alternated: at n = 1e5 path by path
+/// took 33-34 ms a generation against 41-45 ms; at n = 1e4 it took
+/// 2.24-2.34 ms against 1.98-2.03 ms.
+const PATH_MAJOR_DIM: usize = 1 << 15;
+
+impl Lmmaes {
+    /// [`transform`](Self::transform) of each candidate of a group (`ds`,
+    /// rows of n). Directions longer than [`PATH_MAJOR_DIM`] go path by path
+    /// across the group: a path is then read from memory once for the group,
+    /// where one candidate after another reads all m paths (30 MB at
+    /// n = 1e5) each time; shorter ones stay in L2 for all the paths and go
+    /// candidate by candidate. Each candidate's arithmetic is `transform`'s,
+    /// in its order: the same bits either way.
+    fn transform_group(paths: &[f64], c_d: &[f64], n: usize, k: usize, ds: &mut [f64]) {
+        if k == 0 || n == 0 {
+            return;
+        }
+        if n < PATH_MAJOR_DIM {
+            for d in ds.chunks_exact_mut(n) {
+                Self::transform(paths, c_d, n, k, d);
+            }
+            return;
+        }
+        let mut g: Vec<f64> = ds.chunks_exact(n).map(|d| dot(&paths[..n], d)).collect();
+        for j in 0..k {
+            let mj = &paths[j * n..(j + 1) * n];
+            let next = (j + 1 < k).then(|| &paths[(j + 1) * n..(j + 2) * n]);
+            for (d, gi) in ds.chunks_exact_mut(n).zip(g.iter_mut()) {
+                *gi = update_and_dot(d, mj, c_d[j], *gi, next);
+            }
+        }
+    }
+}
+
 /// `d ← (1 − c) d + c m g`, and then `dot(next, d)` of the new d (0 without
 /// `next`), summed as [`dot`] sums: eight partial sums by index mod 8, the
 /// tail after the last full eight, then [`sum8`].
@@ -270,12 +307,16 @@ impl Strategy for Lmmaes {
             let (paths, c_d, mean) = (&self.state.paths[..], &self.c_d[..], &self.state.mean[..]);
             let threads = sampling_threads(self.threads, lambda, n);
             let bufs = [&mut self.z[..], &mut self.d[..], self.pop.as_flat_mut()];
-            Rows::new(lambda, bufs).per_candidate(threads, |i, [z, d, x]| {
-                NormalStream::new(seed, &[streams::ES, t, i as u64]).fill(z);
-                d.copy_from_slice(z);
-                Self::transform(paths, c_d, n, k, d);
-                for ((x, &di), &mi) in x.iter_mut().zip(d.iter()).zip(mean) {
-                    *x = mi + sigma * di;
+            Rows::new(lambda, bufs).per_group(threads, |first, [z, d, x]| {
+                for (i, (z, d)) in (first..).zip(z.chunks_exact_mut(n).zip(d.chunks_exact_mut(n))) {
+                    NormalStream::new(seed, &[streams::ES, t, i as u64]).fill(z);
+                    d.copy_from_slice(z);
+                }
+                Self::transform_group(paths, c_d, n, k, d);
+                for (x, d) in x.chunks_exact_mut(n).zip(d.chunks_exact(n)) {
+                    for ((x, &di), &mi) in x.iter_mut().zip(d).zip(mean) {
+                        *x = mi + sigma * di;
+                    }
                 }
             });
             self.asked = true;
@@ -424,5 +465,38 @@ impl Resizable for Lmmaes {
 
     fn ranked_fitness(&self) -> &[f64] {
         &self.state.ranked
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn path_by_path_gives_the_bits_of_one_candidate_at_a_time() {
+        // Both layouts of transform_group against transform, on either side
+        // of the switch, three candidates (an odd group) and five paths.
+        for n in [PATH_MAJOR_DIM - 5, PATH_MAJOR_DIM + 3] {
+            let (k, count) = (5, 3);
+            let mut s = NormalStream::new(1, &[n as u64]);
+            let mut paths = vec![0.0; k * n];
+            s.fill(&mut paths);
+            let c_d: Vec<f64> = (0..k).map(|j| 0.1 / (j + 1) as f64).collect();
+            let mut ds = vec![0.0; count * n];
+            s.fill(&mut ds);
+            let start = ds.clone();
+            let mut one_by_one = ds.clone();
+            for d in one_by_one.chunks_exact_mut(n) {
+                Lmmaes::transform(&paths, &c_d, n, k, d);
+            }
+            Lmmaes::transform_group(&paths, &c_d, n, k, &mut ds);
+            assert!(
+                ds.iter()
+                    .zip(&one_by_one)
+                    .all(|(a, b)| a.to_bits() == b.to_bits()),
+                "n = {n}"
+            );
+            assert_ne!(ds, start, "the paths moved the directions");
+        }
     }
 }
