@@ -80,8 +80,9 @@ pub struct PyEs {
     built: Built,
     threads: Option<usize>,
     progress: Progress,
-    /// The population `ask` returned, until it is told.
-    asked: Option<Vec<f64>>,
+    /// Whether `ask` returned the strategy's population and it is not told
+    /// yet (the strategy keeps it: asking again lends the same one).
+    asked: bool,
 }
 
 /// (stopping rules, threads, the strategy's own options) from `options`.
@@ -145,7 +146,7 @@ impl PyEs {
             evaluations: self.progress.evaluations,
             best_f: self.progress.best_f,
             best_x: self.progress.best_x.clone(),
-            asked: self.asked.is_some(),
+            asked: self.asked,
         })
     }
 
@@ -160,7 +161,10 @@ impl PyEs {
         let bytes = serde_json::to_vec(&s.state).map_err(|e| value_err(e.to_string()))?;
         es.set_state_bytes(&bytes).map_err(es_err)?;
         es.set_threads(s.threads);
-        let asked = s.asked.then(|| es.ask().as_flat().to_vec());
+        if s.asked {
+            es.ask();
+        }
+        let asked = s.asked;
         Ok(Self {
             es: Mutex::new(es),
             built: s.built,
@@ -226,7 +230,7 @@ impl PyEs {
             built,
             threads,
             progress: Progress::new(stop),
-            asked: None,
+            asked: false,
         };
         if let Some(f) = f0 {
             if f.is_nan() {
@@ -247,13 +251,14 @@ impl PyEs {
     fn ask<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let es = self.es.get_mut().unwrap_or_else(|p| p.into_inner());
         let (lambda, n) = (es.lambda(), es.dim());
-        let pop = if lambda * n >= PARALLEL_COORDS {
-            py.allow_threads(|| es.ask().as_flat().to_vec())
-        } else {
-            es.ask().as_flat().to_vec()
-        };
-        let out = PyArray1::from_slice(py, &pop).reshape([lambda, n])?;
-        self.asked = Some(pop);
+        if lambda * n >= PARALLEL_COORDS {
+            py.allow_threads(|| {
+                es.ask();
+            });
+        }
+        // One copy, from the strategy's buffer into NumPy's.
+        let out = PyArray1::from_slice(py, es.ask().as_flat()).reshape([lambda, n])?;
+        self.asked = true;
         Ok(out)
     }
 
@@ -265,20 +270,24 @@ impl PyEs {
         function_values: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         let es = self.es.get_mut().unwrap_or_else(|p| p.into_inner());
-        let Some(asked) = &self.asked else {
+        if !self.asked {
             return Err(value_err(format!(
                 "tell() without a preceding ask() for generation {}",
                 es.generation()
             )));
-        };
+        }
         let (lambda, n) = (es.lambda(), es.dim());
         let told = Told::check(solutions, function_values, lambda, n)?;
         let (x, fitness) = (told.rows()?, &told.fitness);
+        let asked = es.ask().as_flat();
+        // Bit for bit, a row at a time (the OR of the XORs vectorises, where
+        // a search for the first differing element does not).
         if let Some(i) = (0..lambda).find(|&i| {
             x[i * n..(i + 1) * n]
                 .iter()
                 .zip(&asked[i * n..(i + 1) * n])
-                .any(|(a, b)| a.to_bits() != b.to_bits())
+                .fold(0u64, |acc, (a, b)| acc | (a.to_bits() ^ b.to_bits()))
+                != 0
         }) {
             return Err(value_err(format!(
                 "solutions row {i} is not the solution ask() returned; {} tells the \
@@ -291,7 +300,7 @@ impl PyEs {
         } else {
             es.tell(fitness).map_err(es_err)?;
         }
-        self.asked = None;
+        self.asked = false;
         for (i, &f) in fitness.iter().enumerate() {
             self.progress.record(f, &x[i * n..(i + 1) * n]);
         }
