@@ -46,7 +46,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::ErlError;
 use crate::config::TrainConfig;
-use crate::rollout::{Job, in_job_order, play_job, run_episode};
+use crate::rollout::{Job, in_job_order, play_job, play_job_polling, run_episode};
 use crate::workers::Workers;
 
 /// Point-to-point messages of bytes between the ranks of a job.
@@ -163,8 +163,19 @@ fn recv(t: &mut dyn Transport, max_wait: Duration) -> Result<(usize, Msg), ErlEr
 
 /// How long rank 0's dispatcher sleeps at most between polls.
 const DISPATCH_WAIT: Duration = Duration::from_micros(100);
+/// How many steps of its own episode rank 0's main thread plays between two
+/// looks at the serving ranks' messages (an MPI probe costs about a
+/// microsecond, a MuJoCo step tens).
+const POLL_EVERY_STEPS: usize = 16;
 /// How long a serving rank sleeps at most between polls.
 const SERVE_WAIT: Duration = Duration::from_millis(1);
+
+/// Jobs each serving rank holds during a batch, and how many ranks have not
+/// been told the batch is done.
+struct Outstanding {
+    jobs: Vec<usize>,
+    open: usize,
+}
 
 /// Rank 0's side: hands a call's episodes to its own threads and to the
 /// serving ranks, and keeps their ES replicas in step.
@@ -246,65 +257,36 @@ impl Coordinator {
         env: &mut dyn Env,
         queue: &OrderedJobs<Result<Episode, ErlError>>,
     ) -> Result<(), ErlError> {
-        let n = jobs.len();
         let size = self.t.size();
-        let mut outstanding = vec![0usize; size];
-        let mut open = size - 1;
+        let mut ranks = Outstanding {
+            jobs: vec![0usize; size],
+            open: size - 1,
+        };
         let mut wait = Duration::from_micros(2);
         loop {
-            // Answer everything that has arrived.
-            let mut answered = false;
-            while let Some((from, bytes)) = self.t.try_recv()? {
-                answered = true;
-                self.bytes_received += bytes.len() as u64;
-                let slots = match decode(from, &bytes)? {
-                    Msg::Ready { batch, slots } if batch == id => slots.max(1) as usize,
-                    Msg::Done {
-                        batch,
-                        job,
-                        episode,
-                    } if batch == id && (job as usize) < n => {
-                        outstanding[from] = outstanding[from].saturating_sub(1);
-                        self.remote_episodes += 1;
-                        queue.put(
-                            job as usize,
-                            episode.map_err(|e| ErlError::Dist(format!("rank {from}: {e}"))),
-                        );
-                        1
-                    }
-                    other => {
-                        return Err(ErlError::Dist(format!(
-                            "rank {from} sent {} during batch {id}",
-                            msg_name(&other)
-                        )));
-                    }
-                };
-                for _ in 0..slots {
-                    if let Some(j) = queue.take() {
-                        self.send(
-                            from,
-                            &Msg::Assign {
-                                batch: id,
-                                job: j as u32,
-                            },
-                        )?;
-                        outstanding[from] += 1;
-                    } else {
-                        if outstanding[from] == 0 {
-                            self.send(from, &Msg::BatchDone { batch: id })?;
-                            open -= 1;
-                        }
-                        break;
-                    }
-                }
-            }
-            // Then play one episode, if any is left.
+            let answered = self.answer_ranks(id, jobs.len(), queue, &mut ranks)?;
+            // Then play one episode, if any is left, answering the ranks
+            // every few steps of it.
             if let Some(i) = queue.take() {
-                queue.put(i, play_job(env, &jobs[i], record));
+                let mut failed = None;
+                let mut between = || {
+                    self.answer_ranks(id, jobs.len(), queue, &mut ranks)
+                        .map(|_| ())
+                        .map_err(|e| {
+                            let said = ErlError::Dist(e.to_string());
+                            failed = Some(e);
+                            said
+                        })
+                };
+                let ep = play_job_polling(env, &jobs[i], record, POLL_EVERY_STEPS, &mut between);
+                if let Some(e) = failed {
+                    return Err(e);
+                }
+                queue.put(i, ep);
                 wait = Duration::from_micros(2);
                 continue;
             }
-            if open == 0 {
+            if ranks.open == 0 {
                 return Ok(());
             }
             if answered {
@@ -314,6 +296,65 @@ impl Coordinator {
                 wait = (wait * 2).min(DISPATCH_WAIT);
             }
         }
+    }
+
+    /// Answers every message that has arrived from the serving ranks during
+    /// batch `id` (of `n` jobs): takes the episodes they played, hands each
+    /// as many jobs as it asks for, and tells it the batch is done once no
+    /// job is left and it holds none. Whether anything had arrived.
+    fn answer_ranks(
+        &mut self,
+        id: u64,
+        n: usize,
+        queue: &OrderedJobs<Result<Episode, ErlError>>,
+        ranks: &mut Outstanding,
+    ) -> Result<bool, ErlError> {
+        let mut answered = false;
+        while let Some((from, bytes)) = self.t.try_recv()? {
+            answered = true;
+            self.bytes_received += bytes.len() as u64;
+            let slots = match decode(from, &bytes)? {
+                Msg::Ready { batch, slots } if batch == id => slots.max(1) as usize,
+                Msg::Done {
+                    batch,
+                    job,
+                    episode,
+                } if batch == id && (job as usize) < n => {
+                    ranks.jobs[from] = ranks.jobs[from].saturating_sub(1);
+                    self.remote_episodes += 1;
+                    queue.put(
+                        job as usize,
+                        episode.map_err(|e| ErlError::Dist(format!("rank {from}: {e}"))),
+                    );
+                    1
+                }
+                other => {
+                    return Err(ErlError::Dist(format!(
+                        "rank {from} sent {} during batch {id}",
+                        msg_name(&other)
+                    )));
+                }
+            };
+            for _ in 0..slots {
+                if let Some(j) = queue.take() {
+                    self.send(
+                        from,
+                        &Msg::Assign {
+                            batch: id,
+                            job: j as u32,
+                        },
+                    )?;
+                    ranks.jobs[from] += 1;
+                } else {
+                    if ranks.jobs[from] == 0 {
+                        self.send(from, &Msg::BatchDone { batch: id })?;
+                        ranks.open -= 1;
+                    }
+                    break;
+                }
+            }
+        }
+        Ok(answered)
     }
 
     /// Sends `m` to every other rank, counting the bytes.

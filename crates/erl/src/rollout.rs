@@ -123,6 +123,31 @@ pub(crate) fn play_job(
     run_episode(env, job.seed, record, &mut act)
 }
 
+/// [`play_job`], calling `between` every `every` steps of the episode: rank
+/// 0 of a distributed run answers the serving ranks while it plays, so that
+/// none waits a whole episode of rank 0's for its next job. An error of
+/// `between` is the episode's (its later steps act no more).
+pub(crate) fn play_job_polling(
+    env: &mut dyn Env,
+    job: &Job<'_>,
+    record: bool,
+    every: usize,
+    between: &mut dyn FnMut() -> Result<(), ErlError>,
+) -> Result<Episode, ErlError> {
+    let mut scratch = Scratch::new(job.policy.layout());
+    let mut steps = 0usize;
+    let every = every.max(1);
+    let mut act = |obs: &[f64], out: &mut [f64]| -> Result<(), ErlError> {
+        steps += 1;
+        if steps.is_multiple_of(every) {
+            between()?;
+        }
+        job.policy.act_with(obs, out, &mut scratch)?;
+        Ok(())
+    };
+    run_episode(env, job.seed, record, &mut act)
+}
+
 /// The episodes of `slots` in job order; a job never played is an error
 /// (a worker stopped early on another job's error, which comes first).
 pub(crate) fn in_job_order(
