@@ -100,7 +100,7 @@ fn check_told<S: Strategy>(s: &S, t: u64) -> Result<(), EsError> {
     let mut all = vec![("sigma", std::slice::from_ref(&sigma))];
     all.extend(s.finite_state());
     for (quantity, v) in all {
-        if let Some(index) = v.iter().position(|x| !x.is_finite()) {
+        if let Some(index) = first_non_finite(v) {
             return Err(EsError::NonFiniteState {
                 quantity,
                 index,
@@ -110,6 +110,18 @@ fn check_told<S: Strategy>(s: &S, t: u64) -> Result<(), EsError> {
         }
     }
     Ok(())
+}
+
+/// The index of the first value of `v` that is not finite: 64 values at a
+/// time without a branch (which vectorises, where a search that stops at
+/// each value does not), then the one found within its 64.
+fn first_non_finite(v: &[f64]) -> Option<usize> {
+    const CHUNK: usize = 64;
+    let chunk = v
+        .chunks(CHUNK)
+        .position(|c| c.iter().fold(false, |bad, x| bad | !x.is_finite()))?;
+    let lo = chunk * CHUNK;
+    v[lo..].iter().position(|x| !x.is_finite()).map(|i| lo + i)
 }
 
 /// A boxed strategy is a [`Strategy`] again (its state as a JSON value), so
@@ -170,5 +182,28 @@ impl Strategy for Box<dyn DynStrategy> {
     }
     fn set_threads(&mut self, threads: Option<usize>) {
         (**self).set_threads(threads)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::first_non_finite;
+
+    #[test]
+    fn the_first_non_finite_value_is_found_wherever_it_is() {
+        for n in [0usize, 1, 63, 64, 65, 200] {
+            let v = vec![1.5; n];
+            assert_eq!(first_non_finite(&v), None, "n = {n}");
+            for at in (0..n).step_by(7).chain(n.checked_sub(1)) {
+                for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+                    let mut w = v.clone();
+                    w[at] = bad;
+                    if at + 3 < n {
+                        w[at + 3] = f64::NAN; // a later one does not hide it
+                    }
+                    assert_eq!(first_non_finite(&w), Some(at), "n = {n}, at {at}");
+                }
+            }
+        }
     }
 }
