@@ -227,7 +227,7 @@ impl Lmmaes {
 /// a direction of 2¹⁵ f64 is 256 kB, half the L2 of the machines measured.
 /// Measured on a 2-vCPU AMD EPYC (512 kB L2), one sampling thread, λ = 10,
 /// `examples/speed` of both layouts alternated: at n = 1e5 path by path
-/// took 33-34 ms a generation against 41-45 ms; at n = 1e4 it took
+/// took 32.6-35.3 ms a generation against 40.9-48.9 ms; at n = 1e4 it took
 /// 2.24-2.34 ms against 1.98-2.03 ms.
 const PATH_MAJOR_DIM: usize = 1 << 15;
 
