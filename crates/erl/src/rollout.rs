@@ -115,12 +115,7 @@ pub(crate) fn play_job(
     job: &Job<'_>,
     record: bool,
 ) -> Result<Episode, ErlError> {
-    let mut scratch = Scratch::new(job.policy.layout());
-    let mut act = |obs: &[f64], out: &mut [f64]| -> Result<(), ErlError> {
-        job.policy.act_with(obs, out, &mut scratch)?;
-        Ok(())
-    };
-    run_episode(env, job.seed, record, &mut act)
+    play_job_polling(env, job, record, usize::MAX, &mut || Ok(()))
 }
 
 /// [`play_job`], calling `between` every `every` steps of the episode: rank
