@@ -88,6 +88,58 @@ impl<'a, const B: usize> Rows<'a, B> {
     }
 }
 
+/// Splits `B` vectors of `n` coordinates each into `threads` contiguous
+/// ranges of whole blocks of `block` coordinates (the last block may be
+/// short), calls `f(lo, slices)` for each range, `lo` its first coordinate
+/// and `slices[b]` its part of buffer b, the last range on the calling
+/// thread, and returns the results in coordinate order. A caller that keeps
+/// each block's arithmetic to itself, and combines per-block results in
+/// block order, gets the same bits for any thread count.
+pub(crate) fn per_range<const B: usize, R: Send>(
+    threads: usize,
+    n: usize,
+    block: usize,
+    bufs: [&mut [f64]; B],
+    f: impl Fn(usize, [&mut [f64]; B]) -> R + Sync,
+) -> Vec<R> {
+    debug_assert!(bufs.iter().all(|b| b.len() == n) && block > 0);
+    let blocks = n.div_ceil(block);
+    let threads = threads.clamp(1, blocks.max(1));
+    if threads == 1 {
+        return vec![f(0, bufs)];
+    }
+    std::thread::scope(|scope| {
+        let f = &f;
+        let mut rest = bufs;
+        let (mut first, mut lo) = (0, 0);
+        let mut handles = Vec::with_capacity(threads - 1);
+        let mut last = None;
+        for g in 0..threads {
+            let count = (blocks - first) / (threads - g);
+            first += count;
+            let hi = (first * block).min(n);
+            let mine: [&mut [f64]; B] = std::array::from_fn(|b| {
+                let (head, tail) = std::mem::take(&mut rest[b]).split_at_mut(hi - lo);
+                rest[b] = tail;
+                head
+            });
+            let start = lo;
+            lo = hi;
+            if g + 1 == threads {
+                last = Some(f(start, mine));
+            } else {
+                handles.push(scope.spawn(move || f(start, mine)));
+            }
+        }
+        let mut out: Vec<R> = handles
+            .into_iter()
+            .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect();
+        out.extend(last);
+        out
+    })
+}
+
 /// The first `count` rows of each buffer of `rest` (rows of `widths[b]`),
 /// which keeps the others.
 fn take_rows<'a, const B: usize>(
@@ -128,6 +180,42 @@ mod tests {
         }
         for threads in [2, 3, 7, 16] {
             assert_eq!(fill(threads), (a.clone(), b.clone()), "{threads} threads");
+        }
+    }
+
+    /// Ranges cover every coordinate once, in whole blocks, and come back in
+    /// order, for any thread count.
+    #[test]
+    fn ranges_are_whole_blocks_in_order_on_any_thread_count() {
+        let (n, block) = (1031, 100);
+        for threads in [1, 2, 3, 11, 40] {
+            let mut a = vec![0.0; n];
+            let mut b = vec![0.0; n];
+            let got = per_range(
+                threads,
+                n,
+                block,
+                [&mut a[..], &mut b[..]],
+                |lo, [ra, rb]| {
+                    assert_eq!(lo % block, 0);
+                    assert_eq!(ra.len(), rb.len());
+                    assert!(ra.len() % block == 0 || lo + ra.len() == n);
+                    ra.iter_mut()
+                        .enumerate()
+                        .for_each(|(j, v)| *v += (lo + j) as f64);
+                    rb.iter_mut().for_each(|v| *v += 1.0);
+                    (lo, ra.len())
+                },
+            );
+            assert_eq!(
+                got.len(),
+                threads.min(n.div_ceil(block)),
+                "{threads} threads"
+            );
+            assert!(got.windows(2).all(|w| w[0].0 + w[0].1 == w[1].0));
+            assert_eq!(got[0].0, 0);
+            assert!(a.iter().enumerate().all(|(j, &v)| v == j as f64));
+            assert!(b.iter().all(|&v| v == 1.0));
         }
     }
 

@@ -39,7 +39,7 @@ use crate::EsError;
 use crate::error::bad;
 use crate::error::check_vectors;
 use crate::lambda::Resizable;
-use crate::parallel::{Rows, sampling_threads};
+use crate::parallel::{Rows, per_range, sampling_threads};
 use crate::r1es::default_lambda;
 use crate::ranking::{WeightScheme, argsort, recombination_weights};
 use crate::sampler::NormalStream;
@@ -299,38 +299,58 @@ impl Strategy for SepCmaes {
         argsort(fitness, &mut self.idx);
         let [mut z_w, mut mean, mut dz_w] = std::mem::take(&mut self.work);
         for v in [&mut z_w, &mut mean, &mut dz_w] {
-            v.clear();
-            v.resize(n, 0.0);
+            v.resize(n, 0.0); // every coordinate is written below
         }
-        // Coordinate blocks across the parents (the sums of the block stay
-        // in L1); each coordinate adds its parents in rank order.
-        for lo in (0..n).step_by(CHUNK) {
-            let hi = (lo + CHUNK).min(n);
-            let (zw, mw, dw) = (&mut z_w[lo..hi], &mut mean[lo..hi], &mut dz_w[lo..hi]);
-            let d = &self.d[lo..hi];
-            for (k, &w) in self.weights.iter().enumerate() {
-                let i = self.idx[k];
-                let z = &self.z[i * n + lo..i * n + hi];
-                let x = &self.pop.get(i)[lo..hi];
-                for (((zw, mw), dw), ((&zj, &xj), &dj)) in zw
-                    .iter_mut()
-                    .zip(mw.iter_mut())
-                    .zip(dw.iter_mut())
-                    .zip(z.iter().zip(x).zip(d))
-                {
-                    *zw += w * zj;
-                    *mw += w * xj;
-                    let dz = dj * zj;
-                    *dw += w * dz * dz;
-                }
-            }
-        }
+        let threads = sampling_threads(self.threads, lambda, n);
         let s_2 = (r.mu_eff * r.c_s * (2.0 - r.c_s)).sqrt();
-        let mut s_sq = 0.0;
-        for (s, zw) in self.state.path_sigma.iter_mut().zip(&z_w) {
-            *s = (1.0 - r.c_s) * *s + s_2 * zw;
-            s_sq += *s * *s;
-        }
+        let (weights, idx, zs, pop, d) = (&self.weights, &self.idx, &self.z, &self.pop, &self.d);
+        // Coordinate blocks across the parents (the sums of the block stay
+        // in L1), contiguous runs of blocks on threads: each coordinate adds
+        // its parents in rank order, and the CSA path's squared norm is
+        // summed per block (four partial sums) and then over blocks in order,
+        // so the bits do not depend on the thread count.
+        let bufs = [
+            &mut z_w[..],
+            &mut mean[..],
+            &mut dz_w[..],
+            &mut self.state.path_sigma[..],
+        ];
+        let block_sq = per_range(threads, n, CHUNK, bufs, |lo, [zw, mw, dw, ps]| {
+            let mut sums = Vec::with_capacity(zw.len().div_ceil(CHUNK));
+            for (b, (((zw, mw), dw), ps)) in zw
+                .chunks_mut(CHUNK)
+                .zip(mw.chunks_mut(CHUNK))
+                .zip(dw.chunks_mut(CHUNK))
+                .zip(ps.chunks_mut(CHUNK))
+                .enumerate()
+            {
+                let j = lo + b * CHUNK;
+                let d = &d[j..j + zw.len()];
+                for (k, &w) in weights.iter().enumerate() {
+                    let i = idx[k];
+                    let z = &zs[i * n + j..i * n + j + zw.len()];
+                    let x = &pop.get(i)[j..j + zw.len()];
+                    let terms = zw.iter_mut().zip(mw.iter_mut()).zip(dw.iter_mut());
+                    for (((zw, mw), dw), ((&zj, &xj), &dj)) in terms.zip(z.iter().zip(x).zip(d)) {
+                        let dz = dj * zj;
+                        let (a, b, c) = (w * zj, w * xj, w * dz * dz);
+                        if k == 0 {
+                            (*zw, *mw, *dw) = (a, b, c);
+                        } else {
+                            (*zw, *mw, *dw) = (*zw + a, *mw + b, *dw + c);
+                        }
+                    }
+                }
+                let mut acc = [0.0; 4];
+                for (q, (s, &zw)) in ps.iter_mut().zip(&*zw).enumerate() {
+                    *s = (1.0 - r.c_s) * *s + s_2 * zw;
+                    acc[q % 4] += *s * *s;
+                }
+                sums.push((acc[0] + acc[1]) + (acc[2] + acc[3]));
+            }
+            sums
+        });
+        let s_sq = block_sq.iter().flatten().fold(0.0, |a, &b| a + b);
         let s_norm = s_sq.sqrt();
         let t = self.state.generation;
         let bias = (1.0 - (1.0 - r.c_s).powf(2.0 * (t as f64 + 1.0))).sqrt();
@@ -342,19 +362,23 @@ impl Strategy for SepCmaes {
         };
         // The paths, the diagonal and its square roots (`refresh_d`) in one pass.
         let st = &mut self.state;
-        for (((p, c), d), (&zw, &dzw)) in st
-            .path_c
-            .iter_mut()
-            .zip(st.diag.iter_mut())
-            .zip(self.d.iter_mut())
-            .zip(z_w.iter().zip(&dz_w))
-        {
-            *p = (1.0 - r.c_c) * *p + h * *d * zw;
-            *c = (1.0 - r.c_cov) * *c
-                + (1.0 / r.mu_eff) * r.c_cov * *p * *p
-                + r.c_cov * (1.0 - 1.0 / r.mu_eff) * dzw;
-            *d = if *c > 0.0 { c.sqrt() } else { 1.0 };
-        }
+        let (z_w_all, dz_w_all) = (&z_w, &dz_w);
+        let bufs = [&mut st.path_c[..], &mut st.diag[..], &mut self.d[..]];
+        per_range(threads, n, CHUNK, bufs, |lo, [p, c, d]| {
+            let (zw, dzw) = (&z_w_all[lo..lo + p.len()], &dz_w_all[lo..lo + p.len()]);
+            for (((p, c), d), (&zw, &dzw)) in p
+                .iter_mut()
+                .zip(c.iter_mut())
+                .zip(d.iter_mut())
+                .zip(zw.iter().zip(dzw))
+            {
+                *p = (1.0 - r.c_c) * *p + h * *d * zw;
+                *c = (1.0 - r.c_cov) * *c
+                    + (1.0 / r.mu_eff) * r.c_cov * *p * *p
+                    + r.c_cov * (1.0 - 1.0 / r.mu_eff) * dzw;
+                *d = if *c > 0.0 { c.sqrt() } else { 1.0 };
+            }
+        });
         self.state.sigma *= ((r.c_s / r.d_sigma) * (s_norm / self.e_chi - 1.0)).exp();
         let old_mean = std::mem::replace(&mut self.state.mean, mean);
         self.work = [z_w, old_mean, dz_w];
