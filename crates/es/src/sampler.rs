@@ -93,22 +93,8 @@ fn sin_cos_small(x: f64) -> (f64, f64) {
 /// `f ∈ [−½, ½)` from its top 52 bits.
 #[inline(always)]
 fn box_muller(a: u64, b: u64) -> (f64, f64) {
-    let radius = radius(a);
-    let (cos, sin) = unit_angle(b);
-    (radius * cos, radius * sin)
-}
-
-/// The Box-Muller radius `√(−2 ln u₁)`, `u₁ ∈ (0, 1]` from the top 52 bits of `a`.
-#[inline(always)]
-fn radius(a: u64) -> f64 {
     let u1 = 2.0 - f64::from_bits((a >> 12) | ONE_BITS);
-    (-2.0 * ln_unit(u1)).sqrt()
-}
-
-/// `(cos φ, sin φ)` for the angle `φ = (q + f) π/2`, quadrant q from the low
-/// 2 bits of `b` and `f ∈ [−½, ½)` from its top 52 bits.
-#[inline(always)]
-fn unit_angle(b: u64) -> (f64, f64) {
+    let radius = (-2.0 * ln_unit(u1)).sqrt();
     let f = f64::from_bits((b >> 12) | ONE_BITS) - 1.5;
     let (s, c) = sin_cos_small(f * FRAC_PI_2);
     let q = b & 3;
@@ -119,15 +105,15 @@ fn unit_angle(b: u64) -> (f64, f64) {
     let neg_s = q >> 1;
     let cos = f64::from_bits(c0.to_bits() ^ (neg_c << 63));
     let sin = f64::from_bits(s0.to_bits() ^ (neg_s << 63));
-    (cos, sin)
+    (radius * cos, radius * sin)
 }
 
 /// The generators' step of every lane: one implementation per instruction set where the
 /// compiler's own vectorisation falls short. Each is the same integer
 /// arithmetic, so every one gives the same words.
 trait Words {
-    /// Whether blocks go 16 at a time through the transform ([`NormalStream::blocks`]).
-    const WIDE: bool;
+    /// Whether blocks go two at a time through the transform ([`NormalStream::block2`]).
+    const PAIRED: bool;
     /// One xoshiro256++ step of every lane of `s` (`s[w][l]`: word w of lane l).
     fn next(s: &mut [[u64; LANES]; 4]) -> [u64; LANES];
 }
@@ -137,7 +123,7 @@ trait Words {
 struct Portable;
 
 impl Words for Portable {
-    const WIDE: bool = false;
+    const PAIRED: bool = false;
 
     #[inline(always)]
     fn next(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
@@ -169,7 +155,7 @@ struct Avx2Words;
 
 #[cfg(target_arch = "x86_64")]
 impl Words for Avx2Words {
-    const WIDE: bool = true;
+    const PAIRED: bool = true;
 
     #[inline(always)]
     fn next(s: &mut [[u64; LANES]; 4]) -> [u64; LANES] {
@@ -259,34 +245,28 @@ impl NormalStream {
         }
     }
 
-    /// The next `K` blocks in three passes over `K·8` pairs: the words, the
-    /// radii, then the angles times the radii. The same values as `K`
-    /// [`block`](Self::block) calls (lanes are independent). With AVX2's 16
-    /// registers, the whole transform of 16 lanes at once spilled; one pass
-    /// at a time keeps fewer values live (2.93 against 3.07 ms per 2²⁰
-    /// normals with 16 blocks, the same sitting, `cargo bench -p rpsa-es
-    /// --bench normal`; 4 blocks gave 3.03).
+    /// The next two blocks (32 normals) in one pass of 16 lanes: the same
+    /// values as two [`block`](Self::block) calls (lanes are independent),
+    /// with twice the independent work in flight for the polynomials'
+    /// dependency chains.
     #[inline(always)]
-    fn blocks<W: Words, const K: usize>(&mut self, out: &mut [f64]) {
-        let mut a = [[0u64; LANES]; K];
-        let mut b = [[0u64; LANES]; K];
-        for (a, b) in a.iter_mut().zip(b.iter_mut()) {
-            *a = W::next(&mut self.s);
-            *b = W::next(&mut self.s);
-        }
-        let mut r = [[0.0f64; LANES]; K];
+    fn block2<W: Words>(&mut self, out: &mut [f64]) {
+        const K: usize = 2;
+        let mut a = [0u64; K * LANES];
+        let mut b = [0u64; K * LANES];
         for k in 0..K {
-            for l in 0..LANES {
-                r[k][l] = radius(a[k][l]);
-            }
+            a[k * LANES..(k + 1) * LANES].copy_from_slice(&W::next(&mut self.s));
+            b[k * LANES..(k + 1) * LANES].copy_from_slice(&W::next(&mut self.s));
         }
-        for ((o, r), b) in out[..K * BLOCK].chunks_exact_mut(BLOCK).zip(&r).zip(&b) {
-            let (lo, hi) = o.split_at_mut(LANES);
-            for l in 0..LANES {
-                let (c, s) = unit_angle(b[l]);
-                lo[l] = r[l] * c;
-                hi[l] = r[l] * s;
-            }
+        let mut c = [0.0; K * LANES];
+        let mut s = [0.0; K * LANES];
+        for l in 0..K * LANES {
+            (c[l], s[l]) = box_muller(a[l], b[l]);
+        }
+        for k in 0..K {
+            let o = &mut out[k * BLOCK..(k + 1) * BLOCK];
+            o[..LANES].copy_from_slice(&c[k * LANES..(k + 1) * LANES]);
+            o[LANES..].copy_from_slice(&s[k * LANES..(k + 1) * LANES]);
         }
     }
 
@@ -298,13 +278,12 @@ impl NormalStream {
         out[..take].copy_from_slice(&self.buf[self.pos..self.pos + take]);
         self.pos += take;
         out = &mut out[take..];
-        if W::WIDE {
-            const K: usize = 16;
-            let mut wide = out.chunks_exact_mut(K * BLOCK);
-            for c in &mut wide {
-                self.blocks::<W, K>(c);
+        if W::PAIRED {
+            let mut pairs = out.chunks_exact_mut(2 * BLOCK);
+            for c in &mut pairs {
+                self.block2::<W>(c);
             }
-            out = wide.into_remainder();
+            out = pairs.into_remainder();
         }
         let mut chunks = out.chunks_exact_mut(BLOCK);
         for c in &mut chunks {
