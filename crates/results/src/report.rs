@@ -64,9 +64,9 @@ pub const CLAIMS: [Pair; 2] = [
 ];
 
 /// Further comparisons, reported without a verdict: each hybrid against the
-/// parts it combines, SAC against R1-ES alone, and the paper's framework
-/// with TD3 against TD3 (the learners grid).
-pub const COMPARISONS: [Pair; 5] = [
+/// parts it combines, SAC against R1-ES alone, and the learners grid's two
+/// hybrids over TD3 (the paper's framework and CEM-RL) against TD3.
+pub const COMPARISONS: [Pair; 6] = [
     Pair {
         algo: "r1es-rl",
         against: "sac",
@@ -91,6 +91,11 @@ pub const COMPARISONS: [Pair; 5] = [
         algo: "rpsa-td3",
         against: "td3",
         what: "RPSA-TD3 (R1-ES + RPSA + TD3) against TD3",
+    },
+    Pair {
+        algo: "cem-rl",
+        against: "td3",
+        what: "CEM-RL (over TD3) against TD3",
     },
 ];
 
@@ -975,6 +980,37 @@ mod tests {
             final_return: Stat::new(vals.to_vec(), 1),
             auc: Stat::new(vals.iter().map(|v| v / 2.0).collect(), 2),
         }
+    }
+
+    /// The learners grid's question: each hybrid over TD3 is tested
+    /// against TD3, Holm-adjusted over the tasks that have both.
+    #[test]
+    fn both_hybrids_over_td3_are_tested_against_td3() {
+        let low: Vec<f64> = (0..5).map(f64::from).collect();
+        let up: Vec<f64> = (10..15).map(f64::from).collect();
+        let rows = vec![
+            row("A", "td3", &low),
+            row("A", "rpsa-td3", &up),
+            row("A", "cem-rl", &up),
+            row("B", "td3", &up),
+            row("B", "cem-rl", &low),
+        ];
+        let tests = comparisons(&rows, &[]);
+        let of = |algo: &str| -> Vec<&Comparison> {
+            tests
+                .iter()
+                .filter(|c| c.algo == algo && c.against == "td3" && c.metric == Metric::Final)
+                .collect()
+        };
+        let cem = of("cem-rl");
+        assert_eq!(
+            cem.iter().map(|c| c.env.as_str()).collect::<Vec<_>>(),
+            ["A", "B"]
+        );
+        assert!(cem[0].diff > 0.0 && cem[1].diff < 0.0);
+        assert!(cem.iter().all(|c| c.p_holm >= c.welch.unwrap().p));
+        assert_eq!(of("rpsa-td3").len(), 1);
+        assert!(!cem[0].claim);
     }
 
     #[test]
