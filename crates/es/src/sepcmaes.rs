@@ -133,6 +133,13 @@ pub struct SepCmaes {
 /// Coordinates per piece of `ask` and per block of `tell` (in L1).
 const CHUNK: usize = 512;
 
+/// The dimension from which `tell` runs on the sampling threads. At
+/// n = 1e4 starting the threads cost more than they saved (λ = 10, two
+/// threads, `examples/speed`: 0.37-0.40 ms a generation with `tell` on both,
+/// 0.30-0.32 ms with it on one); at 1e5 `tell` on both took a generation
+/// from 5.3-6.2 to 3.7-4.2 ms.
+const TELL_PARALLEL_MIN_DIM: usize = 1 << 15;
+
 impl SepCmaes {
     pub fn new(cfg: SepCmaesConfig, m0: Vec<f64>, sigma0: f64) -> Result<Self, EsError> {
         let dim = crate::strategy::check_start(&m0, sigma0)?;
@@ -301,7 +308,13 @@ impl Strategy for SepCmaes {
         for v in [&mut z_w, &mut mean, &mut dz_w] {
             v.resize(n, 0.0); // every coordinate is written below
         }
-        let threads = sampling_threads(self.threads, lambda, n);
+        // The update's work is about μ/λ of sampling's: it goes on threads
+        // only where each thread's share outweighs starting it.
+        let threads = if n >= TELL_PARALLEL_MIN_DIM {
+            sampling_threads(self.threads, lambda, n)
+        } else {
+            1
+        };
         let s_2 = (r.mu_eff * r.c_s * (2.0 - r.c_s)).sqrt();
         let (weights, idx, zs, pop, d) = (&self.weights, &self.idx, &self.z, &self.pop, &self.d);
         // Coordinate blocks across the parents (the sums of the block stay
@@ -447,5 +460,39 @@ impl Resizable for SepCmaes {
 
     fn ranked_fitness(&self) -> &[f64] {
         &self.state.ranked
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::functions::sphere;
+
+    /// From `TELL_PARALLEL_MIN_DIM` on, `tell` runs on the sampling threads:
+    /// every state is the same bits for one, two and three threads.
+    #[test]
+    fn the_threaded_update_does_not_depend_on_the_thread_count() {
+        let n = TELL_PARALLEL_MIN_DIM + 3 * CHUNK + 17;
+        let run = |threads: usize| {
+            let cfg = SepCmaesConfig {
+                seed: 3,
+                lambda: Some(8),
+                ..Default::default()
+            };
+            let mut es = SepCmaes::new(cfg, vec![1.0; n], 0.5).unwrap();
+            es.set_threads(Some(threads));
+            let mut states = Vec::new();
+            for _ in 0..4 {
+                let f: Vec<f64> = es.ask().iter().map(sphere).collect();
+                es.tell(&f).unwrap();
+                states.push(serde_json::to_string(&es.state()).unwrap());
+            }
+            states
+        };
+        let one = run(1);
+        assert_ne!(one[0], one[3], "the state moves");
+        for threads in [2, 3] {
+            assert!(run(threads) == one, "{threads} threads");
+        }
     }
 }
