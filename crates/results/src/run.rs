@@ -216,16 +216,19 @@ impl RunData {
         }))
     }
 
-    /// The run as if its budget were `steps` (when that is below its own):
+    /// The run as if its budget were `steps` (at or below its own):
     /// the evaluations of grid points up to `steps`, then the one made in the
-    /// generation that crossed `steps`, standing for grid point `steps`. (A
+    /// generation that crossed `steps`, standing for grid point `steps`. At
+    /// its own budget this drops what the last generation evaluated past it
+    /// (a hybrid's generation of λ episodes can run 15,000 steps beyond), so
+    /// that every run of a report ends at the same grid point. (A
     /// generation of an ES run can cross several grid points; the trainer
     /// evaluates once and labels it with the last one, e.g. 35000 for a
     /// generation from 29000 to 36000.) A cut run counts as finished once it
     /// has that evaluation. Nothing in training depends on the budget, so
     /// this is what a run with a budget of `steps` would have logged.
     pub fn cut_at(&mut self, steps: u64) {
-        if steps >= self.steps {
+        if steps > self.steps {
             return;
         }
         let keep = self
@@ -690,9 +693,32 @@ mod tests {
         r.cut_at(250);
         assert_eq!(r.evals.len(), 3);
         assert!(!r.finished());
-        // A cut at or past the budget changes nothing.
+        // A cut past the budget changes nothing.
         let mut r = full.clone();
         r.cut_at(400);
         assert_eq!(r, full);
+        // A cut at the budget keeps the runs' common last grid point: a
+        // last generation that evaluated at 300, 400 and 500 ends at 300.
+        let mut over = full.clone();
+        over.evals = vec![
+            pt(0, 0),
+            pt(150, 100),
+            pt(300, 300),
+            pt(400, 400),
+            pt(500, 500),
+        ];
+        over.cut_at(300);
+        assert_eq!(
+            over.evals.last().map(|e| (e.step, e.grid_step)),
+            Some((300, 300))
+        );
+        assert_eq!(over.evals.len(), 3);
+        assert!(over.finished());
+        // The generation that crossed the budget evaluated once, at 303: it
+        // stands for 300.
+        let mut r = full.clone();
+        r.cut_at(300);
+        assert_eq!(r.evals.len(), 4);
+        assert_eq!((r.evals[3].step, r.evals[3].grid_step), (303, 300));
     }
 }
