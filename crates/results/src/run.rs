@@ -226,7 +226,8 @@ impl RunData {
     /// evaluates once and labels it with the last one, e.g. 35000 for a
     /// generation from 29000 to 36000.) A cut run counts as finished once it
     /// has that evaluation. Nothing in training depends on the budget, so
-    /// this is what a run with a budget of `steps` would have logged.
+    /// this is what a run with a budget of `steps` would have logged up to
+    /// grid point `steps`.
     pub fn cut_at(&mut self, steps: u64) {
         if steps > self.steps {
             return;
