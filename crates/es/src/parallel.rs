@@ -43,28 +43,8 @@ impl<'a, const B: usize> Rows<'a, B> {
     /// candidate and `group[b]` its rows of buffer b; the last group on the
     /// calling thread.
     pub(crate) fn per_group(self, threads: usize, f: impl Fn(usize, [&mut [f64]; B]) + Sync) {
-        let (lambda, widths) = (self.lambda, self.widths());
-        let threads = threads.clamp(1, lambda.max(1));
-        if threads == 1 {
-            f(0, self.bufs);
-            return;
-        }
-        std::thread::scope(|scope| {
-            let f = &f;
-            let mut rest = self.bufs;
-            let mut first = 0;
-            for g in 0..threads {
-                let count = (lambda - first) / (threads - g);
-                let mine = take_rows(&mut rest, &widths, count);
-                let start = first;
-                first += count;
-                if g + 1 == threads {
-                    f(start, mine);
-                } else {
-                    scope.spawn(move || f(start, mine));
-                }
-            }
-        });
+        let widths = self.widths();
+        in_groups(threads, self.lambda, &widths, self.bufs, f);
     }
 
     /// Calls `f(k, rows)` for each candidate k, `rows[b]` its row of buffer
@@ -103,39 +83,49 @@ pub(crate) fn per_range<const B: usize, R: Send>(
     f: impl Fn(usize, [&mut [f64]; B]) -> R + Sync,
 ) -> Vec<R> {
     debug_assert!(bufs.iter().all(|b| b.len() == n) && block > 0);
-    let blocks = n.div_ceil(block);
-    let threads = threads.clamp(1, blocks.max(1));
+    in_groups(
+        threads,
+        n.div_ceil(block),
+        &[block; B],
+        bufs,
+        |first, slices| f(first * block, slices),
+    )
+}
+
+/// `units` units of `widths[b]` values in each buffer b, split into `threads`
+/// contiguous groups: `f(first, group)` for each, `first` the group's first
+/// unit and `group[b]` its part of buffer b (the last group takes whatever
+/// is left, e.g. a short last block), the last group on the calling thread;
+/// the results in group order.
+fn in_groups<const B: usize, R: Send>(
+    threads: usize,
+    units: usize,
+    widths: &[usize; B],
+    bufs: [&mut [f64]; B],
+    f: impl Fn(usize, [&mut [f64]; B]) -> R + Sync,
+) -> Vec<R> {
+    let threads = threads.clamp(1, units.max(1));
     if threads == 1 {
         return vec![f(0, bufs)];
     }
     std::thread::scope(|scope| {
         let f = &f;
         let mut rest = bufs;
-        let (mut first, mut lo) = (0, 0);
+        let mut first = 0;
         let mut handles = Vec::with_capacity(threads - 1);
-        let mut last = None;
-        for g in 0..threads {
-            let count = (blocks - first) / (threads - g);
+        for g in 0..threads - 1 {
+            let count = (units - first) / (threads - g);
+            let mine = take_rows(&mut rest, widths, count);
+            let start = first;
             first += count;
-            let hi = (first * block).min(n);
-            let mine: [&mut [f64]; B] = std::array::from_fn(|b| {
-                let (head, tail) = std::mem::take(&mut rest[b]).split_at_mut(hi - lo);
-                rest[b] = tail;
-                head
-            });
-            let start = lo;
-            lo = hi;
-            if g + 1 == threads {
-                last = Some(f(start, mine));
-            } else {
-                handles.push(scope.spawn(move || f(start, mine)));
-            }
+            handles.push(scope.spawn(move || f(start, mine)));
         }
+        let last = f(first, rest);
         let mut out: Vec<R> = handles
             .into_iter()
             .map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
             .collect();
-        out.extend(last);
+        out.push(last);
         out
     })
 }
