@@ -10,7 +10,8 @@
 # exact, the hybrid's choice on held-out episodes), for the tasks given;
 # then writes results/learners_grid/report/ (report.md, report.csv,
 # tests.csv, aggregates.csv: Welch per task, Holm over tasks, bootstrap CIs;
-# RPSA-TD3 and CEM-RL each against TD3, RPSA-RL against SAC) and the curves
+# RPSA-TD3 and CEM-RL each against TD3, RPSA-RL against SAC; TD3 and the
+# hybrids against SB3's TD3 where it has runs) and the curves
 # (one PNG and SVG per task) with the policy each run reports, and the
 # report of the TD3 actor alone (report/policy_td3/: TD3 and RPSA-TD3's
 # actor, what TD3 reaches inside the hybrid; CEM-RL evaluates its CEM mean
@@ -26,6 +27,10 @@ else
   echo "no $check (CHECK_GRID=path/to/check_grid.py): the protocol check is skipped" >&2
 fi
 common=(results/learners_grid/runs results/paper_grid/runs --steps 100000 --envs "$tasks")
-"$bin" report "${common[@]}" --algos td3,rpsa-td3,cem-rl,sac,rpsa-rl --out "$out"
-"$bin" plot "${common[@]}" --algos td3,rpsa-td3,cem-rl,sac,rpsa-rl --out "$out"
+# Stable-Baselines3's own TD3 at the grid's settings on Walker2d-v5
+# (results/td3_learning_starts/README.md) as the reference row sb3-td3: TD3
+# and both hybrids are tested against it too.
+sb3=(--reference sb3-td3=results/td3_learning_starts/sb3_ls10000)
+"$bin" report "${common[@]}" "${sb3[@]}" --algos td3,rpsa-td3,cem-rl,sac,rpsa-rl,sb3-td3 --out "$out"
+"$bin" plot "${common[@]}" "${sb3[@]}" --algos td3,rpsa-td3,cem-rl,sac,rpsa-rl,sb3-td3 --out "$out"
 "$bin" report "${common[@]}" --algos td3,rpsa-td3 --policy td3 --out "$out"  # writes $out/policy_td3/

@@ -32,7 +32,7 @@ pub struct RunSelection {
     /// A reference row, LABEL=DIR (repeatable): the runs under DIR shown as
     /// the algorithm LABEL beside the grid's (e.g.
     /// `sac-sb3=results/paper_grid/sac_sb3_runs`); `rpsa report` also tests
-    /// RPSA-RL and SAC against it
+    /// RPSA-RL, SAC, TD3, RPSA-TD3 and CEM-RL against it, where they have runs
     #[arg(long, value_name = "LABEL=DIR")]
     pub reference: Vec<String>,
     /// Only these algorithms (comma-separated, e.g. `rpsa-rl,r1es-rl`;

@@ -14,8 +14,8 @@
 //! statistic are Holm-adjusted over the tasks. A verdict is *supported* when
 //! the adjusted p < [`ALPHA`] and RPSA-RL is ahead, *contradicted* when
 //! adjusted p < [`ALPHA`] and it is behind, and *not shown* otherwise. The
-//! other comparisons ([`COMPARISONS`], and RPSA-RL and SAC against each
-//! reference row) are reported the same way, without a verdict.
+//! other comparisons ([`COMPARISONS`], and each of [`AGAINST_REFERENCES`]
+//! against each reference row) are reported the same way, without a verdict.
 //! `*↑` / `*↓` in the tables marks a difference from SAC at unadjusted
 //! p < [`ALPHA`]. Where the report shows the ES mean, RPSA's primary test,
 //! RPSA-RL against R1-ES-RL paired by seed, comes before the claims
@@ -288,8 +288,8 @@ impl Comparison {
     }
 }
 
-/// The tests of [`CLAIMS`], [`COMPARISONS`], and of RPSA-RL and SAC against
-/// each of `references` (labels of reference rows), on every task that has
+/// The tests of [`CLAIMS`], [`COMPARISONS`], and of each of
+/// [`AGAINST_REFERENCES`] against each of `references` (labels of reference rows), on every task that has
 /// both algorithms; Holm-adjusted per (pair, statistic) over the tasks.
 pub fn comparisons(rows: &[Row], references: &[String]) -> Vec<Comparison> {
     comparisons_of(&families(rows, references))
@@ -307,8 +307,13 @@ struct Family<'a> {
     tasks: Vec<(&'a str, &'a Stat, &'a Stat)>,
 }
 
-/// The families of [`CLAIMS`], [`COMPARISONS`], and of RPSA-RL and SAC
-/// against each reference row, each statistic its own.
+/// The algorithms tested against each reference row (a peer's run of a
+/// learner, or another preset of it): the paper grid's two and the learners
+/// grid's three. One without runs on a task is left out there.
+const AGAINST_REFERENCES: [&str; 5] = ["rpsa-rl", "sac", "td3", "rpsa-td3", "cem-rl"];
+
+/// The families of [`CLAIMS`], [`COMPARISONS`], and of each of
+/// [`AGAINST_REFERENCES`] against each reference row, each statistic its own.
 fn families<'a>(rows: &'a [Row], references: &[String]) -> Vec<Family<'a>> {
     let mut pairs: Vec<(String, String, bool)> = CLAIMS
         .iter()
@@ -320,7 +325,7 @@ fn families<'a>(rows: &'a [Row], references: &[String]) -> Vec<Family<'a>> {
         )
         .collect();
     for r in references {
-        for a in ["rpsa-rl", "sac"] {
+        for a in AGAINST_REFERENCES {
             pairs.push((a.to_string(), r.clone(), false));
         }
     }
@@ -1011,6 +1016,44 @@ mod tests {
         assert!(cem.iter().all(|c| c.p_holm >= c.welch.unwrap().p));
         assert_eq!(of("rpsa-td3").len(), 1);
         assert!(!cem[0].claim);
+    }
+
+    /// A peer's TD3 as a reference row: TD3 and the hybrids over it are
+    /// tested against it, task by task; an algorithm without runs is not.
+    #[test]
+    fn the_learners_are_tested_against_a_reference_row() {
+        let low: Vec<f64> = (0..5).map(f64::from).collect();
+        let up: Vec<f64> = (10..15).map(f64::from).collect();
+        let rows = vec![
+            row("A", "td3", &low),
+            row("A", "cem-rl", &up),
+            row("A", "sb3-td3", &up),
+            row("B", "td3", &up),
+            row("B", "sb3-td3", &up),
+        ];
+        let refs = ["sb3-td3".to_string()];
+        let tests = comparisons(&rows, &refs);
+        let of = |algo: &str| -> Vec<&Comparison> {
+            tests
+                .iter()
+                .filter(|c| c.algo == algo && c.against == "sb3-td3" && c.metric == Metric::Final)
+                .collect()
+        };
+        let td3 = of("td3");
+        assert_eq!(
+            td3.iter().map(|c| c.env.as_str()).collect::<Vec<_>>(),
+            ["A", "B"]
+        );
+        assert!(td3[0].diff < 0.0 && td3[1].diff == 0.0);
+        assert_eq!(of("cem-rl").len(), 1);
+        assert!(of("rpsa-td3").is_empty() && of("sac").is_empty());
+        let pooled = aggregates(&rows, &refs);
+        assert!(
+            pooled
+                .iter()
+                .any(|a| a.algo == "td3" && a.against == "sb3-td3")
+        );
+        assert!(!pooled.iter().any(|a| a.algo == "sac"));
     }
 
     #[test]

@@ -5,12 +5,16 @@ tau 0.005, gamma 0.99, learning_starts 100, train_freq 1, gradient_steps 1,
 policy delay 2, target noise 0.2 clipped at 0.5, NormalActionNoise(0, 0.1)
 (the RL Zoo's). Evaluations as the learners grid makes them: every
 `--every` steps (and at 0), 10 deterministic episodes of the actor, written
-as eval.jsonl lines ({"step", "grid_step", "eval/return", "eval/return_std"}).
+as eval.jsonl lines ({"step", "grid_step", "eval/return", "eval/return_std"}),
+and a config.toml naming the run (algo, env, seed, steps, learning_starts), so
+that `rpsa report --reference sb3-td3=DIR` reads the run directories under DIR
+beside the grid's runs. `--config-only` writes just config.toml (for a run directory
+made before the script wrote it) and exits.
 
-Usage (the venv of scripts/reference/torch_sac plus mujoco 3.17.0 and imageio):
+Usage (a venv of scripts/reference/sb3/requirements-sb3.txt):
   /work/.venvs/torch_sac/bin/python scripts/reference/sb3/td3_sb3.py \
       --env HalfCheetah-v5 --seed 0 --steps 100000 \
-      --out results/learners_grid/sb3_td3/HalfCheetah-v5/seed0
+      --out results/td3_learning_starts/sb3_ls100/HalfCheetah-v5/seed0
 """
 import argparse
 import json
@@ -60,6 +64,16 @@ class Evals(BaseCallback):
         print(json.dumps(rec), flush=True)
 
 
+def write_config(a):
+    """The keys `rpsa report` identifies a run by, written atomically."""
+    path = os.path.join(a.out, "config.toml")
+    with open(path + ".tmp", "w") as f:
+        f.write(f'algo = "td3"\nenv = "{a.env}"\nseed = {a.seed}\nsteps = {a.steps}\n'
+                f'# Stable-Baselines3 TD3 (scripts/reference/sb3/td3_sb3.py)\n'
+                f'[td3]\nlearning_starts = {a.learning_starts}\n')
+    os.replace(path + ".tmp", path)
+
+
 def main():
     global T0
     p = argparse.ArgumentParser()
@@ -70,9 +84,13 @@ def main():
     p.add_argument("--episodes", type=int, default=10)
     p.add_argument("--learning-starts", type=int, default=100)
     p.add_argument("--out", required=True)
+    p.add_argument("--config-only", action="store_true")
     a = p.parse_args()
-    torch.set_num_threads(1)
     os.makedirs(a.out, exist_ok=True)
+    write_config(a)
+    if a.config_only:
+        return
+    torch.set_num_threads(1)
     path = os.path.join(a.out, "eval.jsonl")
     if os.path.exists(path):
         os.remove(path)
