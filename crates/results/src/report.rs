@@ -988,65 +988,43 @@ mod tests {
     }
 
     /// The learners grid's question: each hybrid over TD3 is tested
-    /// against TD3, Holm-adjusted over the tasks that have both.
+    /// against TD3, Holm-adjusted over the tasks that have both; and with a
+    /// peer's TD3 as a reference row, TD3 and the hybrids are tested against
+    /// it, task by task (an algorithm without runs is not).
     #[test]
-    fn both_hybrids_over_td3_are_tested_against_td3() {
+    fn the_hybrids_over_td3_are_tested_against_td3_and_a_reference_row() {
         let low: Vec<f64> = (0..5).map(f64::from).collect();
         let up: Vec<f64> = (10..15).map(f64::from).collect();
         let rows = vec![
             row("A", "td3", &low),
             row("A", "rpsa-td3", &up),
             row("A", "cem-rl", &up),
-            row("B", "td3", &up),
-            row("B", "cem-rl", &low),
-        ];
-        let tests = comparisons(&rows, &[]);
-        let of = |algo: &str| -> Vec<&Comparison> {
-            tests
-                .iter()
-                .filter(|c| c.algo == algo && c.against == "td3" && c.metric == Metric::Final)
-                .collect()
-        };
-        let cem = of("cem-rl");
-        assert_eq!(
-            cem.iter().map(|c| c.env.as_str()).collect::<Vec<_>>(),
-            ["A", "B"]
-        );
-        assert!(cem[0].diff > 0.0 && cem[1].diff < 0.0);
-        assert!(cem.iter().all(|c| c.p_holm >= c.welch.unwrap().p));
-        assert_eq!(of("rpsa-td3").len(), 1);
-        assert!(!cem[0].claim);
-    }
-
-    /// A peer's TD3 as a reference row: TD3 and the hybrids over it are
-    /// tested against it, task by task; an algorithm without runs is not.
-    #[test]
-    fn the_learners_are_tested_against_a_reference_row() {
-        let low: Vec<f64> = (0..5).map(f64::from).collect();
-        let up: Vec<f64> = (10..15).map(f64::from).collect();
-        let rows = vec![
-            row("A", "td3", &low),
-            row("A", "cem-rl", &up),
             row("A", "sb3-td3", &up),
             row("B", "td3", &up),
+            row("B", "cem-rl", &low),
             row("B", "sb3-td3", &up),
         ];
         let refs = ["sb3-td3".to_string()];
         let tests = comparisons(&rows, &refs);
-        let of = |algo: &str| -> Vec<&Comparison> {
+        let of = |algo: &str, against: &str| -> Vec<&Comparison> {
             tests
                 .iter()
-                .filter(|c| c.algo == algo && c.against == "sb3-td3" && c.metric == Metric::Final)
+                .filter(|c| c.algo == algo && c.against == against && c.metric == Metric::Final)
                 .collect()
         };
-        let td3 = of("td3");
-        assert_eq!(
-            td3.iter().map(|c| c.env.as_str()).collect::<Vec<_>>(),
-            ["A", "B"]
-        );
+        let envs = |cs: &[&Comparison]| cs.iter().map(|c| c.env.clone()).collect::<Vec<_>>();
+        let cem = of("cem-rl", "td3");
+        assert_eq!(envs(&cem), ["A", "B"]);
+        assert!(cem[0].diff > 0.0 && cem[1].diff < 0.0);
+        assert!(cem.iter().all(|c| c.p_holm >= c.welch.unwrap().p));
+        assert_eq!(of("rpsa-td3", "td3").len(), 1);
+        assert!(!cem[0].claim);
+        let td3 = of("td3", "sb3-td3");
+        assert_eq!(envs(&td3), ["A", "B"]);
         assert!(td3[0].diff < 0.0 && td3[1].diff == 0.0);
-        assert_eq!(of("cem-rl").len(), 1);
-        assert!(of("rpsa-td3").is_empty() && of("sac").is_empty());
+        assert_eq!(of("cem-rl", "sb3-td3").len(), 2);
+        assert_eq!(of("rpsa-td3", "sb3-td3").len(), 1);
+        assert!(of("sac", "sb3-td3").is_empty());
         let pooled = aggregates(&rows, &refs);
         assert!(
             pooled
