@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use anyhow::Result;
 use clap::Args;
-use rpsa_results::{Band, build_curves, provenance, report::Report};
+use rpsa_results::{Band, build_curves_from, provenance, report::Report};
 
 use crate::selection::{RunSelection, Shown};
 
@@ -20,11 +20,17 @@ pub struct ReportArgs {
     /// `--policy es_mean` paired.csv and paired_aggregates.csv (default: the first DIR)
     #[arg(long)]
     pub out: Option<PathBuf>,
+    /// Start the AUC range of every task at STEPS (where its runs' first
+    /// evaluations are earlier): the mean return over a later part of
+    /// training, e.g. after a learner's random-action steps; it must be below
+    /// the budget
+    #[arg(long, value_name = "STEPS")]
+    pub auc_from: Option<u64>,
 }
 
 pub fn run(args: &ReportArgs) -> Result<()> {
     let selected = args.select.load(Shown::Returns, "include it")?;
-    let envs = build_curves(&selected.runs, Band::Std)?;
+    let envs = build_curves_from(&selected.runs, Band::Std, args.auc_from)?;
     let rep = Report::new(&envs, &args.select.dirs, &selected.references)
         .with_machines(provenance::machines(&selected.runs)?)
         .with_primary_test(selected.policy)?;

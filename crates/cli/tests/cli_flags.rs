@@ -598,6 +598,45 @@ fn report_names_a_run_without_evaluations_and_writes_no_empty_table() {
     );
 }
 
+/// `rpsa report --auc-from STEPS` starts the AUC range there (the range
+/// column says so); a start at the budget is an error that names the flag,
+/// and writes nothing.
+#[test]
+fn report_auc_from_starts_the_range_later_and_names_a_start_past_the_runs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let run = tmp.path().join("runs/Pendulum-v1/r1es/seed0");
+    let out = train(
+        &run,
+        &[
+            "--algo",
+            "r1es",
+            "--steps",
+            "800",
+            "--set",
+            "eval.every_steps=200",
+        ],
+    );
+    ok(out);
+    let report = |from: &str, dest: &Path| {
+        rpsa(&[
+            "report",
+            tmp.path().join("runs").to_str().unwrap(),
+            "--auc-from",
+            from,
+            "--out",
+            dest.to_str().unwrap(),
+        ])
+    };
+    let dest = tmp.path().join("later");
+    ok(report("400", &dest));
+    let md = std::fs::read_to_string(dest.join("report.md")).unwrap();
+    assert!(md.contains("| 400–800 |"), "{md}");
+    let dest = tmp.path().join("past");
+    let err = fails(report("800", &dest));
+    assert!(err.contains("--auc-from") && err.contains("800"), "{err}");
+    assert!(!dest.join("report.md").exists());
+}
+
 /// Every file under `dir` and its bytes, sorted: what "nothing changed" means.
 fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     let mut out = Vec::new();

@@ -14,7 +14,9 @@
 //!   the same for every algorithm. AUC integrates each seed's curve over the
 //!   union of all grid steps in that range (a curve is held at its end values
 //!   outside its evaluations). The final return is each seed's last
-//!   evaluation, made once it reached the budget.
+//!   evaluation, made once it reached the budget. [`build_curves_from`]
+//!   starts the range later, at a given step: the mean return over a later
+//!   part of training.
 
 use std::collections::BTreeMap;
 
@@ -129,8 +131,10 @@ pub fn common_grid(runs: &[&RunData]) -> Result<Vec<f64>> {
     Ok(grid.into_iter().map(|g| g as f64).collect())
 }
 
-/// The report range of an environment's runs and the integration points in it.
-fn report_grid(runs: &[&RunData]) -> ((f64, f64), Vec<f64>) {
+/// The report range of an environment's runs and the integration points in
+/// it; `from` starts the range there if that is later than its start. A
+/// `from` at or past the range's end is an error naming both.
+fn report_grid(env: &str, runs: &[&RunData], from: Option<u64>) -> Result<((f64, f64), Vec<f64>)> {
     let reach = |r: &RunData| {
         let last = r.evals.last().map(|e| e.grid_step).unwrap_or(0);
         if r.finished() {
@@ -146,6 +150,15 @@ fn report_grid(runs: &[&RunData]) -> ((f64, f64), Vec<f64>) {
         .max()
         .unwrap_or(0)
         .min(hi);
+    let lo = match from {
+        Some(f) if f >= hi => {
+            return Err(ResultsError::Config(format!(
+                "{env}: the AUC range cannot start at {f} (--auc-from): its runs reach {hi} steps"
+            )));
+        }
+        Some(f) => lo.max(f),
+        None => lo,
+    };
     let mut pts: Vec<u64> = runs
         .iter()
         .flat_map(|r| r.evals.iter().map(|e| e.grid_step))
@@ -154,16 +167,27 @@ fn report_grid(runs: &[&RunData]) -> ((f64, f64), Vec<f64>) {
         .collect();
     pts.sort_unstable();
     pts.dedup();
-    (
+    Ok((
         (lo as f64, hi as f64),
         pts.into_iter().map(|g| g as f64).collect(),
-    )
+    ))
 }
 
 /// Groups runs by environment then algorithm and builds the curves and the
 /// per-seed final and AUC values. Two runs with the same (env, algo, seed)
 /// are an error naming both directories.
 pub fn build_curves(runs: &[RunData], band: Band) -> Result<Vec<EnvCurves>> {
+    build_curves_from(runs, band, None)
+}
+
+/// [`build_curves`] with the AUC range of every environment starting at
+/// `auc_from` steps where that is later than its own start (`rpsa report
+/// --auc-from`).
+pub fn build_curves_from(
+    runs: &[RunData],
+    band: Band,
+    auc_from: Option<u64>,
+) -> Result<Vec<EnvCurves>> {
     let mut by_env: BTreeMap<SortKey, BTreeMap<SortKey, Vec<&RunData>>> = BTreeMap::new();
     for r in runs {
         if r.evals.is_empty() {
@@ -182,7 +206,7 @@ pub fn build_curves(runs: &[RunData], band: Band) -> Result<Vec<EnvCurves>> {
     let mut out = Vec::new();
     for ((_, env), algos) in by_env {
         let all: Vec<&RunData> = algos.values().flatten().copied().collect();
-        let (range, pts) = report_grid(&all);
+        let (range, pts) = report_grid(&env, &all, auc_from)?;
         let mut curves = Vec::new();
         for ((_, algo), mut group) in algos {
             group.sort_by_key(|r| r.seed);
@@ -324,6 +348,34 @@ mod tests {
         let v1 = [0.0, 30.0, 30.0 + 1000.0 / 110.0, 30.0 + 1050.0 / 110.0];
         assert_relative_eq!(sac.auc_per_seed[1], stats::trapezoid_mean(&pts, &v1));
         assert_relative_eq!(h.curve("rpsa-rl").unwrap().auc_per_seed[0], 5.0);
+    }
+
+    /// A later start of the AUC range: the mean of each curve over
+    /// [from, end], the curve interpolated at `from`; the final return is
+    /// unchanged, and a start at or past the end is an error.
+    #[test]
+    fn the_auc_range_can_start_later() {
+        let runs = vec![
+            run("E", "sac", 0, &[(0, 0.0), (100, 10.0), (200, 30.0)]),
+            run("E", "td3", 0, &[(0, -1.0), (150, 5.0), (200, 5.0)]),
+        ];
+        let e = build_curves_from(&runs, Band::Std, Some(50)).unwrap();
+        assert_eq!(e[0].range, (50.0, 200.0));
+        // sac over [50, 200]: (5+10)/2·50 + (10+30)/2·100 = 2375, / 150.
+        assert_relative_eq!(e[0].curve("sac").unwrap().auc_per_seed[0], 2375.0 / 150.0);
+        // td3 at 50: 1, at 100: 3; (1+3)/2·50 + (3+5)/2·50 + 5·50 = 550, / 150.
+        assert_relative_eq!(e[0].curve("td3").unwrap().auc_per_seed[0], 550.0 / 150.0);
+        assert_eq!(e[0].curve("sac").unwrap().final_per_seed, vec![30.0]);
+        let whole = build_curves(&runs, Band::Std).unwrap();
+        assert_eq!(whole[0].range, (0.0, 200.0));
+        assert!(whole[0].curve("sac").unwrap().auc_per_seed[0] != 2375.0 / 150.0);
+        let err = build_curves_from(&runs, Band::Std, Some(200))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("E") && err.contains("200"), "{err}");
+        // A start before the runs' first evaluations changes nothing.
+        let early = build_curves_from(&runs, Band::Std, Some(0)).unwrap();
+        assert_eq!(early[0].range, whole[0].range);
     }
 
     #[test]

@@ -21,7 +21,7 @@ pub mod report;
 pub mod run;
 pub mod stats;
 
-pub use curves::{Band, Curve, EnvCurves, build_curves};
+pub use curves::{Band, Curve, EnvCurves, build_curves, build_curves_from};
 pub use error::{Result, ResultsError};
 pub use run::{
     EvalPoint, Policy, RunData, discover_runs, keep_algos, keep_envs, load_runs, load_runs_at,
