@@ -30,7 +30,8 @@ common=(results/learners_grid/runs results/paper_grid/runs --steps 100000 --envs
 # Stable-Baselines3's own TD3 at the grid's settings on Walker2d-v5
 # (results/td3_learning_starts/README.md) as the reference row sb3-td3: TD3
 # and both hybrids are tested against it too.
-sb3=(--reference sb3-td3=results/td3_learning_starts/sb3_ls10000)
-"$bin" report "${common[@]}" "${sb3[@]}" --algos td3,rpsa-td3,cem-rl,sac,rpsa-rl,sb3-td3 --out "$out"
-"$bin" plot "${common[@]}" "${sb3[@]}" --algos td3,rpsa-td3,cem-rl,sac,rpsa-rl,sb3-td3 --out "$out"
+shown=(--reference sb3-td3=results/td3_learning_starts/sb3_ls10000
+  --algos td3,rpsa-td3,cem-rl,sac,rpsa-rl,sb3-td3)
+"$bin" report "${common[@]}" "${shown[@]}" --out "$out"
+"$bin" plot "${common[@]}" "${shown[@]}" --out "$out"
 "$bin" report "${common[@]}" --algos td3,rpsa-td3 --policy td3 --out "$out"  # writes $out/policy_td3/

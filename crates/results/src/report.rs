@@ -289,8 +289,9 @@ impl Comparison {
 }
 
 /// The tests of [`CLAIMS`], [`COMPARISONS`], and of each of
-/// [`AGAINST_REFERENCES`] against each of `references` (labels of reference rows), on every task that has
-/// both algorithms; Holm-adjusted per (pair, statistic) over the tasks.
+/// [`AGAINST_REFERENCES`] against each of `references` (labels of reference
+/// rows), on every task that has both algorithms; Holm-adjusted per (pair,
+/// statistic) over the tasks.
 pub fn comparisons(rows: &[Row], references: &[String]) -> Vec<Comparison> {
     comparisons_of(&families(rows, references))
 }

@@ -8,8 +8,8 @@ policy delay 2, target noise 0.2 clipped at 0.5, NormalActionNoise(0, 0.1)
 as eval.jsonl lines ({"step", "grid_step", "eval/return", "eval/return_std"}),
 and a config.toml naming the run (algo, env, seed, steps, learning_starts), so
 that `rpsa report --reference sb3-td3=DIR` reads the run directories under DIR
-beside the grid's runs. `--config-only` writes just config.toml (for a run directory
-made before the script wrote it) and exits.
+beside the grid's runs. `--config-only` writes just config.toml (for a run
+directory without one) and exits.
 
 Usage (a venv of scripts/reference/sb3/requirements-sb3.txt):
   /work/.venvs/torch_sac/bin/python scripts/reference/sb3/td3_sb3.py \
